@@ -1,0 +1,1 @@
+"""Safety mathematics and certificates. Knows no environment and imports nothing of ours."""

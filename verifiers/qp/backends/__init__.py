@@ -1,0 +1,40 @@
+"""Small-QP backends behind one interface (:class:`QPBackend`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import BackendOutcome, QPBackend
+from .closed_form import ClosedFormBackend
+from .cvxpy_backend import CvxpyBackend
+from .daqp_backend import DaqpBackend
+from .osqp_backend import OsqpBackend
+from .quadprog_backend import QuadprogBackend
+
+__all__ = [
+    "BackendOutcome",
+    "ClosedFormBackend",
+    "CvxpyBackend",
+    "DaqpBackend",
+    "OsqpBackend",
+    "QPBackend",
+    "QuadprogBackend",
+    "make_backend",
+]
+
+
+def make_backend(
+    name: str, P: np.ndarray, lo: np.ndarray, hi: np.ndarray, cvxpy_solver: str = "CLARABEL"
+) -> QPBackend:
+    """Build the backend called ``name`` for the fixed cost matrix ``P`` and box ``[lo, hi]``."""
+    if name == "cvxpy":
+        return CvxpyBackend(P, lo, hi, solver=cvxpy_solver)
+    classes = {
+        "closed_form": ClosedFormBackend,
+        "daqp": DaqpBackend,
+        "osqp": OsqpBackend,
+        "quadprog": QuadprogBackend,
+    }
+    if name not in classes:
+        raise ValueError(f"unknown backend {name!r}; choose one of {sorted([*classes, 'cvxpy'])}")
+    return classes[name](P, lo, hi)
