@@ -125,7 +125,9 @@ class BatchCBFQPFilter:
         return BatchFilterResult(actions, ok, status, margins, time.perf_counter() - start, method)
 
     def _stage_rows(self, stage: int, K: int, p: np.ndarray) -> np.ndarray | None:
-        """Candidate active sets of one stage, ``(S, size, T)`` or ``(S, size, 1)``; None past the end.
+        """Candidate active sets of one stage, ``(S, size, T)`` or ``(S, size, 1)``.
+
+        None past the last stage.
 
         Stage 0 is each state's most violated row ``p`` alone, stage 1 the pairs ``(p, j)``, stage
         ``n >= 2`` every set of ``n`` rows (``n <= m``).
@@ -220,7 +222,7 @@ def _candidates(
     values ``M w = -Q[:, S] lam``. Returns ``lam`` ``(S, size, T)``, a mask ``(S, T)`` of sets with
     linearly independent rows and finite right-hand sides, and the values ``(S, K, T)``.
     """
-    S, size, width = rows_of.shape
+    _, size, width = rows_of.shape
     T = Q.shape[2]
     cols = np.arange(T) if width > 1 else slice(None)
     rows = [rows_of[:, a] if width > 1 else rows_of[:, a, 0] for a in range(size)]

@@ -38,7 +38,8 @@ class FilterConfig:
         n_inputs: m, the input dimension.
         weight: H, symmetric positive definite ``(m, m)``; a scalar or ``(m,)`` gives a diagonal.
         lower, upper: input bounds, in the input's units; ``-inf``/``inf`` for none.
-        mode: ``"hard"`` (infeasible is reported, no action) or ``"soft"`` (slack, never infeasible).
+        mode: ``"hard"`` (infeasible is reported, no action) or ``"soft"`` (slack; never
+            infeasible).
         slack_linear, slack_quadratic: soft-mode penalties per unit of slack and per unit squared.
         backend: ``"auto"`` picks the fastest exact backend for each call (see
             :mod:`verifiers.qp.filter`); or one of ``closed_form``, ``daqp``, ``quadprog``,

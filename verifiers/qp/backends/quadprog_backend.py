@@ -8,7 +8,10 @@ from .base import BackendOutcome, QPBackend
 
 
 class QuadprogBackend(QPBackend):
-    """Exact active-set solution via ``quadprog.solve_qp`` (``min 1/2 x^T G x - a^T x``, ``C^T x >= b``)."""
+    """Exact active-set solution via ``quadprog.solve_qp``.
+
+    quadprog solves ``min 1/2 x^T G x - a^T x`` subject to ``C^T x >= b``.
+    """
 
     name = "quadprog"
 
