@@ -73,9 +73,7 @@ class CBFQPFilter:
             raise ValueError(f"b must have shape ({A.shape[0]},) to match A, got {b.shape}")
 
     def _fault(self, start: float, message: str, status: FilterStatus = FilterStatus.FAULT):
-        return FilterResult(
-            None, status, None, None, None, None, _perf_counter() - start, "", message
-        )
+        return FilterResult.failure(status, message, _perf_counter() - start)
 
     def solve(
         self,

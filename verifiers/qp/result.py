@@ -55,6 +55,13 @@ class FilterResult:
     backend: str
     message: str = ""
 
+    @classmethod
+    def failure(
+        cls, status: FilterStatus, message: str, solve_time_s: float, backend: str = ""
+    ) -> FilterResult:
+        """A result without an action (INFEASIBLE or FAULT), with the reason in ``message``."""
+        return cls(None, status, None, None, None, None, solve_time_s, backend, message)
+
     @property
     def ok(self) -> bool:
         """True when the result carries an action (status OPTIMAL or RELAXED)."""

@@ -1,0 +1,1 @@
+"""What chooses actions: safety controllers and learned or nominal controllers."""

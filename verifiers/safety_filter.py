@@ -1,0 +1,89 @@
+"""A system, its barriers and a CBF-QP: from a state and a nominal input to a safe input."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .barriers import HighOrderCBF
+from .dynamics import ControlAffineSystem
+from .qp import CBFQPFilter, FilterConfig, FilterResult, FilterStatus
+
+
+class SafetyFilter:
+    """Filters a nominal input through every barrier of a system (one row per barrier).
+
+    Symbolic barriers are evaluated by one compiled casadi function per step. ``config`` defaults
+    to unit weight, no bounds and hard mode; its ``n_inputs`` must equal the system's.
+    """
+
+    def __init__(
+        self,
+        system: ControlAffineSystem,
+        barriers: Sequence[HighOrderCBF],
+        config: FilterConfig | None = None,
+    ) -> None:
+        if not barriers:
+            raise ValueError("give at least one barrier")
+        config = config or FilterConfig(n_inputs=system.m)
+        if config.n_inputs != system.m:
+            raise ValueError(f"config.n_inputs is {config.n_inputs}, the system has {system.m}")
+        for barrier in barriers:
+            if barrier.system is not system:
+                raise ValueError(f"barrier {barrier.name!r} was built for another system")
+        self.system = system
+        self.barriers = tuple(barriers)
+        self.names = tuple(b.name for b in barriers)
+        self.qp = CBFQPFilter(config)
+        self._stacked = None
+        if all(getattr(b, "row_outputs", None) for b in barriers):
+            h = ca.vertcat(*[b.row_outputs[0] for b in barriers])
+            a = ca.horzcat(*[b.row_outputs[1] for b in barriers]).T
+            rhs = ca.vertcat(*[b.row_outputs[2] for b in barriers])
+            self._stacked = ca.Function("barrier_rows", [system.symbol], [h, a, rhs])
+
+    def rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A (k, m), b (k,), h (k,))`` at state x, one row per barrier."""
+        if self._stacked is not None:
+            h, A, b = self._stacked(x)
+            return (
+                np.asarray(A).reshape(len(self.barriers), self.system.m),
+                np.asarray(b).reshape(-1),
+                np.asarray(h).reshape(-1),
+            )
+        rows = [barrier.row(x) for barrier in self.barriers]
+        return (
+            np.array([r[0] for r in rows]),
+            np.array([r[1] for r in rows]),
+            np.array([r[2] for r in rows]),
+        )
+
+    def filter(
+        self,
+        x: np.ndarray,
+        u_nom: np.ndarray,
+        extra_A: np.ndarray | None = None,
+        extra_b: np.ndarray | None = None,
+    ) -> FilterResult:
+        """The safe input for state x: the QP over the barrier rows plus any extra rows.
+
+        The result's ``barrier_values`` are ``h(x)`` per barrier; margins and slack cover the
+        barrier rows first, then the extra rows. A state with NaN or inf gives a FAULT result.
+        """
+        start = time.perf_counter()
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.system.n,):
+            raise ValueError(f"x must have shape ({self.system.n},), got {x.shape}")
+        if not np.isfinite(x).all():
+            return FilterResult.failure(
+                FilterStatus.FAULT, "the state contains NaN or inf", time.perf_counter() - start
+            )
+        A, b, h = self.rows(x)
+        if extra_A is not None:
+            A = np.vstack([A, np.asarray(extra_A, dtype=float)])
+            b = np.concatenate([b, np.asarray(extra_b, dtype=float)])
+        result = self.qp.solve(u_nom, A, b)
+        return result.with_barrier_values(h, time.perf_counter() - start)
