@@ -17,6 +17,7 @@ fault gives a result without an action, and the caller's safety controller must 
 from __future__ import annotations
 
 import time
+from math import isfinite
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from .config import FilterConfig
 from .result import FilterResult, FilterStatus
 
 _perf_counter = time.perf_counter
+_MINUS_INF = float("-inf")
+# backends whose answers satisfy the box exactly (active-set methods); others are clipped to it
+_EXACT_ON_BOUNDS = ("closed_form", "daqp", "quadprog")
 
 
 class CBFQPFilter:
@@ -42,13 +46,23 @@ class CBFQPFilter:
         self.m = config.n_inputs
         self._H = config.H
         self._two_H = 2.0 * config.H
+        self._minus_two_H = -self._two_H
         self._lb = config.lower_bounds
         self._ub = config.upper_bounds
         self._soft = config.mode == "soft"
+        self._has_bounds = bool(np.isfinite(self._lb).any() or np.isfinite(self._ub).any())
+        self._tol = config.feasibility_tolerance
+        self._active_tol = config.active_tolerance
+        self._no_rows = (np.zeros((0, self.m)), np.zeros(0))
+        self._zero_slack: dict[int, np.ndarray] = {}
         self._backends: dict[tuple[str, int], QPBackend] = {}
+        self._last_key: tuple[str, int] | None = None
+        self._last_backend: QPBackend | None = None
 
     def _backend(self, name: str, k: int) -> QPBackend:
         key = (name, k if self._soft else 0)
+        if key == self._last_key:
+            return self._last_backend
         backend = self._backends.get(key)
         if backend is None:
             if self._soft:
@@ -61,6 +75,7 @@ class CBFQPFilter:
                 P, lo, hi = self._two_H, self._lb, self._ub
             backend = make_backend(name, P, lo, hi, cvxpy_solver=self.config.cvxpy_solver)
             self._backends[key] = backend
+        self._last_key, self._last_backend = key, backend
         return backend
 
     def _check_shapes(self, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray) -> None:
@@ -83,42 +98,55 @@ class CBFQPFilter:
     ) -> FilterResult:
         """Filter ``u_nom`` (shape ``(m,)``) through the rows ``A u <= b`` (``(k, m)``, ``(k,)``).
 
-        Raises:
+        Rows with ``b = +inf`` never bind. Raises:
             ValueError: on wrong shapes (misuse). NaN/inf values are runtime faults instead: they
                 give a FAULT result with no action.
         """
         start = _perf_counter()
         u_nom = np.asarray(u_nom, dtype=float)
         if A is None:
-            A = np.zeros((0, self.m))
-            b = np.zeros(0)
+            A, b = self._no_rows
         else:
             A = np.asarray(A, dtype=float)
             b = np.asarray(b, dtype=float)
-        self._check_shapes(u_nom, A, b)
-        if not (np.isfinite(u_nom).all() and np.isfinite(A).all()):
+        if (
+            u_nom.shape != (self.m,)
+            or A.ndim != 2
+            or A.shape[1] != self.m
+            or b.shape != A.shape[:1]
+        ):
+            self._check_shapes(u_nom, A, b)
+        row_values = A @ u_nom
+        # a NaN or inf in u_nom or A always makes some row value NaN or inf (inf * 0 is NaN)
+        if not isfinite(float(row_values.sum()) if b.size else float(u_nom.sum())):
             return self._fault(start, "u_nom or A contains NaN or inf")
-        if np.isnan(b).any():
-            return self._fault(start, "b contains NaN")
-        if (b == -np.inf).any():
-            i = int(np.argmax(b == -np.inf))
-            if self._soft:
-                return self._fault(start, f"row {i} has b = -inf and can never hold")
-            return self._fault(start, f"row {i} has b = -inf", FilterStatus.INFEASIBLE)
-
+        margins = b - row_values
+        lowest = float(margins.min()) if b.size else 0.0
+        if lowest != lowest or lowest == _MINUS_INF:  # NaN, or a row with b = -inf
+            return self._fault_in_b(start, b)
         name = self.config.backend
         if name == "auto":
-            margins = b - A @ u_nom
-            if (margins >= 0).all() and (u_nom >= self._lb).all() and (u_nom <= self._ub).all():
+            if lowest >= 0 and (not self._has_bounds or self._inside_box(u_nom)):
                 return self._finish(start, u_nom, A, b, "unchanged", margins)
             name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
         return self._solve_with(start, name, u_nom, A, b)
+
+    def _inside_box(self, u: np.ndarray) -> bool:
+        return bool((u >= self._lb).all() and (u <= self._ub).all())
+
+    def _fault_in_b(self, start: float, b: np.ndarray) -> FilterResult:
+        if np.isnan(b).any():
+            return self._fault(start, "b contains NaN")
+        i = int(np.argmax(b == -np.inf))
+        if self._soft:
+            return self._fault(start, f"row {i} has b = -inf and can never hold")
+        return self._fault(start, f"row {i} has b = -inf", FilterStatus.INFEASIBLE)
 
     def _solve_with(
         self, start: float, name: str, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray
     ) -> FilterResult:
         k = A.shape[0]
-        q = -(self._two_H @ u_nom)
+        q = self._minus_two_H @ u_nom
         if self._soft:
             q = np.concatenate([q, np.full(k, self.config.slack_linear)])
             C = np.hstack([A, -np.eye(k)])
@@ -135,9 +163,11 @@ class CBFQPFilter:
         if outcome.status != "optimal":
             return self._fault(start, outcome.message)
         u = outcome.z[: self.m]
-        if not np.isfinite(u).all():
+        if k == 0 and not isfinite(float(u.sum())):
             return self._fault(start, f"{name} returned a non-finite action")
-        return self._finish(start, np.clip(u, self._lb, self._ub), A, b, name)
+        if self._has_bounds and name not in _EXACT_ON_BOUNDS:
+            u = np.minimum(np.maximum(u, self._lb), self._ub)
+        return self._finish(start, u, A, b, name)
 
     def _finish(
         self,
@@ -148,21 +178,31 @@ class CBFQPFilter:
         backend: str,
         margins: np.ndarray | None = None,
     ) -> FilterResult:
+        k = b.shape[0]
         if margins is None:
             margins = b - A @ u
-        tolerance = self.config.feasibility_tolerance * np.maximum(1.0, np.abs(b))
-        violated = margins < -tolerance
-        slack = np.where(violated, -margins, 0.0)
-        if violated.any():
-            if not self._soft:
+        if k == 0 or float(margins.min()) >= -self._tol:
+            status, slack = FilterStatus.OPTIMAL, self._zeros(k)
+        elif np.isnan(margins).any():  # with k >= 1 a non-finite action shows up here
+            return self._fault(start, f"{backend} returned a non-finite action")
+        else:
+            violated = margins < -self._tol * np.maximum(1.0, np.abs(b))
+            if not violated.any():
+                status, slack = FilterStatus.OPTIMAL, self._zeros(k)
+            elif self._soft:
+                status, slack = FilterStatus.RELAXED, np.where(violated, -margins, 0.0)
+            else:
                 i = int(np.argmax(violated))
                 return self._fault(
                     start, f"{backend} returned an action violating row {i} by {-margins[i]:.3g}"
                 )
-            status = FilterStatus.RELAXED
-        else:
-            status = FilterStatus.OPTIMAL
-        active = margins <= self.config.active_tolerance
         return FilterResult(
-            u, status, slack, active, margins, None, _perf_counter() - start, backend
+            u, status, slack, margins, None, _perf_counter() - start, backend, "", self._active_tol
         )
+
+    def _zeros(self, k: int) -> np.ndarray:
+        zeros = self._zero_slack.get(k)
+        if zeros is None:
+            zeros = self._zero_slack[k] = np.zeros(k)
+            zeros.setflags(write=False)
+        return zeros

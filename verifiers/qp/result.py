@@ -27,9 +27,9 @@ class FilterStatus(str, Enum):
     FAULT = "fault"
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class FilterResult:
-    """The result of one filter call.
+    """The result of one filter call (treat it as read-only).
 
     Attributes:
         action: the filtered input, shape ``(m,)``; ``None`` unless the status is OPTIMAL or
@@ -37,30 +37,35 @@ class FilterResult:
         status: see :class:`FilterStatus`.
         slack: per row, the amount by which the row ``a·u <= b`` was relaxed (>= 0, in the row's
             units); zeros in hard mode. ``None`` when there is no action.
-        active: per row, whether the row holds with equality (to the filter tolerance).
         margins: per row, ``b - a·u`` for the returned action (>= 0 means the row holds).
         barrier_values: per barrier row, ``h(x)`` where the rows came from barriers, else ``None``.
         solve_time_s: wall time of the whole call, in seconds.
         backend: name of the backend that produced the answer.
         message: human-readable detail for INFEASIBLE and FAULT, empty otherwise.
+        active_tolerance: a row whose margin is at most this is reported as active.
     """
 
     action: np.ndarray | None
     status: FilterStatus
     slack: np.ndarray | None
-    active: np.ndarray | None
     margins: np.ndarray | None
     barrier_values: np.ndarray | None
     solve_time_s: float
     backend: str
     message: str = ""
+    active_tolerance: float = 1e-7
 
     @classmethod
     def failure(
         cls, status: FilterStatus, message: str, solve_time_s: float, backend: str = ""
     ) -> FilterResult:
         """A result without an action (INFEASIBLE or FAULT), with the reason in ``message``."""
-        return cls(None, status, None, None, None, None, solve_time_s, backend, message)
+        return cls(None, status, None, None, None, solve_time_s, backend, message)
+
+    @property
+    def active(self) -> np.ndarray | None:
+        """Per row, whether it holds with equality (margin at most ``active_tolerance``)."""
+        return None if self.margins is None else self.margins <= self.active_tolerance
 
     @property
     def ok(self) -> bool:
@@ -73,10 +78,10 @@ class FilterResult:
             self.action,
             self.status,
             self.slack,
-            self.active,
             self.margins,
             values,
             solve_time_s,
             self.backend,
             self.message,
+            self.active_tolerance,
         )

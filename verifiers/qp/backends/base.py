@@ -19,7 +19,7 @@ import numpy as np
 OutcomeStatus = Literal["optimal", "infeasible", "fault", "not_applicable"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class BackendOutcome:
     """A backend's answer: the minimiser ``z`` (``None`` unless optimal), a status and a message.
 

@@ -7,7 +7,6 @@ import numpy as np
 
 from .base import BackendOutcome, QPBackend
 
-_DAQP_INF = 1e30
 _EXIT_MESSAGES = {
     -2: "cycling detected",
     -3: "unbounded problem",
@@ -20,7 +19,8 @@ _EXIT_MESSAGES = {
 class DaqpBackend(QPBackend):
     """Exact (active-set) solution with a tight primal tolerance.
 
-    DAQP takes the box as its first ``n`` "simple bounds" and the rows after them.
+    DAQP takes the box as its first ``n`` "simple bounds" and the rows after them; infinite
+    bounds are accepted as they are.
     """
 
     name = "daqp"
@@ -30,23 +30,23 @@ class DaqpBackend(QPBackend):
     ) -> None:
         super().__init__(P, lo, hi)
         self._P = np.ascontiguousarray(P, dtype=float)
-        self._box_upper = np.minimum(hi, _DAQP_INF)
-        self._box_lower = np.maximum(lo, -_DAQP_INF)
         self._primal_tol = primal_tol
-        self._by_rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._by_rows: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
-    def _row_arrays(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+    def _row_arrays(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per row count: the upper-bound buffer (box part filled), lower bounds, senses."""
         arrays = self._by_rows.get(k)
         if arrays is None:
-            lower = np.concatenate([self._box_lower, np.full(k, -_DAQP_INF)])
+            upper = np.concatenate([self.hi, np.zeros(k)])
+            lower = np.concatenate([self.lo, np.full(k, -np.inf)])
             sense = np.zeros(self.n + k, dtype=np.int32)
-            arrays = self._by_rows[k] = (lower, sense)
+            arrays = self._by_rows[k] = (upper, lower, sense)
         return arrays
 
     def solve(self, q: np.ndarray, C: np.ndarray, d: np.ndarray) -> BackendOutcome:
         """Solve one instance with DAQP."""
-        lower, sense = self._row_arrays(C.shape[0])
-        upper = np.concatenate([self._box_upper, np.minimum(d, _DAQP_INF)])
+        upper, lower, sense = self._row_arrays(C.shape[0])
+        upper[self.n :] = d
         z, _, exitflag, _ = daqp.solve(
             self._P,
             q,
