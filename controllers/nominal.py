@@ -6,10 +6,10 @@ import numpy as np
 
 from verifiers.systems.acc import ACCParameters
 
+_ACC = ACCParameters()
 
-def cruise_force(
-    x: np.ndarray, params: ACCParameters = ACCParameters(), gain: float = 1.0
-) -> np.ndarray:
+
+def cruise_force(x: np.ndarray, params: ACCParameters = _ACC, gain: float = 1.0) -> np.ndarray:
     """ACC nominal wheel force (N): cancel rolling resistance, drive v to the desired speed.
 
     ``u = F_r(v) - m * gain * (v - v_desired)``, clipped to ``±0.3 m g``; ``gain`` in 1/s.

@@ -20,6 +20,7 @@ import numpy as np
 
 from .class_k import ClassK, as_class_k
 from .dynamics import ControlAffineSystem
+from .fast_eval import compile_sx
 
 BarrierExpression = ca.SX | Callable
 
@@ -75,7 +76,8 @@ class HighOrderCBF:
     Args:
         system: a system built with :meth:`ControlAffineSystem.from_casadi`.
         h: the barrier, a casadi expression in ``system.symbol`` or a callable ``h(x)`` written
-            with operations casadi accepts (indexing, arithmetic, ``casadi.sin``...). h >= 0 is safe.
+            with operations casadi accepts (indexing, arithmetic, ``casadi.sin``...). h >= 0 is
+            safe.
         class_k: one class-K function (or positive gain) for every order, or a sequence of
             exactly ``r`` of them (``alpha_1 .. alpha_r``).
         name: the constraint's name in results and reports.
@@ -124,16 +126,16 @@ class HighOrderCBF:
         lg = ca.mtimes(gradient, system.g_expr)
         self.psi_expressions = tuple(psi)
         self.row_outputs = (expr, -lg.T, lf + alphas[-1](psi[-1]))
-        self._row = ca.Function(f"{name}_row", [x], list(self.row_outputs))
-        self._psi = ca.Function(f"{name}_psi", [x], [ca.vertcat(*psi)])
+        self._row = compile_sx(ca.Function(f"{name}_row", [x], list(self.row_outputs)))
+        self._psi = compile_sx(ca.Function(f"{name}_psi", [x], [ca.vertcat(*psi)]))
 
     def value(self, x: np.ndarray) -> float:
         """``h(x)``, in the barrier's units."""
-        return float(self._row(x)[0])
+        return float(self._row(x)[0][0, 0])
 
     def psi(self, x: np.ndarray) -> np.ndarray:
         """The chain ``psi_0 .. psi_(r-1)`` at x, shape ``(r,)``."""
-        return np.asarray(self._psi(x)).reshape(-1)
+        return self._psi(x)[0].reshape(-1)
 
     def initially_safe(self, x: np.ndarray, tol: float = 0.0) -> bool:
         """Whether x lies in the invariant set ``{psi_i(x) >= -tol for all i}``."""
@@ -142,7 +144,7 @@ class HighOrderCBF:
     def row(self, x: np.ndarray) -> tuple[np.ndarray, float, float]:
         """The row ``a·u <= b`` at x: returns ``(a (m,), b, h(x))``."""
         h, a, b = self._row(x)
-        return np.asarray(a).reshape(-1), float(b), float(h)
+        return a.reshape(-1), float(b[0, 0]), float(h[0, 0])
 
 
 class ControlBarrierFunction(HighOrderCBF):

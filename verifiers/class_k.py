@@ -63,7 +63,8 @@ def as_class_k(value: ClassK | float | Callable) -> ClassK:
     else:
         raise TypeError(f"a class-K function must be a number or a callable, got {type(value)}")
     try:
-        values = np.array([float(candidate(float(h))) for h in _CHECK_GRID])
+        with np.errstate(all="ignore"):
+            values = np.array([float(candidate(float(h))) for h in _CHECK_GRID])
     except Exception as exc:
         raise ValueError(f"class-K function {candidate.name} failed on a float: {exc}") from exc
     if not np.isfinite(values).all():

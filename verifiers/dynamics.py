@@ -7,6 +7,8 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
+from .fast_eval import compile_sx
+
 VectorField = Callable[[np.ndarray], np.ndarray]
 
 
@@ -53,7 +55,7 @@ class ControlAffineSystem:
         state_names: tuple[str, ...] | None = None,
         input_names: tuple[str, ...] | None = None,
     ) -> ControlAffineSystem:
-        """Build from a casadi state symbol ``(n, 1)``, drift ``f`` ``(n, 1)`` and ``g`` ``(n, m)``."""
+        """Build from a casadi state symbol ``(n, 1)``, drift ``f`` ``(n, 1)``, ``g`` ``(n, m)``."""
         if not isinstance(state, ca.SX) or state.shape[1] != 1 or not state.is_symbolic():
             raise ValueError(
                 "state must be a casadi SX column of pure symbols, e.g. SX.sym('x', n)"
@@ -65,11 +67,11 @@ class ControlAffineSystem:
         if g.shape[0] != n:
             raise ValueError(f"g must have {n} rows, got shape {g.shape}")
         m = g.shape[1]
-        f_fun = ca.Function(f"{name}_f", [state], [f])
-        g_fun = ca.Function(f"{name}_g", [state], [g])
+        f_fun = compile_sx(ca.Function(f"{name}_f", [state], [f]))
+        g_fun = compile_sx(ca.Function(f"{name}_g", [state], [g]))
         system = cls(
-            lambda x: np.asarray(f_fun(x)).reshape(n),
-            lambda x: np.asarray(g_fun(x)).reshape(n, m),
+            lambda x: f_fun(x)[0].reshape(n),
+            lambda x: g_fun(x)[0],
             n,
             m,
             name,
@@ -78,7 +80,7 @@ class ControlAffineSystem:
         )
         system.symbol, system.f_expr, system.g_expr = state, f, g
         u = ca.SX.sym("u", m)
-        system._xdot = ca.Function(f"{name}_xdot", [state, u], [f + ca.mtimes(g, u)])
+        system._xdot = compile_sx(ca.Function(f"{name}_xdot", [state, u], [f + ca.mtimes(g, u)]))
         return system
 
     @property
@@ -97,7 +99,7 @@ class ControlAffineSystem:
     def xdot(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The state derivative ``f(x) + g(x) u``, shape ``(n,)``."""
         if self.is_symbolic:
-            return np.asarray(self._xdot(x, u)).reshape(self.n)
+            return self._xdot(x, u)[0].reshape(self.n)
         return self.f(x) + self.g(x) @ np.asarray(u, dtype=float)
 
     def step(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:

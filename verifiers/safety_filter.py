@@ -10,6 +10,7 @@ import numpy as np
 
 from .barriers import HighOrderCBF
 from .dynamics import ControlAffineSystem
+from .fast_eval import compile_sx
 from .qp import CBFQPFilter, FilterConfig, FilterResult, FilterStatus
 
 
@@ -43,17 +44,13 @@ class SafetyFilter:
             h = ca.vertcat(*[b.row_outputs[0] for b in barriers])
             a = ca.horzcat(*[b.row_outputs[1] for b in barriers]).T
             rhs = ca.vertcat(*[b.row_outputs[2] for b in barriers])
-            self._stacked = ca.Function("barrier_rows", [system.symbol], [h, a, rhs])
+            self._stacked = compile_sx(ca.Function("barrier_rows", [system.symbol], [h, a, rhs]))
 
     def rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A (k, m), b (k,), h (k,))`` at state x, one row per barrier."""
         if self._stacked is not None:
             h, A, b = self._stacked(x)
-            return (
-                np.asarray(A).reshape(len(self.barriers), self.system.m),
-                np.asarray(b).reshape(-1),
-                np.asarray(h).reshape(-1),
-            )
+            return A, b.reshape(-1), h.reshape(-1)
         rows = [barrier.row(x) for barrier in self.barriers]
         return (
             np.array([r[0] for r in rows]),

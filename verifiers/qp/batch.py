@@ -26,8 +26,6 @@ from .config import FilterConfig
 from .filter import CBFQPFilter
 from .result import FilterStatus
 
-_STATUS_CODES = {s: i for i, s in enumerate(FilterStatus)}
-
 
 @dataclass(frozen=True)
 class BatchFilterResult:
@@ -38,7 +36,7 @@ class BatchFilterResult:
             (the safety controller's) elsewhere. Never NaN, never the nominal input of a failed
             state.
         ok: ``(B,)`` bool, whether the QP was solved for that state.
-        status: ``(B,)`` array of :class:`FilterStatus` values.
+        status: ``(B,)`` string array of :class:`FilterStatus` values (compare with ``==``).
         margins: ``(B, k)``, ``b - A u`` for the returned actions.
         solve_time_s: wall time of the whole batch, seconds.
         method: ``"enumeration"`` or ``"loop"``.
@@ -107,6 +105,11 @@ class BatchCBFQPFilter:
             & np.isfinite(A).all(axis=(1, 2))
             & ~np.isnan(b).any(axis=1)
         )
+        A_given, b_given = A, b
+        if not finite.all():  # states with bad numbers are solved as zeros, then given the fallback
+            u_nom = np.where(finite[:, None], u_nom, 0.0)
+            A = np.where(finite[:, None, None], A, 0.0)
+            b = np.where(finite[:, None], b, 0.0)
         G = np.concatenate([A, np.broadcast_to(self._box_G, (B, *self._box_G.shape))], axis=1)
         h = np.concatenate([b, np.broadcast_to(self._box_h, (B, self._box_h.size))], axis=1)
         if self._candidate_count(G.shape[1]) <= self.max_active_sets:
@@ -115,13 +118,15 @@ class BatchCBFQPFilter:
         else:
             u, solved = self._loop(u_nom, A, b, finite)
             method = "loop"
+        u = np.clip(u, self.config.lower_bounds, self.config.upper_bounds)
         margins = b - np.einsum("bkm,bm->bk", A, u)
         tolerance = self.config.feasibility_tolerance * np.maximum(1.0, np.abs(b))
         ok = solved & finite & (margins >= -tolerance).all(axis=1)
-        status = np.where(ok, FilterStatus.OPTIMAL, FilterStatus.INFEASIBLE).astype(object)
-        status[~finite] = FilterStatus.FAULT
+        status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
+        status[~finite] = FilterStatus.FAULT.value
         actions = np.where(ok[:, None], u, fallback)
-        margins = b - np.einsum("bkm,bm->bk", A, actions)
+        with np.errstate(invalid="ignore"):
+            margins = b_given - np.einsum("bkm,bm->bk", A_given, actions)
         return BatchFilterResult(actions, ok, status, margins, time.perf_counter() - start, method)
 
     def _stage_rows(self, stage: int, K: int, p: np.ndarray) -> np.ndarray | None:
@@ -154,9 +159,7 @@ class BatchCBFQPFilter:
         Pairs containing ``p`` come next, then every set of each size for the states left over.
         """
         B, K, m = G.shape
-        safe_u = np.where(finite[:, None], u_nom, 0.0)
-        h = np.where(finite[:, None], h, np.inf)
-        r = np.nan_to_num(h - (G @ safe_u[:, :, None])[..., 0], nan=np.inf).T  # (K, B)
+        r = (h - (G @ u_nom[:, :, None])[..., 0]).T  # (K, B)
         tol = self.config.feasibility_tolerance * np.maximum(1.0, np.abs(h.T))
         tol[~np.isfinite(tol)] = 0.0
         bound = r + tol
@@ -164,7 +167,7 @@ class BatchCBFQPFilter:
         solved = (bound >= 0).all(axis=0)
         todo = np.flatnonzero(~solved & finite)
         if todo.size == 0:
-            return safe_u, solved
+            return u_nom, solved
         Gt = G[todo].transpose(1, 2, 0)  # (K, m, T)
         L = self._L_inv_T
         M = np.stack([sum(Gt[:, j] * L[j, i] for j in range(m)) for i in range(m)], axis=1)
@@ -197,7 +200,7 @@ class BatchCBFQPFilter:
                 bt[:, keep],
                 p[keep],
             )
-        return safe_u + (self._L_inv_T @ w).T, solved
+        return u_nom + (self._L_inv_T @ w).T, solved
 
     def _loop(
         self, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray, finite: np.ndarray

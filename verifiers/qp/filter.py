@@ -27,8 +27,6 @@ from .result import FilterResult, FilterStatus
 
 _perf_counter = time.perf_counter
 _MINUS_INF = float("-inf")
-# backends whose answers satisfy the box exactly (active-set methods); others are clipped to it
-_EXACT_ON_BOUNDS = ("closed_form", "daqp", "quadprog")
 
 
 class CBFQPFilter:
@@ -165,7 +163,7 @@ class CBFQPFilter:
         u = outcome.z[: self.m]
         if k == 0 and not isfinite(float(u.sum())):
             return self._fault(start, f"{name} returned a non-finite action")
-        if self._has_bounds and name not in _EXACT_ON_BOUNDS:
+        if self._has_bounds:  # solvers meet a bound to rounding; actuators want it exactly
             u = np.minimum(np.maximum(u, self._lb), self._ub)
         return self._finish(start, u, A, b, name)
 

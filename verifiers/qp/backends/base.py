@@ -42,6 +42,13 @@ class QPBackend(ABC):
         self.lo = lo
         self.hi = hi
         self.n = P.shape[0]
+        self._P_inv: np.ndarray | None = None
+
+    def unconstrained_minimiser(self, q: np.ndarray) -> np.ndarray:
+        """``-P^{-1} q``, the minimiser without rows or bounds."""
+        if self._P_inv is None:
+            self._P_inv = np.linalg.inv(self.P)
+        return -(self._P_inv @ q)
 
     @abstractmethod
     def solve(self, q: np.ndarray, C: np.ndarray, d: np.ndarray) -> BackendOutcome:

@@ -18,15 +18,11 @@ class ClosedFormBackend(QPBackend):
 
     name = "closed_form"
 
-    def __init__(self, P: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-        super().__init__(P, lo, hi)
-        self._P_inv = np.linalg.inv(P)
-
     def solve(self, q: np.ndarray, C: np.ndarray, d: np.ndarray) -> BackendOutcome:
         """Solve when ``C`` has one row (or none); otherwise ``not_applicable``."""
         if C.shape[0] > 1:
             return BackendOutcome(None, "not_applicable", "closed form handles one row only")
-        z = -(self._P_inv @ q)
+        z = self.unconstrained_minimiser(q)
         if C.shape[0] == 1:
             c = C[0]
             excess = c @ z - d[0]

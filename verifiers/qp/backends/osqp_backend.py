@@ -20,7 +20,9 @@ class OsqpBackend(QPBackend):
 
     The dense pattern of ``C`` is kept (explicit zeros included) so that ``update(Ax=...)`` is
     valid whatever the row values. Tolerances are tight and polishing is on, so that a solved
-    problem is exact to the active set; anything but "solved" is reported, never hidden.
+    problem is exact to the active set; anything but "solved" is reported, never hidden. When the
+    unconstrained minimiser already satisfies every row and bound it is returned without calling
+    OSQP (whose polishing has nothing to do then, and says so on stdout).
     """
 
     name = "osqp"
@@ -30,7 +32,7 @@ class OsqpBackend(QPBackend):
         P: np.ndarray,
         lo: np.ndarray,
         hi: np.ndarray,
-        eps: float = 1e-9,
+        eps: float = 1e-8,
         max_iter: int = 20000,
     ) -> None:
         super().__init__(P, lo, hi)
@@ -42,6 +44,9 @@ class OsqpBackend(QPBackend):
             polishing=True,
             warm_starting=True,
             max_iter=max_iter,
+            # the default (time-based) rho adaptation was seen to cycle between two values
+            # forever on small soft-constrained problems; a fixed iteration interval does not
+            adaptive_rho_interval=25,
         )
         self._solvers: dict[int, osqp.OSQP] = {}
 
@@ -67,6 +72,9 @@ class OsqpBackend(QPBackend):
 
     def solve(self, q: np.ndarray, C: np.ndarray, d: np.ndarray) -> BackendOutcome:
         """Solve one instance, warm-started from the previous solution with the same row count."""
+        z0 = self.unconstrained_minimiser(q)
+        if (C @ z0 <= d).all() and (z0 >= self.lo).all() and (z0 <= self.hi).all():
+            return BackendOutcome(z0, "optimal")
         solver, fresh = self._solver(C, q, d)
         if not fresh:
             solver.update(q=q, u=np.concatenate([d, self.hi]), Ax=self._stacked_values(C))

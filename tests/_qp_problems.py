@@ -1,0 +1,78 @@
+"""Random QP instances and an independent reference solve (Clarabel through cvxpy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+from hypothesis import strategies as st
+
+
+@dataclass
+class Problem:
+    """``min (u - u_nom)^T H (u - u_nom)`` s.t. ``A u <= b``, ``lower <= u <= upper``."""
+
+    H: np.ndarray
+    u_nom: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def random_problem(seed: int, m: int, k: int, feasible: bool = True, bounded: bool = True):
+    """A well-conditioned random instance; feasible ones contain a strictly interior point."""
+    rng = np.random.default_rng(seed)
+    Q = np.linalg.qr(rng.normal(size=(m, m)))[0]
+    H = Q @ np.diag(rng.uniform(0.2, 5.0, m)) @ Q.T
+    H = 0.5 * (H + H.T)
+    if bounded:
+        half = rng.uniform(0.5, 3.0, m)
+        centre = rng.uniform(-1.0, 1.0, m)
+        lower, upper = centre - half, centre + half
+        # some bounds absent
+        lower[rng.random(m) < 0.2] = -np.inf
+        upper[rng.random(m) < 0.2] = np.inf
+    else:
+        lower, upper = np.full(m, -np.inf), np.full(m, np.inf)
+    inner_lo = np.where(np.isfinite(lower), lower, -2.0)
+    inner_hi = np.where(np.isfinite(upper), upper, 2.0)
+    interior = inner_lo + (inner_hi - inner_lo) * rng.uniform(0.2, 0.8, m)
+    A = rng.normal(size=(k, m))
+    b = A @ interior + rng.uniform(0.05, 1.0, k)
+    if not feasible and k >= 1:
+        # a row that contradicts row 0 by a clear margin
+        A = np.vstack([A, -A[0]])
+        b = np.concatenate([b, [-b[0] - rng.uniform(0.1, 1.0)]])
+    u_nom = interior + rng.normal(scale=rng.uniform(0.5, 3.0), size=m)
+    return Problem(H, u_nom, A, b, lower, upper)
+
+
+problem_shapes = st.tuples(st.integers(0, 2**32 - 1), st.integers(1, 4), st.integers(0, 10))
+
+
+def reference_solve(p: Problem, soft: tuple[float, float] | None = None) -> np.ndarray | None:
+    """The minimiser from Clarabel at tight tolerances, or None when it reports infeasible."""
+    m, k = p.H.shape[0], p.A.shape[0]
+    u = cp.Variable(m)
+    cost = cp.quad_form(u - p.u_nom, cp.psd_wrap(p.H))
+    constraints = []
+    if soft is None:
+        if k:
+            constraints.append(p.A @ u <= p.b)
+    else:
+        s = cp.Variable(k, nonneg=True)
+        cost = cost + soft[0] * cp.sum(s) + soft[1] * cp.sum_squares(s)
+        constraints.append(p.A @ u - s <= p.b)
+    fin_lo, fin_hi = np.isfinite(p.lower), np.isfinite(p.upper)
+    if fin_lo.any():
+        constraints.append(u[fin_lo] >= p.lower[fin_lo])
+    if fin_hi.any():
+        constraints.append(u[fin_hi] <= p.upper[fin_hi])
+    problem = cp.Problem(cp.Minimize(cost), constraints)
+    problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        return None
+    assert problem.status == cp.OPTIMAL, problem.status
+    return np.asarray(u.value)

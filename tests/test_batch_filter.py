@@ -1,0 +1,68 @@
+"""Batched filtering agrees with the single-state filter, state by state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _qp_problems import random_problem
+from hypothesis import given
+from hypothesis import strategies as st
+
+from verifiers.qp import CBFQPFilter, FilterConfig, FilterStatus
+from verifiers.qp.batch import BatchCBFQPFilter
+
+
+def _batch(seed: int, m: int, k: int, size: int, infeasible_every: int = 0):
+    rng = np.random.default_rng(seed)
+    base = random_problem(seed, m, k)
+    A = rng.normal(size=(size, k, m))
+    interior = rng.uniform(-0.5, 0.5, size=(size, m)) * 0.2 + np.clip(0, base.lower, base.upper)
+    b = np.einsum("bkm,bm->bk", A, interior) + rng.uniform(0.01, 1.0, size=(size, k))
+    u_nom = interior + rng.normal(scale=2.0, size=(size, m))
+    if infeasible_every and k >= 2:
+        A[::infeasible_every, 1] = -A[::infeasible_every, 0]
+        b[::infeasible_every, 1] = -b[::infeasible_every, 0] - 0.5
+    config = FilterConfig(n_inputs=m, weight=base.H, lower=base.lower, upper=base.upper)
+    return config, u_nom, A, b
+
+
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 3), k=st.integers(1, 6))
+def test_batch_matches_single_solves(seed, m, k):
+    config, u_nom, A, b = _batch(seed, m, k, size=40, infeasible_every=7)
+    fallback = np.full(m, 0.123)
+    result = BatchCBFQPFilter(config).solve(u_nom, A, b, fallback)
+    single = CBFQPFilter(config)
+    for i in range(len(u_nom)):
+        expected = single.solve(u_nom[i], A[i], b[i])
+        assert result.ok[i] == expected.ok, (i, expected.message)
+        if expected.ok:
+            np.testing.assert_allclose(result.actions[i], expected.action, atol=1e-8)
+            assert result.status[i] == FilterStatus.OPTIMAL
+        else:
+            np.testing.assert_array_equal(result.actions[i], fallback)
+            assert result.status[i] == FilterStatus.INFEASIBLE
+    assert np.isfinite(result.actions).all()
+
+
+def test_non_finite_states_get_the_fallback_and_a_fault():
+    config, u_nom, A, b = _batch(1, 2, 3, size=10)
+    u_nom[2, 0] = np.nan
+    A[5, 1, 1] = np.inf
+    result = BatchCBFQPFilter(config).solve(u_nom, A, b, fallback=np.zeros((10, 2)))
+    assert not result.ok[2] and not result.ok[5]
+    assert result.status[2] == FilterStatus.FAULT and result.status[5] == FilterStatus.FAULT
+    np.testing.assert_array_equal(result.actions[[2, 5]], 0.0)
+    assert result.ok[[0, 1, 3, 4, 6, 7, 8, 9]].all()
+
+
+def test_large_problems_fall_back_to_a_loop_with_the_same_answers():
+    config, u_nom, A, b = _batch(2, 4, 12, size=6)
+    enumerated = BatchCBFQPFilter(config).solve(u_nom, A, b, np.zeros(4))
+    looped = BatchCBFQPFilter(config, max_active_sets=1).solve(u_nom, A, b, np.zeros(4))
+    assert looped.method == "loop"
+    np.testing.assert_allclose(enumerated.actions, looped.actions, atol=1e-8)
+
+
+def test_soft_mode_is_refused_with_a_reason():
+    with pytest.raises(ValueError, match="hard"):
+        BatchCBFQPFilter(FilterConfig(n_inputs=2, mode="soft"))

@@ -1,0 +1,149 @@
+"""The CBF-QP filter: exactness against a reference solver, invariants, infeasibility, faults."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _qp_problems import problem_shapes, random_problem, reference_solve
+from hypothesis import given
+from hypothesis import strategies as st
+
+from verifiers.qp import CBFQPFilter, FilterConfig, FilterStatus
+
+BACKENDS = ["auto", "closed_form", "daqp", "quadprog", "osqp", "cvxpy"]
+
+
+def make_filter(p, backend="auto", mode="hard", **kwargs) -> CBFQPFilter:
+    config = FilterConfig(
+        n_inputs=p.H.shape[0],
+        weight=p.H,
+        lower=p.lower,
+        upper=p.upper,
+        backend=backend,
+        mode=mode,
+        **kwargs,
+    )
+    return CBFQPFilter(config)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@given(shape=problem_shapes)
+def test_feasible_problems_are_solved_exactly(backend, shape):
+    seed, m, k = shape
+    p = random_problem(seed, m, k)
+    result = make_filter(p, backend).solve(p.u_nom, p.A, p.b)
+    assert result.status is FilterStatus.OPTIMAL, result.message
+    u = result.action
+    assert np.isfinite(u).all()
+    if k:
+        assert (p.A @ u <= p.b + 1e-7).all()
+    assert (u >= p.lower - 1e-7).all() and (u <= p.upper + 1e-7).all()
+    reference = reference_solve(p)
+    assert reference is not None
+    np.testing.assert_allclose(u, reference, atol=1e-6, rtol=0)
+    np.testing.assert_allclose(result.margins, p.b - p.A @ u, atol=1e-12)
+    assert (result.slack == 0).all()
+
+
+@given(shape=problem_shapes)
+def test_safe_nominal_input_comes_back_unchanged(shape):
+    seed, m, k = shape
+    p = random_problem(seed, m, k)
+    inside = np.clip(p.u_nom, p.lower, p.upper)
+    p.b = np.maximum(p.b, p.A @ inside + 0.01)
+    result = make_filter(p).solve(inside, p.A, p.b)
+    assert result.status is FilterStatus.OPTIMAL
+    assert result.backend == "unchanged"
+    assert np.array_equal(result.action, inside)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 4), k=st.integers(1, 8))
+def test_infeasible_problems_are_always_flagged(backend, seed, m, k):
+    p = random_problem(seed, m, k, feasible=False)
+    result = make_filter(p, backend).solve(p.u_nom, p.A, p.b)
+    assert result.status is FilterStatus.INFEASIBLE
+    assert result.action is None and not result.ok
+    assert result.message
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_row_against_the_box_is_infeasible(backend):
+    config = FilterConfig(n_inputs=2, lower=-1.0, upper=1.0, backend=backend)
+    result = CBFQPFilter(config).solve(np.zeros(2), np.array([[1.0, 0.0]]), np.array([-2.0]))
+    assert result.status is FilterStatus.INFEASIBLE and result.action is None
+
+
+@pytest.mark.parametrize("backend", ["auto", "daqp", "quadprog", "osqp", "cvxpy"])
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 4), k=st.integers(1, 8))
+def test_soft_mode_matches_reference_and_reports_slack(backend, seed, m, k):
+    p = random_problem(seed, m, k, feasible=False)
+    penalties = (10.0, 1.0)
+    f = make_filter(
+        p, backend, mode="soft", slack_linear=penalties[0], slack_quadratic=penalties[1]
+    )
+    result = f.solve(p.u_nom, p.A, p.b)
+    assert result.status is FilterStatus.RELAXED
+    assert (result.slack >= 0).all() and result.slack.max() > 1e-6
+    np.testing.assert_allclose(result.slack, np.maximum(p.A @ result.action - p.b, 0), atol=1e-9)
+    reference = reference_solve(p, soft=penalties)
+    np.testing.assert_allclose(result.action, reference, atol=1e-5)
+
+
+@given(shape=problem_shapes)
+def test_soft_mode_on_feasible_problems_needs_no_slack(shape):
+    seed, m, k = shape
+    p = random_problem(seed, m, k)
+    hard = make_filter(p).solve(p.u_nom, p.A, p.b)
+    soft = make_filter(p, mode="soft", slack_linear=1e6).solve(p.u_nom, p.A, p.b)
+    assert soft.status is FilterStatus.OPTIMAL
+    np.testing.assert_allclose(soft.action, hard.action, atol=1e-7)
+
+
+@pytest.mark.parametrize("where", ["u_nom", "A", "b"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_input_is_a_fault_never_an_action(where, bad):
+    p = random_problem(3, 2, 3)
+    u_nom, A, b = p.u_nom.copy(), p.A.copy(), p.b.copy()
+    {"u_nom": u_nom, "A": A, "b": b}[where].flat[0] = bad
+    result = make_filter(p).solve(u_nom, A, b)
+    if where == "b" and bad == np.inf:  # a row that never binds is legitimate
+        assert result.status is FilterStatus.OPTIMAL
+        assert np.isfinite(result.action).all()
+    else:
+        assert result.status in (FilterStatus.FAULT, FilterStatus.INFEASIBLE)
+        assert result.action is None and result.message
+
+
+def test_wrong_shapes_raise_clear_errors():
+    f = CBFQPFilter(FilterConfig(n_inputs=2))
+    with pytest.raises(ValueError, match=r"u_nom must have shape \(2,\)"):
+        f.solve(np.zeros(3), np.zeros((1, 2)), np.zeros(1))
+    with pytest.raises(ValueError, match=r"A must have shape \(k, 2\)"):
+        f.solve(np.zeros(2), np.zeros((1, 3)), np.zeros(1))
+    with pytest.raises(ValueError, match=r"b must have shape \(1,\)"):
+        f.solve(np.zeros(2), np.zeros((1, 2)), np.zeros(2))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        (dict(weight=[[1.0, 2.0], [2.0, 1.0]]), "positive definite"),
+        (dict(weight=[[1.0, 0.5], [0.0, 1.0]]), "symmetric"),
+        (dict(lower=[0.0, 1.0], upper=[1.0, 0.0]), "exceeds"),
+        (dict(backend="gurobi"), "unknown backend"),
+        (dict(mode="medium"), "mode must be"),
+        (dict(lower=[0.0, 0.0, 0.0]), "shape"),
+        (dict(slack_quadratic=0.0), "slack_quadratic"),
+    ],
+)
+def test_bad_configuration_is_rejected_when_built(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        FilterConfig(n_inputs=2, **kwargs)
+
+
+def test_no_rows_gives_the_box_projection_in_the_weighted_metric():
+    f = CBFQPFilter(FilterConfig(n_inputs=2, lower=-1.0, upper=1.0))
+    result = f.solve(np.array([3.0, 0.5]))
+    np.testing.assert_allclose(result.action, [1.0, 0.5], atol=1e-12)
+    assert result.action[0] <= 1.0
