@@ -1,0 +1,73 @@
+"""The README's quick start runs; the command line answers --help and runs the demo."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from shield.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_readme_quick_start_runs(capsys):
+    text = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "the README has no python quick start"
+    exec(compile(blocks[0], "README quick start", "exec"), {})
+    assert "FilterStatus" in capsys.readouterr().out
+
+
+def test_readme_commands_match_ci():
+    text = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    test_command = [
+        line for line in re.findall(r"```bash\n(.*?)\n```", text, flags=re.S) if "pytest" in line
+    ]
+    assert len(test_command) == 1
+    assert test_command[0] in ci.splitlines()
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"]])
+def test_every_command_has_help(argv, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 0
+    assert "usage: shield" in capsys.readouterr().out
+
+
+def test_demo_runs_and_reports_both_runs(tmp_path):
+    png = tmp_path / "demo.png"
+    out = subprocess.run(
+        [sys.executable, "-m", "shield", "demo", "--duration", "12", "--plot", str(png)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "COLUMNS": "120"},
+    ).stdout
+    assert "no filter" in out and "CBF-QP filter" in out
+    assert "collision (gap z <= 0)" in out
+    assert png.stat().st_size > 10_000
+
+
+def test_bad_demo_arguments_are_refused(capsys):
+    assert main(["demo", "--dt", "-1"]) == 2
+    assert "must be positive" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("script", ["acc.py", "unicycle.py"])
+def test_examples_save_their_plot(script, tmp_path):
+    png = tmp_path / "out.png"
+    subprocess.run(
+        [sys.executable, str(ROOT / "examples" / script), "--out", str(png), "--duration", "6"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tmp_path,
+    )
+    assert png.stat().st_size > 10_000
