@@ -66,3 +66,18 @@ def test_large_problems_fall_back_to_a_loop_with_the_same_answers():
 def test_soft_mode_is_refused_with_a_reason():
     with pytest.raises(ValueError, match="hard"):
         BatchCBFQPFilter(FilterConfig(n_inputs=2, mode="soft"))
+
+
+def test_torch_tensors_give_the_same_answers_as_numpy():
+    torch = pytest.importorskip("torch")
+    config, u_nom, A, b = _batch(4, 2, 4, size=300, infeasible_every=9)
+    batch = BatchCBFQPFilter(config)
+    expected = batch.solve(u_nom, A, b, np.zeros(2))
+    result = batch.solve(
+        torch.tensor(u_nom), torch.tensor(A), torch.tensor(b), torch.zeros(2, dtype=torch.float64)
+    )
+    assert isinstance(result.actions, torch.Tensor) and result.actions.dtype == torch.float64
+    np.testing.assert_allclose(result.actions.numpy(), expected.actions, atol=1e-10)
+    np.testing.assert_array_equal(result.ok.numpy(), expected.ok)
+    np.testing.assert_array_equal(result.status, expected.status)
+    assert not expected.ok.all()  # the infeasible states took the fallback

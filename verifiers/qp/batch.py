@@ -1,4 +1,7 @@
-"""Batched CBF-QP filtering: many states at once, vectorised over the batch with numpy.
+"""Batched CBF-QP filtering: many states at once, vectorised over the batch.
+
+The same code runs on numpy arrays and on torch tensors (CPU or GPU, through the array API:
+``array_api_compat``); results come back in the library the inputs came in.
 
 For small problems (few inputs, few rows) the exact solution is found by enumerating active sets:
 in the metric of ``H`` (``H = L L^T``, ``w = L^T (u - u_nom)``) the QP is the projection of the
@@ -19,8 +22,10 @@ import time
 from dataclasses import dataclass
 from itertools import combinations
 from math import comb
+from typing import Any
 
 import numpy as np
+from array_api_compat import array_namespace, device, is_numpy_namespace, to_device
 
 from .config import FilterConfig
 from .filter import CBFQPFilter
@@ -29,23 +34,23 @@ from .result import FilterStatus
 
 @dataclass(frozen=True)
 class BatchFilterResult:
-    """Results for a batch of ``B`` states.
+    """Results for a batch of ``B`` states (arrays of the inputs' library: numpy or torch).
 
     Attributes:
         actions: ``(B, m)``; the filtered input where ``ok`` and the caller's ``fallback`` input
             (the safety controller's) elsewhere. Never NaN, never the nominal input of a failed
             state.
         ok: ``(B,)`` bool, whether the QP was solved for that state.
-        status: ``(B,)`` string array of :class:`FilterStatus` values (compare with ``==``).
+        status: ``(B,)`` numpy string array of :class:`FilterStatus` values (compare with ``==``).
         margins: ``(B, k)``, ``b - A u`` for the returned actions.
         solve_time_s: wall time of the whole batch, seconds.
         method: ``"enumeration"`` or ``"loop"``.
     """
 
-    actions: np.ndarray
-    ok: np.ndarray
+    actions: Any
+    ok: Any
     status: np.ndarray
-    margins: np.ndarray
+    margins: Any
     solve_time_s: float
     method: str
 
@@ -75,23 +80,19 @@ class BatchCBFQPFilter:
     def _subsets_of(self, K: int, size: int) -> np.ndarray:
         key = (K, size)
         if key not in self._subsets:
-            self._subsets[key] = np.array(list(combinations(range(K), size)), dtype=np.intp)
+            self._subsets[key] = np.array(list(combinations(range(K), size)), dtype=np.int64)
         return self._subsets[key]
 
-    def solve(
-        self,
-        u_nom: np.ndarray,
-        A: np.ndarray,
-        b: np.ndarray,
-        fallback: np.ndarray,
-    ) -> BatchFilterResult:
+    def solve(self, u_nom: Any, A: Any, b: Any, fallback: Any) -> BatchFilterResult:
         """Filter ``u_nom`` ``(B, m)`` through rows ``A`` ``(B, k, m)``, ``b`` ``(B, k)``.
 
         ``fallback`` ``(B, m)`` or ``(m,)`` is what a state gets when its QP is infeasible or its
-        numbers are not finite: the safety controller's action.
+        numbers are not finite: the safety controller's action. numpy arrays or torch tensors.
         """
         start = time.perf_counter()
-        u_nom, A, b = (np.asarray(v, dtype=float) for v in (u_nom, A, b))
+        xp = array_namespace(u_nom, A, b)
+        where = device(u_nom)
+        u_nom, A, b = (xp.asarray(v, dtype=xp.float64, device=where) for v in (u_nom, A, b))
         B, m = u_nom.shape[0], self.m
         if u_nom.shape != (B, m) or A.ndim != 3 or A.shape[0] != B or A.shape[2] != m:
             raise ValueError(
@@ -99,58 +100,62 @@ class BatchCBFQPFilter:
             )
         if b.shape != A.shape[:2]:
             raise ValueError(f"b must have shape {A.shape[:2]}, got {b.shape}")
-        fallback = np.broadcast_to(np.asarray(fallback, dtype=float), (B, m))
+        fallback = xp.broadcast_to(xp.asarray(fallback, dtype=xp.float64, device=where), (B, m))
         finite = (
-            np.isfinite(u_nom).all(axis=1)
-            & np.isfinite(A).all(axis=(1, 2))
-            & ~np.isnan(b).any(axis=1)
+            xp.all(xp.isfinite(u_nom), axis=1)
+            & xp.all(xp.isfinite(xp.reshape(A, (B, -1))), axis=1)
+            & ~xp.any(xp.isnan(b), axis=1)
         )
         A_given, b_given = A, b
-        if not finite.all():  # states with bad numbers are solved as zeros, then given the fallback
-            u_nom = np.where(finite[:, None], u_nom, 0.0)
-            A = np.where(finite[:, None, None], A, 0.0)
-            b = np.where(finite[:, None], b, 0.0)
-        G = np.concatenate([A, np.broadcast_to(self._box_G, (B, *self._box_G.shape))], axis=1)
-        h = np.concatenate([b, np.broadcast_to(self._box_h, (B, self._box_h.size))], axis=1)
+        if not bool(xp.all(finite)):  # bad states are solved as zeros, then given the fallback
+            u_nom = xp.where(finite[:, None], u_nom, 0.0)
+            A = xp.where(finite[:, None, None], A, 0.0)
+            b = xp.where(finite[:, None], b, 0.0)
+        box_G = xp.asarray(self._box_G, dtype=xp.float64, device=where)
+        box_h = xp.asarray(self._box_h, dtype=xp.float64, device=where)
+        G = xp.concat([A, xp.broadcast_to(box_G, (B, *box_G.shape))], axis=1)
+        h = xp.concat([b, xp.broadcast_to(box_h, (B, box_h.shape[0]))], axis=1)
         if self._candidate_count(G.shape[1]) <= self.max_active_sets:
-            u, solved = self._enumerate(u_nom, G, h, finite)
+            u, solved = self._enumerate(xp, u_nom, G, h, finite)
             method = "enumeration"
         else:
-            u, solved = self._loop(u_nom, A, b, finite)
+            u, solved = self._loop(xp, u_nom, A, b, finite)
             method = "loop"
-        u = np.clip(u, self.config.lower_bounds, self.config.upper_bounds)
-        margins = b - np.einsum("bkm,bm->bk", A, u)
-        tolerance = self.config.feasibility_tolerance * np.maximum(1.0, np.abs(b))
-        ok = solved & finite & (margins >= -tolerance).all(axis=1)
-        status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
-        status[~finite] = FilterStatus.FAULT.value
-        actions = np.where(ok[:, None], u, fallback)
+        lower = xp.asarray(self.config.lower_bounds, dtype=xp.float64, device=where)
+        upper = xp.asarray(self.config.upper_bounds, dtype=xp.float64, device=where)
+        u = xp.clip(u, lower, upper)
+        margins = b - (A @ u[:, :, None])[..., 0]
+        abs_b = xp.abs(b)
+        tolerance = self.config.feasibility_tolerance * xp.where(abs_b > 1.0, abs_b, 1.0)
+        ok = solved & finite & xp.all(margins >= -tolerance, axis=1)
+        ok_host = np.asarray(to_device(ok, "cpu")) if not is_numpy_namespace(xp) else ok
+        status = np.where(ok_host, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
+        finite_host = np.asarray(to_device(finite, "cpu")) if not is_numpy_namespace(xp) else finite
+        status[~finite_host] = FilterStatus.FAULT.value
+        actions = xp.where(ok[:, None], u, fallback)
         with np.errstate(invalid="ignore"):
-            margins = b_given - np.einsum("bkm,bm->bk", A_given, actions)
+            margins = b_given - (A_given @ actions[:, :, None])[..., 0]
         return BatchFilterResult(actions, ok, status, margins, time.perf_counter() - start, method)
 
-    def _stage_rows(self, stage: int, K: int, p: np.ndarray) -> np.ndarray | None:
+    def _stage_rows(self, xp, stage: int, K: int, p):
         """Candidate active sets of one stage, ``(S, size, T)`` or ``(S, size, 1)``.
 
-        None past the last stage.
-
-        Stage 0 is each state's most violated row ``p`` alone, stage 1 the pairs ``(p, j)``, stage
-        ``n >= 2`` every set of ``n`` rows (``n <= m``).
+        None past the last stage. Stage 0 is each state's most violated row ``p`` alone, stage 1
+        the pairs ``(p, j)``, stage ``n >= 2`` every set of ``n`` rows (``n <= m``).
         """
         if stage == 0:
             return p[None, None, :]
         if stage == 1:
             if self.m < 2 or K < 2:
                 return None
-            others = np.broadcast_to(np.arange(K)[:, None], (K, p.size))
-            return np.stack([np.broadcast_to(p, (K, p.size)), others], axis=1)
+            T = p.shape[0]
+            others = xp.broadcast_to(xp.arange(K, device=device(p))[:, None], (K, T))
+            return xp.stack([xp.broadcast_to(p[None, :], (K, T)), others], axis=1)
         if stage > min(self.m, K):
             return None
-        return self._subsets_of(K, stage)[:, :, None]
+        return xp.asarray(self._subsets_of(K, stage), device=device(p))[:, :, None]
 
-    def _enumerate(
-        self, u_nom: np.ndarray, G: np.ndarray, h: np.ndarray, finite: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _enumerate(self, xp, u_nom, G, h, finite):
         """Active-set enumeration, arrays laid out with the batch axis last (contiguous).
 
         Each state's most violated row ``p`` (largest distance from the unconstrained optimum to
@@ -159,64 +164,64 @@ class BatchCBFQPFilter:
         Pairs containing ``p`` come next, then every set of each size for the states left over.
         """
         B, K, m = G.shape
-        r = (h - (G @ u_nom[:, :, None])[..., 0]).T  # (K, B)
-        tol = self.config.feasibility_tolerance * np.maximum(1.0, np.abs(h.T))
-        tol[~np.isfinite(tol)] = 0.0
+        r = xp.permute_dims(h - (G @ u_nom[:, :, None])[..., 0], (1, 0))  # (K, B)
+        abs_h = xp.abs(h)
+        tol = self.config.feasibility_tolerance * xp.where(abs_h > 1.0, abs_h, 1.0)
+        tol = xp.permute_dims(xp.where(xp.isfinite(tol), tol, 0.0), (1, 0))
         bound = r + tol
-        w = np.zeros((m, B))
-        solved = (bound >= 0).all(axis=0)
-        todo = np.flatnonzero(~solved & finite)
-        if todo.size == 0:
+        w = xp.zeros((m, B), dtype=xp.float64, device=device(G))
+        solved = xp.all(bound >= 0, axis=0)
+        todo = xp.nonzero(~solved & finite)[0]
+        if todo.shape[0] == 0:
             return u_nom, solved
-        Gt = G[todo].transpose(1, 2, 0)  # (K, m, T)
-        L = self._L_inv_T
-        M = np.stack([sum(Gt[:, j] * L[j, i] for j in range(m)) for i in range(m)], axis=1)
+        Gt = xp.permute_dims(G[todo, ...], (1, 2, 0))  # (K, m, T)
+        L = self._L_inv_T.tolist()
+        M = xp.stack([sum(Gt[:, j] * L[j][i] for j in range(m)) for i in range(m)], axis=1)
         Q = sum(M[:, None, i] * M[None, :, i] for i in range(m))  # row Gram matrix, (K, K, T)
         rt, bt = r[:, todo], bound[:, todo]
-        diag = np.sqrt(np.maximum(Q[np.arange(K), np.arange(K)], 1e-300))
-        p = np.argmax(-rt / diag, axis=0)
+        diagonal = Q[xp.arange(K), xp.arange(K)]
+        p = xp.argmax(-rt / xp.sqrt(xp.where(diagonal > 1e-300, diagonal, 1e-300)), axis=0)
         stage = 0
-        while (rows_of := self._stage_rows(stage, K, p)) is not None:
+        while (rows_of := self._stage_rows(xp, stage, K, p)) is not None:
             stage += 1
-            lam, regular, values = _candidates(Q, rt, rows_of)
-            valid = regular & (lam >= -1e-12).all(axis=1) & (values <= bt[None]).all(axis=1)
-            found = valid.any(axis=0)
-            hit = np.flatnonzero(found)
-            pick = np.argmax(valid[:, hit], axis=0)
-            chosen = np.broadcast_to(rows_of, (*rows_of.shape[:2], todo.size))[pick, :, hit]
+            lam, regular, values = _candidates(xp, Q, rt, rows_of)
+            valid = (
+                regular & xp.all(lam >= -1e-12, axis=1) & xp.all(values <= bt[None, ...], axis=1)
+            )
+            found = xp.any(valid, axis=0)
+            hit = xp.nonzero(found)[0]
+            pick = xp.argmax(xp.astype(valid[:, hit], xp.int8), axis=0)
+            size = rows_of.shape[1]
+            chosen = xp.broadcast_to(rows_of, (rows_of.shape[0], size, todo.shape[0]))
+            chosen = chosen[pick, :, hit]  # (F, size): the chosen active rows
             lam_hit = lam[pick, :, hit]  # (F, size)
             w[:, todo[hit]] = -sum(
-                lam_hit[:, s] * M[chosen[:, s], :, hit].T for s in range(chosen.shape[1])
+                lam_hit[:, s] * xp.permute_dims(M[chosen[:, s], :, hit], (1, 0))
+                for s in range(size)
             )
             solved[todo[hit]] = True
             keep = ~found
-            if not keep.any():
+            if not bool(xp.any(keep)):
                 break
-            todo, M, Q, rt, bt, p = (
-                todo[keep],
-                M[..., keep],
-                Q[..., keep],
-                rt[:, keep],
-                bt[:, keep],
-                p[keep],
-            )
-        return u_nom + (self._L_inv_T @ w).T, solved
+            todo, M, Q, p = todo[keep], M[..., keep], Q[..., keep], p[keep]
+            rt, bt = rt[:, keep], bt[:, keep]
+        L_inv_T = xp.asarray(self._L_inv_T, dtype=xp.float64, device=device(G))
+        return u_nom + xp.permute_dims(L_inv_T @ w, (1, 0)), solved
 
-    def _loop(
-        self, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray, finite: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        u = np.zeros_like(u_nom)
-        solved = np.zeros(u_nom.shape[0], dtype=bool)
-        for i in np.flatnonzero(finite):
-            result = self._single.solve(u_nom[i], A[i], b[i])
+    def _loop(self, xp, u_nom, A, b, finite):
+        """One exact single-state solve per state (numpy); results converted back."""
+        host = [np.asarray(to_device(v, "cpu")) for v in (u_nom, A, b, finite)]
+        u = np.zeros_like(host[0])
+        solved = np.zeros(host[0].shape[0], dtype=bool)
+        for i in np.flatnonzero(host[3]):
+            result = self._single.solve(host[0][i], host[1][i], host[2][i])
             if result.ok:
                 u[i], solved[i] = result.action, True
-        return u, solved
+        where = device(u_nom)
+        return xp.asarray(u, device=where), xp.asarray(solved, device=where)
 
 
-def _candidates(
-    Q: np.ndarray, r: np.ndarray, rows_of: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _candidates(xp, Q, r, rows_of):
     """KKT multipliers and row values of candidate active sets.
 
     ``Q`` ``(K, K, T)`` is the Gram matrix of the rows (in the metric of H), ``r`` ``(K, T)`` the
@@ -227,42 +232,45 @@ def _candidates(
     """
     _, size, width = rows_of.shape
     T = Q.shape[2]
-    cols = np.arange(T) if width > 1 else slice(None)
-    rows = [rows_of[:, a] if width > 1 else rows_of[:, a, 0] for a in range(size)]
+    per_state = width > 1
+    cols = xp.arange(T, device=device(Q))
+    rows = [rows_of[:, a] if per_state else rows_of[:, a, 0] for a in range(size)]
 
-    def entry(a: int, b: int) -> np.ndarray:  # (S, T)
-        return Q[rows[a], rows[b], cols] if width > 1 else Q[rows[a], rows[b]]
+    def entry(a: int, b: int):  # (S, T)
+        return Q[rows[a], rows[b], cols] if per_state else Q[rows[a], rows[b]]
 
-    def row_block(a: int) -> np.ndarray:  # (S, K, T)
-        return Q[rows[a], :, cols].transpose(0, 2, 1) if width > 1 else Q[rows[a]]
+    def row_block(a: int):  # (S, K, T)
+        return xp.permute_dims(Q[rows[a], :, cols], (0, 2, 1)) if per_state else Q[rows[a]]
 
-    def rhs(a: int) -> np.ndarray:  # (S, T)
-        return r[rows[a], cols] if width > 1 else r[rows[a]]
+    def rhs(a: int):  # (S, T)
+        return r[rows[a], cols] if per_state else r[rows[a]]
 
-    rS = np.stack([rhs(a) for a in range(size)], axis=1)  # (S, size, T)
-    finite = np.isfinite(rS).all(axis=1)
-    rS = np.where(finite[:, None], rS, 0.0)
+    rS = xp.stack([rhs(a) for a in range(size)], axis=1)  # (S, size, T)
+    finite = xp.all(xp.isfinite(rS), axis=1)
+    rS = xp.where(finite[:, None, :], rS, 0.0)
     if size == 1:
         q = entry(0, 0)
         regular = (q > 1e-12) & finite
-        lam = (-rS[:, 0] / np.where(regular, q, 1.0))[:, None]
+        lam = (-rS[:, 0] / xp.where(regular, q, 1.0))[:, None]
     elif size == 2:
         a, c, d = entry(0, 0), entry(0, 1), entry(1, 1)
         det = a * d - c * c
         regular = (det > 1e-10 * a * d) & finite
-        inv_det = 1.0 / np.where(regular, det, 1.0)
+        inv_det = 1.0 / xp.where(regular, det, 1.0)
         ri, rj = rS[:, 0], rS[:, 1]
-        lam = np.stack([(c * rj - d * ri) * inv_det, (c * ri - a * rj) * inv_det], axis=1)
+        lam = xp.stack([(c * rj - d * ri) * inv_det, (c * ri - a * rj) * inv_det], axis=1)
     else:
-        gram = np.stack([np.stack([entry(a, b) for b in range(size)], -1) for a in range(size)], -2)
-        gram = np.moveaxis(gram, 1, 1)  # (S, T, size, size)
-        sign, logdet = np.linalg.slogdet(gram)
-        log_diag = np.log(np.einsum("stii->sti", gram).clip(1e-300)).sum(axis=2)
-        regular = (sign > 0) & (logdet - log_diag > np.log(1e-10)) & finite
-        gram = np.where(regular[..., None, None], gram, np.eye(size))
-        lam = -np.linalg.solve(gram, np.moveaxis(rS, 1, -1)[..., None])[..., 0]  # (S, T, size)
-        lam = np.moveaxis(lam, -1, 1)
+        gram = xp.stack(
+            [xp.stack([entry(a, b) for b in range(size)], axis=-1) for a in range(size)], axis=-2
+        )  # (S, T, size, size)
+        sign, logdet = xp.linalg.slogdet(gram)
+        log_diag = xp.sum(xp.log(xp.clip(xp.linalg.diagonal(gram), 1e-300, None)), axis=2)
+        regular = (sign > 0) & (logdet - log_diag > float(np.log(1e-10))) & finite
+        eye = xp.eye(size, dtype=xp.float64, device=device(Q))
+        gram = xp.where(regular[..., None, None], gram, eye)
+        rhs_t = xp.permute_dims(rS, (0, 2, 1))[..., None]  # (S, T, size, 1)
+        lam = xp.permute_dims(-xp.linalg.solve(gram, rhs_t)[..., 0], (0, 2, 1))
     values = -lam[:, 0, None, :] * row_block(0)
     for a in range(1, size):
-        values -= lam[:, a, None, :] * row_block(a)
+        values = values - lam[:, a, None, :] * row_block(a)
     return lam, regular, values
