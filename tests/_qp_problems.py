@@ -53,7 +53,13 @@ problem_shapes = st.tuples(st.integers(0, 2**32 - 1), st.integers(1, 4), st.inte
 
 
 def reference_solve(p: Problem, soft: tuple[float, float] | None = None) -> np.ndarray | None:
-    """The minimiser from Clarabel at tight tolerances, or None when it reports infeasible."""
+    """The minimiser from Clarabel at tight tolerances, or None when it reports infeasible.
+
+    An interior-point answer is accurate in the objective but can be off by ~1e-6 in u along a
+    nearly flat direction, so in hard mode it is polished as OSQP does: the rows and bounds that
+    Clarabel reports active (positive dual) are solved as equalities of the KKT system, and the
+    polished point is kept when it is primal feasible with non-negative multipliers.
+    """
     m, k = p.H.shape[0], p.A.shape[0]
     u = cp.Variable(m)
     cost = cp.quad_form(u - p.u_nom, cp.psd_wrap(p.H))
@@ -75,4 +81,28 @@ def reference_solve(p: Problem, soft: tuple[float, float] | None = None) -> np.n
     if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return None
     assert problem.status == cp.OPTIMAL, problem.status
-    return np.asarray(u.value)
+    u_ipm = np.asarray(u.value)
+    if soft is not None:
+        return u_ipm
+    return _polished(p, u_ipm)
+
+
+def _polished(p: Problem, u_ipm: np.ndarray) -> np.ndarray:
+    m = p.H.shape[0]
+    eye = np.eye(m)
+    G = np.vstack([p.A, eye[np.isfinite(p.upper)], -eye[np.isfinite(p.lower)]])
+    h = np.concatenate([p.b, p.upper[np.isfinite(p.upper)], -p.lower[np.isfinite(p.lower)]])
+    active = np.flatnonzero(h - G @ u_ipm < 1e-6)
+    if active.size > m:
+        return u_ipm
+    C = G[active]
+    kkt = np.block([[2 * p.H, C.T], [C, np.zeros((active.size, active.size))]])
+    rhs = np.concatenate([2 * p.H @ p.u_nom, h[active]])
+    try:
+        solution = np.linalg.solve(kkt, rhs)
+    except np.linalg.LinAlgError:
+        return u_ipm
+    u_kkt, multipliers = solution[:m], solution[m:]
+    if (multipliers >= -1e-9).all() and (G @ u_kkt <= h + 1e-9).all():
+        return u_kkt
+    return u_ipm

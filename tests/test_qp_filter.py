@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from verifiers.qp import CBFQPFilter, FilterConfig, FilterStatus
 
-BACKENDS = ["auto", "closed_form", "daqp", "quadprog", "osqp", "cvxpy"]
+BACKENDS = ["auto", "smallqp", "closed_form", "daqp", "quadprog", "osqp", "cvxpy"]
 
 
 def make_filter(p, backend="auto", mode="hard", **kwargs) -> CBFQPFilter:
@@ -85,7 +85,9 @@ def test_soft_mode_matches_reference_and_reports_slack(backend, seed, m, k):
     result = f.solve(p.u_nom, p.A, p.b)
     assert result.status is FilterStatus.RELAXED
     assert (result.slack >= 0).all() and result.slack.max() > 1e-6
-    np.testing.assert_allclose(result.slack, np.maximum(p.A @ result.action - p.b, 0), atol=1e-9)
+    # slack is the violation beyond the filter's feasibility tolerance (1e-8 relative)
+    violation = np.maximum(p.A @ result.action - p.b, 0)
+    np.testing.assert_allclose(result.slack, violation, atol=1e-8 * max(1.0, np.abs(p.b).max()))
     reference = reference_solve(p, soft=penalties)
     np.testing.assert_allclose(result.action, reference, atol=1e-5)
 
@@ -147,3 +149,20 @@ def test_no_rows_gives_the_box_projection_in_the_weighted_metric():
     result = f.solve(np.array([3.0, 0.5]))
     np.testing.assert_allclose(result.action, [1.0, 0.5], atol=1e-12)
     assert result.action[0] <= 1.0
+
+
+def test_compiled_kernel_is_built_where_ci_runs():
+    import os
+
+    from verifiers.qp.kernel import kernel_available
+
+    if os.environ.get("CI") and not kernel_available():
+        pytest.fail("the compiled small-QP kernel was not built: the C extension failed to compile")
+    if not kernel_available():
+        pytest.skip("the compiled small-QP kernel is not built here (no C compiler at install)")
+
+
+def test_default_backend_reports_which_solver_answered():
+    p = random_problem(5, 2, 4)
+    result = make_filter(p).solve(p.u_nom + 5.0, p.A, p.b)
+    assert result.backend in ("smallqp", "daqp", "closed_form")

@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 
 FilterMode = Literal["hard", "soft"]
-BACKEND_NAMES = ("auto", "closed_form", "daqp", "quadprog", "osqp", "cvxpy")
+BACKEND_NAMES = ("auto", "smallqp", "closed_form", "daqp", "quadprog", "osqp", "cvxpy")
 
 
 def _as_vector(name: str, value: object, size: int, default: float) -> np.ndarray:
@@ -42,8 +42,8 @@ class FilterConfig:
             infeasible).
         slack_linear, slack_quadratic: soft-mode penalties per unit of slack and per unit squared.
         backend: ``"auto"`` picks the fastest exact backend for each call (see
-            :mod:`verifiers.qp.filter`); or one of ``closed_form``, ``daqp``, ``quadprog``,
-            ``osqp``, ``cvxpy``.
+            :mod:`verifiers.qp.filter`); or one of ``smallqp``, ``closed_form``, ``daqp``,
+            ``quadprog``, ``osqp``, ``cvxpy``.
         cvxpy_solver: conic/QP solver used by the cvxpy backend (``CLARABEL`` or ``OSQP``).
         feasibility_tolerance: a returned action must satisfy every row to
             ``tol * max(1, |b_i|)``; otherwise the call is a FAULT.

@@ -7,8 +7,10 @@ added. The backend ``auto`` chooses, per call, the fastest answer that is exact:
 
 1. ``u_nom`` itself when it already satisfies every row and bound (then it is the minimiser and it
    is returned unchanged, bit for bit);
-2. the closed form when there is a single row and the projection stays inside the box;
-3. DAQP, a dual active-set solver, otherwise.
+2. in hard mode, the compiled small-QP kernel (:mod:`verifiers.qp.kernel`, a Goldfarb–Idnani
+   dual active set in C) where it was built and the problem fits it;
+3. otherwise the closed form when there is a single row and the projection stays inside the box,
+   and DAQP, a dual active-set solver, for the rest (and for soft mode).
 
 The filter never returns ``u_nom`` as a fallback: an infeasible problem (hard mode) or a solver
 fault gives a result without an action, and the caller's safety controller must act.
@@ -23,6 +25,7 @@ import numpy as np
 
 from .backends import QPBackend, make_backend
 from .config import FilterConfig
+from .kernel import KERNEL_INFEASIBLE, KERNEL_UNCHANGED, filter_hard_function
 from .result import FilterResult, FilterStatus
 
 _perf_counter = time.perf_counter
@@ -53,6 +56,9 @@ class CBFQPFilter:
         self._active_tol = config.active_tolerance
         self._no_rows = (np.zeros((0, self.m)), np.zeros(0))
         self._zero_slack: dict[int, np.ndarray] = {}
+        kernel = filter_hard_function()
+        self._kernel = kernel if (kernel and config.backend == "auto" and not self._soft) else None
+        self._R = np.ascontiguousarray(np.linalg.inv(np.linalg.cholesky(config.H)).T)
         self._backends: dict[tuple[str, int], QPBackend] = {}
         self._last_key: tuple[str, int] | None = None
         self._last_backend: QPBackend | None = None
@@ -114,6 +120,10 @@ class CBFQPFilter:
             or b.shape != A.shape[:1]
         ):
             self._check_shapes(u_nom, A, b)
+        if self._kernel is not None:
+            result = self._solve_with_kernel(start, u_nom, A, b)
+            if result is not None:
+                return result
         row_values = A @ u_nom
         # a NaN or inf in u_nom or A always makes some row value NaN or inf (inf * 0 is NaN)
         if not isfinite(float(row_values.sum()) if b.size else float(u_nom.sum())):
@@ -128,6 +138,42 @@ class CBFQPFilter:
                 return self._finish(start, u_nom, A, b, "unchanged", margins)
             name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
         return self._solve_with(start, name, u_nom, A, b)
+
+    def _solve_with_kernel(
+        self, start: float, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> FilterResult | None:
+        """The compiled fast path; None hands the call to the Python path (bad numbers, size)."""
+        k = b.shape[0]
+        u = np.empty(self.m)
+        margins = np.empty(k)
+        code = self._kernel(
+            self._R,
+            self._lb,
+            self._ub,
+            u_nom if u_nom.flags.c_contiguous else u_nom.copy(),
+            A if A.flags.c_contiguous else np.ascontiguousarray(A),
+            b if b.flags.c_contiguous else b.copy(),
+            u,
+            margins,
+            self._tol,
+        )
+        if code >= 0:
+            return FilterResult(
+                u_nom if code == KERNEL_UNCHANGED else u,
+                FilterStatus.OPTIMAL,
+                self._zeros(k),
+                margins,
+                None,
+                _perf_counter() - start,
+                "unchanged" if code == KERNEL_UNCHANGED else "smallqp",
+                "",
+                self._active_tol,
+            )
+        if code == KERNEL_INFEASIBLE:
+            return self._fault(
+                start, "smallqp: the rows and bounds are inconsistent", FilterStatus.INFEASIBLE
+            )
+        return None
 
     def _inside_box(self, u: np.ndarray) -> bool:
         return bool((u >= self._lb).all() and (u <= self._ub).all())

@@ -10,6 +10,7 @@ from .cvxpy_backend import CvxpyBackend
 from .daqp_backend import DaqpBackend
 from .osqp_backend import OsqpBackend
 from .quadprog_backend import QuadprogBackend
+from .smallqp_backend import SmallQPBackend
 
 __all__ = [
     "BackendOutcome",
@@ -19,6 +20,7 @@ __all__ = [
     "OsqpBackend",
     "QPBackend",
     "QuadprogBackend",
+    "SmallQPBackend",
     "make_backend",
 ]
 
@@ -34,6 +36,7 @@ def make_backend(
         "daqp": DaqpBackend,
         "osqp": OsqpBackend,
         "quadprog": QuadprogBackend,
+        "smallqp": SmallQPBackend,
     }
     if name not in classes:
         raise ValueError(f"unknown backend {name!r}; choose one of {sorted([*classes, 'cvxpy'])}")

@@ -36,6 +36,8 @@ class QuadprogBackend(QPBackend):
         keep = np.isfinite(d)
         constraints = np.vstack([-C[keep], self._box_C]).T
         rhs = np.concatenate([-d[keep], self._box_b])
+        if rhs.size == 0:  # quadprog cannot take an empty constraint matrix
+            return BackendOutcome(self.unconstrained_minimiser(q), "optimal")
         try:
             z = self._solve_qp(self.P, -q, np.ascontiguousarray(constraints), rhs, 0)[0]
         except ValueError as exc:

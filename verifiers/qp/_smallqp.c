@@ -1,0 +1,262 @@
+/*
+ * Small dense CBF-QP kernel: the exact minimiser of
+ *
+ *     min (u - u_nom)^T H (u - u_nom)   s.t.   A u <= b,   lb <= u <= ub
+ *
+ * for a handful of inputs, in one call from Python with no allocation.
+ *
+ * With H = L L^T and R = L^{-T}, the substitution u = u_nom + R w turns the problem into the
+ * Euclidean projection of the origin onto {w : M w <= r}, M = G R, r = h - G u_nom, where G, h
+ * stack the rows and the finite bounds. That projection is solved by the dual active-set method
+ * of Goldfarb and Idnani (Math. Programming 27, 1983) specialised to an identity Hessian: start
+ * from the unconstrained optimum w = 0, add the most violated row, take full or partial steps
+ * that keep the multipliers non-negative, drop a row whose multiplier reaches zero. Each step
+ * re-solves the small Gram system of the active normals by Cholesky (at most m rows active).
+ *
+ * Sign conventions: a row holds when its margin b_i - a_i u >= 0.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define MAX_INPUTS 16
+#define MAX_ROWS 256
+
+enum {
+    KERNEL_UNCHANGED = 0,   /* u_nom already satisfies every row and bound: returned as is */
+    KERNEL_OPTIMAL = 1,     /* solved: u_out is the minimiser */
+    KERNEL_INFEASIBLE = -1, /* no input satisfies every row and bound */
+    KERNEL_NONFINITE = -2,  /* NaN or inf in u_nom or A, or NaN in b */
+    KERNEL_NUMERICAL = -3,  /* iteration limit, singular active set, or a violated answer */
+    KERNEL_TOO_LARGE = -4   /* more inputs or rows than this kernel holds: use another solver */
+};
+
+static double dot(const double *x, const double *y, int n) {
+    double s = 0.0;
+    for (int i = 0; i < n; ++i) s += x[i] * y[i];
+    return s;
+}
+
+/* Solve (N N^T) y = rhs for the q active rows of M (indices act), by Cholesky. */
+static int gram_solve(const double *M, int m, const int *act, int q, const double *rhs, double *y) {
+    double C[MAX_INPUTS * MAX_INPUTS];
+    for (int a = 0; a < q; ++a) {
+        for (int c = 0; c <= a; ++c) {
+            double s = dot(M + act[a] * m, M + act[c] * m, m);
+            for (int e = 0; e < c; ++e) s -= C[a * q + e] * C[c * q + e];
+            if (a == c) {
+                if (s <= 1e-14 * dot(M + act[a] * m, M + act[a] * m, m)) return -1;
+                C[a * q + a] = sqrt(s);
+            } else {
+                C[a * q + c] = s / C[c * q + c];
+            }
+        }
+    }
+    for (int a = 0; a < q; ++a) { /* forward: C z = rhs */
+        double s = rhs[a];
+        for (int e = 0; e < a; ++e) s -= C[a * q + e] * y[e];
+        y[a] = s / C[a * q + a];
+    }
+    for (int a = q - 1; a >= 0; --a) { /* backward: C^T y = z */
+        double s = y[a];
+        for (int e = a + 1; e < q; ++e) s -= C[e * q + a] * y[e];
+        y[a] = s / C[a * q + a];
+    }
+    return 0;
+}
+
+/*
+ * Project the origin onto {w : M w <= r} (K rows of length m, row-major). tol[j] is the
+ * violation accepted on row j. Returns KERNEL_OPTIMAL, KERNEL_INFEASIBLE or KERNEL_NUMERICAL.
+ */
+static int project(int m, int K, const double *M, const double *r, const double *tol,
+                   const double *norm2, double *w) {
+    int act[MAX_INPUTS + 1];
+    double lam[MAX_INPUTS + 1], y[MAX_INPUTS], rr[MAX_INPUTS], z[MAX_INPUTS];
+    char is_active[MAX_ROWS];
+    int q = 0;
+    memset(is_active, 0, (size_t)K);
+    for (int i = 0; i < m; ++i) w[i] = 0.0;
+    for (int iteration = 0; iteration < 20 * K + 20; ++iteration) {
+        int p = -1;
+        double worst = 0.0;
+        for (int j = 0; j < K; ++j) {
+            if (is_active[j]) continue;
+            double s = r[j] - dot(M + j * m, w, m);
+            if (s >= -tol[j]) continue;
+            if (norm2[j] <= 0.0) return KERNEL_INFEASIBLE; /* 0 <= r_j < 0 */
+            double v = s / sqrt(norm2[j]);
+            if (v < worst) { worst = v; p = j; }
+        }
+        if (p < 0) return KERNEL_OPTIMAL;
+        const double *mp = M + p * m;
+        double lam_p = 0.0;
+        for (int inner = 0;; ++inner) {
+            if (inner > 4 * MAX_INPUTS + 4) return KERNEL_NUMERICAL;
+            /* rr = (N N^T)^{-1} N m_p, z = -(m_p - N^T rr): the step direction in w */
+            for (int a = 0; a < q; ++a) y[a] = dot(M + act[a] * m, mp, m);
+            if (q > 0 && gram_solve(M, m, act, q, y, rr) != 0) return KERNEL_NUMERICAL;
+            for (int i = 0; i < m; ++i) {
+                double s = -mp[i];
+                for (int a = 0; a < q; ++a) s += rr[a] * M[act[a] * m + i];
+                z[i] = s;
+            }
+            /* |z|^2 > 0 unless m_p depends on the active rows; with m rows active the null space
+             * is {0} and any z left is rounding, which must not become a (huge) primal step */
+            double zz = q >= m ? 0.0 : -dot(z, mp, m);
+            double t1 = INFINITY, t2 = INFINITY;
+            int drop = -1;
+            for (int a = 0; a < q; ++a) {
+                if (rr[a] > 1e-14 && lam[a] / rr[a] < t1) { t1 = lam[a] / rr[a]; drop = a; }
+            }
+            if (zz > 1e-12 * norm2[p]) t2 = (dot(mp, w, m) - r[p]) / zz;
+            double t = t1 < t2 ? t1 : t2;
+            if (isinf(t)) return KERNEL_INFEASIBLE;
+            if (!isinf(t2)) {
+                for (int i = 0; i < m; ++i) w[i] += t * z[i];
+            }
+            for (int a = 0; a < q; ++a) lam[a] -= t * rr[a];
+            lam_p += t;
+            if (!isinf(t2) && t2 <= t1) { /* full step: m_p joins the active set */
+                act[q] = p;
+                lam[q] = lam_p;
+                is_active[p] = 1;
+                ++q;
+                break;
+            }
+            /* partial step: the row whose multiplier reached zero leaves */
+            is_active[act[drop]] = 0;
+            for (int a = drop; a < q - 1; ++a) { act[a] = act[a + 1]; lam[a] = lam[a + 1]; }
+            --q;
+        }
+        if (q > m) return KERNEL_NUMERICAL;
+    }
+    return KERNEL_NUMERICAL;
+}
+
+static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t expected, int writable) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) != 0) return -1;
+    if (view->itemsize != (Py_ssize_t)sizeof(double) || view->format == NULL ||
+        strcmp(view->format, "d") != 0 || view->len != expected * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(view);
+        PyErr_SetString(PyExc_ValueError, "expected C-contiguous float64 arrays of the right size");
+        return -1;
+    }
+    return 0;
+}
+
+static const char filter_hard_doc[] =
+    "filter_hard(R, lb, ub, u_nom, A, b, u_out, margins_out, feasibility_tolerance) -> int\n\n"
+    "Solve the hard-mode CBF-QP for m inputs and k rows. R = L^{-T} for the weight H = L L^T\n"
+    "(m x m), lb/ub the box (+-inf for none), u_nom (m,), A (k, m), b (k,); writes the action\n"
+    "into u_out (m,) and b - A u into margins_out (k,). Returns 0 (u_nom unchanged), 1 (solved),\n"
+    "-1 (infeasible), -2 (non-finite input), -3 (numerical failure) or -4 (problem too large).";
+
+static PyObject *filter_hard(PyObject *self, PyObject *args) {
+    PyObject *objs[8];
+    double feas_tol;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOd", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
+                          &objs[5], &objs[6], &objs[7], &feas_tol))
+        return NULL;
+    Py_buffer v[8];
+    int have = 0, code = KERNEL_NUMERICAL;
+    /* sizes: m from lb, k from b */
+    Py_buffer probe;
+    if (PyObject_GetBuffer(objs[1], &probe, PyBUF_SIMPLE) != 0) return NULL;
+    Py_ssize_t m = probe.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&probe);
+    if (PyObject_GetBuffer(objs[5], &probe, PyBUF_SIMPLE) != 0) return NULL;
+    Py_ssize_t k = probe.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&probe);
+    Py_ssize_t sizes[8] = {m * m, m, m, m, k * m, k, m, k};
+    for (; have < 8; ++have) {
+        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) goto fail;
+    }
+    if (m > MAX_INPUTS || m < 1 || k + 2 * m > MAX_ROWS) { code = KERNEL_TOO_LARGE; goto done; }
+    {
+        const double *R = v[0].buf, *lb = v[1].buf, *ub = v[2].buf, *u_nom = v[3].buf;
+        const double *A = v[4].buf, *b = v[5].buf;
+        double *u = v[6].buf, *margins = v[7].buf;
+        double M[MAX_ROWS * MAX_INPUTS], r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
+        int K = 0, feasible = 1;
+        for (int i = 0; i < m; ++i) {
+            if (!isfinite(u_nom[i])) { code = KERNEL_NONFINITE; goto done; }
+            if (u_nom[i] < lb[i] || u_nom[i] > ub[i]) feasible = 0;
+        }
+        for (int j = 0; j < k; ++j) {
+            const double *a = A + j * m;
+            double row = 0.0;
+            for (int i = 0; i < m; ++i) {
+                if (!isfinite(a[i])) { code = KERNEL_NONFINITE; goto done; }
+                row += a[i] * u_nom[i];
+            }
+            if (isnan(b[j])) { code = KERNEL_NONFINITE; goto done; }
+            if (b[j] == -INFINITY) { code = KERNEL_INFEASIBLE; goto done; }
+            margins[j] = b[j] - row;
+            if (margins[j] < 0.0) feasible = 0;
+        }
+        if (feasible) {
+            memcpy(u, u_nom, (size_t)m * sizeof(double));
+            code = KERNEL_UNCHANGED;
+            goto done;
+        }
+        /* rows in w-coordinates: M_j = g_j R, r_j = h_j - g_j u_nom */
+        for (int j = 0; j < k; ++j) {
+            if (isinf(b[j])) continue; /* b = +inf never binds */
+            for (int c = 0; c < m; ++c) {
+                double s = 0.0;
+                for (int i = 0; i < m; ++i) s += A[j * m + i] * R[i * m + c];
+                M[K * m + c] = s;
+            }
+            r[K] = margins[j];
+            tol[K] = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+            ++K;
+        }
+        for (int i = 0; i < m; ++i) {
+            for (int side = 0; side < 2; ++side) {
+                double bound = side == 0 ? ub[i] : lb[i];
+                if (isinf(bound)) continue;
+                double sign = side == 0 ? 1.0 : -1.0;
+                for (int c = 0; c < m; ++c) M[K * m + c] = sign * R[i * m + c];
+                r[K] = sign * (bound - u_nom[i]);
+                tol[K] = feas_tol * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
+                ++K;
+            }
+        }
+        for (int j = 0; j < K; ++j) norm2[j] = dot(M + j * m, M + j * m, m);
+        code = project((int)m, K, M, r, tol, norm2, w);
+        if (code != KERNEL_OPTIMAL) goto done;
+        for (int i = 0; i < m; ++i) {
+            double s = u_nom[i];
+            for (int c = 0; c < m; ++c) s += R[i * m + c] * w[c];
+            if (s < lb[i]) s = lb[i];
+            if (s > ub[i]) s = ub[i];
+            u[i] = s;
+        }
+        for (int j = 0; j < k; ++j) {
+            margins[j] = b[j] - dot(A + j * m, u, (int)m);
+            double allowed = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+            if (!(margins[j] >= -allowed)) { code = KERNEL_NUMERICAL; goto done; }
+        }
+    }
+done:
+    for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
+    return PyLong_FromLong(code);
+fail:
+    for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"filter_hard", filter_hard, METH_VARARGS, filter_hard_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_smallqp",
+    "Small dense CBF-QP kernel (Goldfarb-Idnani dual active set, identity metric).", -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__smallqp(void) { return PyModule_Create(&module); }
