@@ -4,7 +4,8 @@ For m inputs in {1, 2, 4} and k barrier rows in {1, 4, 10, 50}, a set of random 
 problems (box bounds |u_i| <= 2, rows through a strictly interior point) is filtered with nominal
 inputs that violate at least one row, so every call does real work. Each backend sees the same
 (problem, u_nom) pairs. Prints median and p99 microseconds per call and the ratios of the
-default backend against the alternatives, then the time to filter 10,000 states in one batch.
+default backend against the alternatives, then the time to filter 10,000 states in one batch
+(compiled kernel, vectorised numpy enumeration, and the same enumeration on torch tensors).
 
     python benchmarks/qp_latency.py [--problems 4] [--calls 150] [--no-cbfpy]
 """
@@ -86,18 +87,31 @@ def cbfpy_times(problems, m: int, backend: str) -> np.ndarray | None:
     return np.concatenate(times)
 
 
-def batch_times(m: int, k: int, size: int, repeats: int, rng: np.random.Generator) -> np.ndarray:
-    """Milliseconds to filter ``size`` random states (one problem each) in one batched call."""
+def batch_times(m: int, k: int, size: int, repeats: int, rng: np.random.Generator, method: str):
+    """Milliseconds to filter ``size`` random states (one problem each) in one batched call.
+
+    ``method``: ``kernel`` (compiled, numpy arrays), ``enumeration`` (vectorised numpy) or
+    ``torch`` (the vectorised enumeration on CPU tensors). None when torch is missing.
+    """
     A = rng.normal(size=(size, k, m))
     interior = rng.uniform(-0.5, 0.5, size=(size, m))
     b = np.einsum("bkm,bm->bk", A, interior) + rng.uniform(0.05, 0.5, size=(size, k))
     u_nom = np.clip(interior + rng.normal(size=(size, m)), -BOUND, BOUND)
-    batch = BatchCBFQPFilter(FilterConfig(n_inputs=m, lower=-BOUND, upper=BOUND))
-    batch.solve(u_nom, A, b, np.zeros(m))
+    batch = BatchCBFQPFilter(
+        FilterConfig(n_inputs=m, lower=-BOUND, upper=BOUND), use_kernel=method == "kernel"
+    )
+    args = (u_nom, A, b, np.zeros(m))
+    if method == "torch":
+        try:
+            import torch
+        except ImportError:
+            return None
+        args = tuple(torch.as_tensor(a) for a in args)
+    batch.solve(*args)
     out = []
     for _ in range(repeats):
         start = time.perf_counter()
-        batch.solve(u_nom, A, b, np.zeros(m))
+        batch.solve(*args)
         out.append((time.perf_counter() - start) * 1e3)
     return np.array(out)
 
@@ -150,17 +164,22 @@ def main() -> None:
         "filter per problem. 'median / auto's' is each backend's median over the default's."
     )
     batch = Table(title="Batched filtering of 10,000 states (ms per batch, 10 repeats)")
-    for column in ["m", "k", "median", "p99", "per state (µs)"]:
+    for column in ["m", "k", "method", "median", "p99", "per state (µs)"]:
         batch.add_column(column, justify="right")
-    for m, k in [(1, 1), (2, 1), (2, 4), (4, 4)]:
-        t = batch_times(m, k, 10_000, 10, rng)
-        batch.add_row(
-            str(m),
-            str(k),
-            f"{np.median(t):.1f}",
-            f"{np.percentile(t, 99):.1f}",
-            f"{np.median(t) * 1e3 / 10_000:.2f}",
-        )
+    for m, k in [(1, 1), (2, 4), (4, 10)]:
+        for method in ("kernel", "enumeration", "torch"):
+            t = batch_times(m, k, 10_000, 10, rng, method)
+            if t is None:
+                continue
+            batch.add_row(
+                str(m),
+                str(k),
+                method,
+                f"{np.median(t):.1f}",
+                f"{np.percentile(t, 99):.1f}",
+                f"{np.median(t) * 1e3 / 10_000:.2f}",
+            )
+        batch.add_section()
     console.print(batch)
 
 

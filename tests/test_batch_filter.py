@@ -26,12 +26,21 @@ def _batch(seed: int, m: int, k: int, size: int, infeasible_every: int = 0):
     return config, u_nom, A, b
 
 
+@pytest.mark.parametrize("use_kernel", [True, False], ids=["kernel", "enumeration"])
 @given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 3), k=st.integers(1, 6))
-def test_batch_matches_single_solves(seed, m, k):
+def test_batch_matches_single_solves(use_kernel, seed, m, k):
     config, u_nom, A, b = _batch(seed, m, k, size=40, infeasible_every=7)
     fallback = np.full(m, 0.123)
-    result = BatchCBFQPFilter(config).solve(u_nom, A, b, fallback)
-    single = CBFQPFilter(config)
+    result = BatchCBFQPFilter(config, use_kernel=use_kernel).solve(u_nom, A, b, fallback)
+    single = CBFQPFilter(
+        FilterConfig(
+            n_inputs=m,
+            weight=config.H,
+            lower=config.lower_bounds,
+            upper=config.upper_bounds,
+            backend="daqp",
+        )
+    )
     for i in range(len(u_nom)):
         expected = single.solve(u_nom[i], A[i], b[i])
         assert result.ok[i] == expected.ok, (i, expected.message)
@@ -44,11 +53,13 @@ def test_batch_matches_single_solves(seed, m, k):
     assert np.isfinite(result.actions).all()
 
 
-def test_non_finite_states_get_the_fallback_and_a_fault():
+@pytest.mark.parametrize("use_kernel", [True, False], ids=["kernel", "enumeration"])
+def test_non_finite_states_get_the_fallback_and_a_fault(use_kernel):
     config, u_nom, A, b = _batch(1, 2, 3, size=10)
     u_nom[2, 0] = np.nan
     A[5, 1, 1] = np.inf
-    result = BatchCBFQPFilter(config).solve(u_nom, A, b, fallback=np.zeros((10, 2)))
+    batch = BatchCBFQPFilter(config, use_kernel=use_kernel)
+    result = batch.solve(u_nom, A, b, fallback=np.zeros((10, 2)))
     assert not result.ok[2] and not result.ok[5]
     assert result.status[2] == FilterStatus.FAULT and result.status[5] == FilterStatus.FAULT
     np.testing.assert_array_equal(result.actions[[2, 5]], 0.0)
@@ -57,8 +68,10 @@ def test_non_finite_states_get_the_fallback_and_a_fault():
 
 def test_large_problems_fall_back_to_a_loop_with_the_same_answers():
     config, u_nom, A, b = _batch(2, 4, 12, size=6)
-    enumerated = BatchCBFQPFilter(config).solve(u_nom, A, b, np.zeros(4))
-    looped = BatchCBFQPFilter(config, max_active_sets=1).solve(u_nom, A, b, np.zeros(4))
+    enumerated = BatchCBFQPFilter(config, use_kernel=False).solve(u_nom, A, b, np.zeros(4))
+    looped = BatchCBFQPFilter(config, max_active_sets=1, use_kernel=False).solve(
+        u_nom, A, b, np.zeros(4)
+    )
     assert looped.method == "loop"
     np.testing.assert_allclose(enumerated.actions, looped.actions, atol=1e-8)
 
@@ -73,6 +86,7 @@ def test_torch_tensors_give_the_same_answers_as_numpy():
     config, u_nom, A, b = _batch(4, 2, 4, size=300, infeasible_every=9)
     batch = BatchCBFQPFilter(config)
     expected = batch.solve(u_nom, A, b, np.zeros(2))
+    assert expected.method in ("kernel", "enumeration")
     result = batch.solve(
         torch.tensor(u_nom), torch.tensor(A), torch.tensor(b), torch.zeros(2, dtype=torch.float64)
     )

@@ -147,6 +147,82 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t expected, int w
     return 0;
 }
 
+/* One state: returns a KERNEL_* code; writes u (m,) and margins (k,). */
+static int filter_one(int m, int k, const double *R, const double *lb, const double *ub,
+                      const double *u_nom, const double *A, const double *b, double *u,
+                      double *margins, double feas_tol) {
+    double M[MAX_ROWS * MAX_INPUTS], r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
+    int K = 0, feasible = 1;
+    if (m > MAX_INPUTS || m < 1 || k + 2 * m > MAX_ROWS) return KERNEL_TOO_LARGE;
+    for (int i = 0; i < m; ++i) {
+        if (!isfinite(u_nom[i])) return KERNEL_NONFINITE;
+        if (u_nom[i] < lb[i] || u_nom[i] > ub[i]) feasible = 0;
+    }
+    for (int j = 0; j < k; ++j) {
+        const double *a = A + j * m;
+        double row = 0.0;
+        for (int i = 0; i < m; ++i) {
+            if (!isfinite(a[i])) return KERNEL_NONFINITE;
+            row += a[i] * u_nom[i];
+        }
+        if (isnan(b[j])) return KERNEL_NONFINITE;
+        if (b[j] == -INFINITY) return KERNEL_INFEASIBLE;
+        margins[j] = b[j] - row;
+        if (margins[j] < 0.0) feasible = 0;
+    }
+    if (feasible) {
+        memcpy(u, u_nom, (size_t)m * sizeof(double));
+        return KERNEL_UNCHANGED;
+    }
+    /* rows in w-coordinates: M_j = g_j R, r_j = h_j - g_j u_nom */
+    for (int j = 0; j < k; ++j) {
+        if (isinf(b[j])) continue; /* b = +inf never binds */
+        for (int c = 0; c < m; ++c) {
+            double s = 0.0;
+            for (int i = 0; i < m; ++i) s += A[j * m + i] * R[i * m + c];
+            M[K * m + c] = s;
+        }
+        r[K] = margins[j];
+        tol[K] = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+        ++K;
+    }
+    for (int i = 0; i < m; ++i) {
+        for (int side = 0; side < 2; ++side) {
+            double bound = side == 0 ? ub[i] : lb[i];
+            if (isinf(bound)) continue;
+            double sign = side == 0 ? 1.0 : -1.0;
+            for (int c = 0; c < m; ++c) M[K * m + c] = sign * R[i * m + c];
+            r[K] = sign * (bound - u_nom[i]);
+            tol[K] = feas_tol * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
+            ++K;
+        }
+    }
+    for (int j = 0; j < K; ++j) norm2[j] = dot(M + j * m, M + j * m, m);
+    int code = project(m, K, M, r, tol, norm2, w);
+    if (code != KERNEL_OPTIMAL) return code;
+    for (int i = 0; i < m; ++i) {
+        double s = u_nom[i];
+        for (int c = 0; c < m; ++c) s += R[i * m + c] * w[c];
+        if (s < lb[i]) s = lb[i];
+        if (s > ub[i]) s = ub[i];
+        u[i] = s;
+    }
+    for (int j = 0; j < k; ++j) {
+        margins[j] = b[j] - dot(A + j * m, u, m);
+        double allowed = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+        if (!(margins[j] >= -allowed)) return KERNEL_NUMERICAL;
+    }
+    return KERNEL_OPTIMAL;
+}
+
+static Py_ssize_t doubles_in(PyObject *obj) {
+    Py_buffer probe;
+    if (PyObject_GetBuffer(obj, &probe, PyBUF_SIMPLE) != 0) return -1;
+    Py_ssize_t n = probe.len / (Py_ssize_t)sizeof(double);
+    PyBuffer_Release(&probe);
+    return n;
+}
+
 static const char filter_hard_doc[] =
     "filter_hard(R, lb, ub, u_nom, A, b, u_out, margins_out, feasibility_tolerance) -> int\n\n"
     "Solve the hard-mode CBF-QP for m inputs and k rows. R = L^{-T} for the weight H = L L^T\n"
@@ -160,97 +236,62 @@ static PyObject *filter_hard(PyObject *self, PyObject *args) {
     if (!PyArg_ParseTuple(args, "OOOOOOOOd", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
                           &objs[5], &objs[6], &objs[7], &feas_tol))
         return NULL;
-    Py_buffer v[8];
-    int have = 0, code = KERNEL_NUMERICAL;
-    /* sizes: m from lb, k from b */
-    Py_buffer probe;
-    if (PyObject_GetBuffer(objs[1], &probe, PyBUF_SIMPLE) != 0) return NULL;
-    Py_ssize_t m = probe.len / (Py_ssize_t)sizeof(double);
-    PyBuffer_Release(&probe);
-    if (PyObject_GetBuffer(objs[5], &probe, PyBUF_SIMPLE) != 0) return NULL;
-    Py_ssize_t k = probe.len / (Py_ssize_t)sizeof(double);
-    PyBuffer_Release(&probe);
+    Py_ssize_t m = doubles_in(objs[1]), k = doubles_in(objs[5]);
+    if (m < 0 || k < 0) return NULL;
     Py_ssize_t sizes[8] = {m * m, m, m, m, k * m, k, m, k};
+    Py_buffer v[8];
+    int have = 0;
     for (; have < 8; ++have) {
-        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) goto fail;
+        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) break;
     }
-    if (m > MAX_INPUTS || m < 1 || k + 2 * m > MAX_ROWS) { code = KERNEL_TOO_LARGE; goto done; }
-    {
-        const double *R = v[0].buf, *lb = v[1].buf, *ub = v[2].buf, *u_nom = v[3].buf;
-        const double *A = v[4].buf, *b = v[5].buf;
-        double *u = v[6].buf, *margins = v[7].buf;
-        double M[MAX_ROWS * MAX_INPUTS], r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
-        int K = 0, feasible = 1;
-        for (int i = 0; i < m; ++i) {
-            if (!isfinite(u_nom[i])) { code = KERNEL_NONFINITE; goto done; }
-            if (u_nom[i] < lb[i] || u_nom[i] > ub[i]) feasible = 0;
-        }
-        for (int j = 0; j < k; ++j) {
-            const double *a = A + j * m;
-            double row = 0.0;
-            for (int i = 0; i < m; ++i) {
-                if (!isfinite(a[i])) { code = KERNEL_NONFINITE; goto done; }
-                row += a[i] * u_nom[i];
-            }
-            if (isnan(b[j])) { code = KERNEL_NONFINITE; goto done; }
-            if (b[j] == -INFINITY) { code = KERNEL_INFEASIBLE; goto done; }
-            margins[j] = b[j] - row;
-            if (margins[j] < 0.0) feasible = 0;
-        }
-        if (feasible) {
-            memcpy(u, u_nom, (size_t)m * sizeof(double));
-            code = KERNEL_UNCHANGED;
-            goto done;
-        }
-        /* rows in w-coordinates: M_j = g_j R, r_j = h_j - g_j u_nom */
-        for (int j = 0; j < k; ++j) {
-            if (isinf(b[j])) continue; /* b = +inf never binds */
-            for (int c = 0; c < m; ++c) {
-                double s = 0.0;
-                for (int i = 0; i < m; ++i) s += A[j * m + i] * R[i * m + c];
-                M[K * m + c] = s;
-            }
-            r[K] = margins[j];
-            tol[K] = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
-            ++K;
-        }
-        for (int i = 0; i < m; ++i) {
-            for (int side = 0; side < 2; ++side) {
-                double bound = side == 0 ? ub[i] : lb[i];
-                if (isinf(bound)) continue;
-                double sign = side == 0 ? 1.0 : -1.0;
-                for (int c = 0; c < m; ++c) M[K * m + c] = sign * R[i * m + c];
-                r[K] = sign * (bound - u_nom[i]);
-                tol[K] = feas_tol * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
-                ++K;
-            }
-        }
-        for (int j = 0; j < K; ++j) norm2[j] = dot(M + j * m, M + j * m, m);
-        code = project((int)m, K, M, r, tol, norm2, w);
-        if (code != KERNEL_OPTIMAL) goto done;
-        for (int i = 0; i < m; ++i) {
-            double s = u_nom[i];
-            for (int c = 0; c < m; ++c) s += R[i * m + c] * w[c];
-            if (s < lb[i]) s = lb[i];
-            if (s > ub[i]) s = ub[i];
-            u[i] = s;
-        }
-        for (int j = 0; j < k; ++j) {
-            margins[j] = b[j] - dot(A + j * m, u, (int)m);
-            double allowed = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
-            if (!(margins[j] >= -allowed)) { code = KERNEL_NUMERICAL; goto done; }
-        }
-    }
-done:
+    int code = KERNEL_NUMERICAL;
+    if (have == 8)
+        code = filter_one((int)m, (int)k, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf,
+                          v[5].buf, v[6].buf, v[7].buf, feas_tol);
     for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
+    if (have < 8) return NULL;
     return PyLong_FromLong(code);
-fail:
+}
+
+static const char filter_hard_batch_doc[] =
+    "filter_hard_batch(R, lb, ub, U, A, b, U_out, margins_out, codes_out, tol) -> None\n\n"
+    "filter_hard for B states: U (B, m), A (B, k, m), b (B, k); writes U_out (B, m),\n"
+    "margins_out (B, k) and one code per state into codes_out (B,) float64.";
+
+static PyObject *filter_hard_batch(PyObject *self, PyObject *args) {
+    PyObject *objs[9];
+    double feas_tol;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOd", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
+                          &objs[5], &objs[6], &objs[7], &objs[8], &feas_tol))
+        return NULL;
+    Py_ssize_t m = doubles_in(objs[1]), B = doubles_in(objs[8]), bk = doubles_in(objs[5]);
+    if (m < 0 || B < 0 || bk < 0) return NULL;
+    Py_ssize_t k = B > 0 ? bk / B : 0;
+    Py_ssize_t sizes[9] = {m * m, m, m, B * m, B * k * m, B * k, B * m, B * k, B};
+    Py_buffer v[9];
+    int have = 0;
+    for (; have < 9; ++have) {
+        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) break;
+    }
+    if (have == 9) {
+        const double *U = v[3].buf, *A = v[4].buf, *b = v[5].buf;
+        double *U_out = v[6].buf, *margins = v[7].buf, *codes = v[8].buf;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t s = 0; s < B; ++s) {
+            codes[s] = filter_one((int)m, (int)k, v[0].buf, v[1].buf, v[2].buf, U + s * m,
+                                  A + s * k * m, b + s * k, U_out + s * m, margins + s * k,
+                                  feas_tol);
+        }
+        Py_END_ALLOW_THREADS
+    }
     for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
-    return NULL;
+    if (have < 9) return NULL;
+    Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
     {"filter_hard", filter_hard, METH_VARARGS, filter_hard_doc},
+    {"filter_hard_batch", filter_hard_batch, METH_VARARGS, filter_hard_batch_doc},
     {NULL, NULL, 0, NULL},
 };
 

@@ -1,7 +1,9 @@
 """Batched CBF-QP filtering: many states at once, vectorised over the batch.
 
-The same code runs on numpy arrays and on torch tensors (CPU or GPU, through the array API:
-``array_api_compat``); results come back in the library the inputs came in.
+numpy batches go through the compiled kernel (:mod:`verifiers.qp.kernel`) state by state in C
+where it was built. Otherwise, and for torch tensors (CPU or GPU), the vectorised active-set
+enumeration below runs; its code is written once against the array API (``array_api_compat``),
+and results come back in the library the inputs came in.
 
 For small problems (few inputs, few rows) the exact solution is found by enumerating active sets:
 in the metric of ``H`` (``H = L L^T``, ``w = L^T (u - u_nom)``) the QP is the projection of the
@@ -29,6 +31,7 @@ from array_api_compat import array_namespace, device, is_numpy_namespace, to_dev
 
 from .config import FilterConfig
 from .filter import CBFQPFilter
+from .kernel import KERNEL_NUMERICAL, KERNEL_TOO_LARGE, filter_hard_batch_function
 from .result import FilterStatus
 
 
@@ -44,7 +47,7 @@ class BatchFilterResult:
         status: ``(B,)`` numpy string array of :class:`FilterStatus` values (compare with ``==``).
         margins: ``(B, k)``, ``b - A u`` for the returned actions.
         solve_time_s: wall time of the whole batch, seconds.
-        method: ``"enumeration"`` or ``"loop"``.
+        method: ``"kernel"``, ``"enumeration"`` or ``"loop"``.
     """
 
     actions: Any
@@ -58,7 +61,9 @@ class BatchFilterResult:
 class BatchCBFQPFilter:
     """The hard-mode CBF-QP of :class:`FilterConfig`, solved for a batch of states at once."""
 
-    def __init__(self, config: FilterConfig, max_active_sets: int = 2048) -> None:
+    def __init__(
+        self, config: FilterConfig, max_active_sets: int = 2048, use_kernel: bool = True
+    ) -> None:
         if config.mode != "hard":
             raise ValueError(
                 "batched filtering supports mode='hard' only; use CBFQPFilter per state for soft"
@@ -73,6 +78,43 @@ class BatchCBFQPFilter:
         self._box_h = np.concatenate([ub[np.isfinite(ub)], -lb[np.isfinite(lb)]])
         self._single = CBFQPFilter(config)
         self._subsets: dict[tuple[int, int], np.ndarray] = {}
+        self._kernel = filter_hard_batch_function() if use_kernel else None
+        self._R = np.ascontiguousarray(self._L_inv_T)
+        self._lb = np.ascontiguousarray(config.lower_bounds)
+        self._ub = np.ascontiguousarray(config.upper_bounds)
+
+    def _solve_with_kernel(self, start, u_nom, A, b, fallback, finite) -> BatchFilterResult:
+        """Every state through the compiled kernel; states it cannot answer go to DAQP."""
+        B, k = A.shape[0], A.shape[1]
+        u = np.empty_like(u_nom)
+        margins = np.empty((B, k))
+        codes = np.empty(B)
+        self._kernel(
+            self._R,
+            self._lb,
+            self._ub,
+            np.ascontiguousarray(u_nom),
+            np.ascontiguousarray(A),
+            np.ascontiguousarray(b),
+            u,
+            margins,
+            codes,
+            self.config.feasibility_tolerance,
+        )
+        ok = codes >= 0
+        for i in np.flatnonzero((codes == KERNEL_NUMERICAL) | (codes == KERNEL_TOO_LARGE)):
+            result = self._single.solve(u_nom[i], A[i], b[i])
+            if result.ok:
+                u[i], margins[i], ok[i] = result.action, result.margins, True
+        status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
+        status[~finite] = FilterStatus.FAULT.value
+        actions = np.where(ok[:, None], u, fallback)
+        if not ok.all():
+            with np.errstate(invalid="ignore"):
+                margins[~ok] = b[~ok] - (A[~ok] @ actions[~ok][:, :, None])[..., 0]
+        return BatchFilterResult(
+            actions, ok, status, margins, time.perf_counter() - start, "kernel"
+        )
 
     def _candidate_count(self, K: int) -> int:
         return sum(comb(K, s) for s in range(1, min(self.m, K) + 1))
@@ -106,6 +148,8 @@ class BatchCBFQPFilter:
             & xp.all(xp.isfinite(xp.reshape(A, (B, -1))), axis=1)
             & ~xp.any(xp.isnan(b), axis=1)
         )
+        if is_numpy_namespace(xp) and self._kernel is not None:
+            return self._solve_with_kernel(start, u_nom, A, b, fallback, finite)
         A_given, b_given = A, b
         if not bool(xp.all(finite)):  # bad states are solved as zeros, then given the fallback
             u_nom = xp.where(finite[:, None], u_nom, 0.0)

@@ -10,8 +10,9 @@ from collections.abc import Callable
 
 try:
     from ._smallqp import filter_hard as _filter_hard
+    from ._smallqp import filter_hard_batch as _filter_hard_batch
 except ImportError:  # built without a C compiler: DAQP serves every call
-    _filter_hard = None
+    _filter_hard = _filter_hard_batch = None
 
 KERNEL_UNCHANGED = 0
 KERNEL_OPTIMAL = 1
@@ -29,3 +30,8 @@ def kernel_available() -> bool:
 def filter_hard_function() -> Callable[..., int] | None:
     """The kernel's ``filter_hard(R, lb, ub, u_nom, A, b, u_out, margins_out, tol) -> code``."""
     return _filter_hard
+
+
+def filter_hard_batch_function() -> Callable[..., None] | None:
+    """The batched kernel ``filter_hard_batch(R, lb, ub, U, A, b, U_out, M_out, codes, tol)``."""
+    return _filter_hard_batch
