@@ -167,3 +167,19 @@ def test_numeric_barrier_needs_a_gradient():
     numeric_system = ControlAffineSystem(symbolic_system.f, symbolic_system.g, 2, 1)
     with pytest.raises(ValueError, match="gradient"):
         ControlBarrierFunction(numeric_system, lambda x: x[1] - 1.8 * x[0])
+
+
+def test_acc_uses_the_published_parameters_and_dynamics():
+    params = ACCParameters()
+    assert (params.mass, params.f0, params.f1, params.f2) == (1650.0, 0.1, 5.0, 0.25)
+    assert (params.lead_speed, params.desired_speed, params.gravity) == (13.89, 24.0, 9.81)
+    assert params.force_bound == pytest.approx(0.3 * 1650 * 9.81)
+    system = acc_system(params)
+    x, u = np.array([20.0, 50.0]), np.array([1000.0])
+    drag = 0.1 + 5.0 * 20.0 + 0.25 * 20.0**2
+    np.testing.assert_allclose(system.xdot(x, u), [(1000.0 - drag) / 1650.0, 13.89 - 20.0])
+    a, b, h = acc_barrier(system, params, 2.0).row(x)
+    assert h == pytest.approx(50.0 - 1.8 * 20.0)
+    # -L_g h u <= L_f h + alpha(h), with L_g h = -1.8 / m and L_f h = (v0 - v) + 1.8 F_r / m
+    np.testing.assert_allclose(a, [1.8 / 1650.0])
+    assert b == pytest.approx((13.89 - 20.0) + 1.8 * drag / 1650.0 + 2.0 * h)

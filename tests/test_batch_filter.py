@@ -95,3 +95,32 @@ def test_torch_tensors_give_the_same_answers_as_numpy():
     np.testing.assert_array_equal(result.ok.numpy(), expected.ok)
     np.testing.assert_array_equal(result.status, expected.status)
     assert not expected.ok.all()  # the infeasible states took the fallback
+
+
+@given(seed=st.integers(0, 2**32 - 1))
+def test_safety_filter_batch_matches_its_single_state_filter(seed):
+    from verifiers import SafetyFilter
+    from verifiers.systems import CircularObstacle, obstacle_barriers, unicycle_system
+
+    system = unicycle_system()
+    barriers = obstacle_barriers(
+        system, [CircularObstacle(1.0, 0.0, 0.5), CircularObstacle(-1.0, 1.0, 0.3)]
+    )
+    safety_filter = SafetyFilter(
+        system, barriers, FilterConfig(n_inputs=2, lower=[-2.0, -3.0], upper=[2.0, 3.0])
+    )
+    rng = np.random.default_rng(seed)
+    states = np.column_stack(
+        [rng.uniform(-3, 3, (50, 2)), rng.uniform(-np.pi, np.pi, 50), rng.uniform(-1, 2, 50)]
+    )
+    u_nom = rng.normal(scale=2.0, size=(50, 2))
+    fallback = np.array([-2.0, 0.0])
+    batch = safety_filter.filter_batch(states, u_nom, fallback)
+    for i in range(50):
+        single = safety_filter.filter(states[i], u_nom[i])
+        batch_rows = safety_filter.rows_batch(states[i : i + 1])
+        for batched, single_row in zip(batch_rows, safety_filter.rows(states[i]), strict=True):
+            np.testing.assert_allclose(batched[0], single_row, atol=1e-12)
+        assert batch.ok[i] == single.ok
+        expected = single.action if single.ok else fallback
+        np.testing.assert_allclose(batch.actions[i], expected, atol=1e-9)

@@ -12,6 +12,7 @@ from .barriers import HighOrderCBF
 from .dynamics import ControlAffineSystem
 from .fast_eval import compile_sx
 from .qp import CBFQPFilter, FilterConfig, FilterResult, FilterStatus
+from .qp.batch import BatchCBFQPFilter, BatchFilterResult
 
 
 class SafetyFilter:
@@ -39,6 +40,7 @@ class SafetyFilter:
         self.barriers = tuple(barriers)
         self.names = tuple(b.name for b in barriers)
         self.qp = CBFQPFilter(config)
+        self._batch: BatchCBFQPFilter | None = None
         self._stacked = None
         if all(getattr(b, "row_outputs", None) for b in barriers):
             h = ca.vertcat(*[b.row_outputs[0] for b in barriers])
@@ -57,6 +59,28 @@ class SafetyFilter:
             np.array([r[1] for r in rows]),
             np.array([r[2] for r in rows]),
         )
+
+    def rows_batch(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows for B states at once: ``(A (B, k, m), b (B, k), h (B, k))`` from ``(B, n)``."""
+        states = np.asarray(states, dtype=float)
+        if states.ndim != 2 or states.shape[1] != self.system.n:
+            raise ValueError(f"states must have shape (B, {self.system.n}), got {states.shape}")
+        if self._stacked is not None:
+            h, A, b = self._stacked.batch(states.T)  # (k, 1, B), (k, m, B), (k, 1, B)
+            return A.transpose(2, 0, 1), b[:, 0, :].T, h[:, 0, :].T
+        rows = [self.rows(x) for x in states]
+        return tuple(np.array([r[i] for r in rows]) for i in range(3))
+
+    def filter_batch(
+        self, states: np.ndarray, u_nom: np.ndarray, fallback: np.ndarray
+    ) -> BatchFilterResult:
+        """Filter B states at once (vector environments): ``states`` ``(B, n)``, ``u_nom``
+        ``(B, m)``; ``fallback`` ``(B, m)`` or ``(m,)`` is the safety controller's input for
+        states whose QP is infeasible or whose numbers are bad. Hard mode only."""
+        if self._batch is None:
+            self._batch = BatchCBFQPFilter(self.qp.config)
+        A, b, _ = self.rows_batch(states)
+        return self._batch.solve(u_nom, A, b, fallback)
 
     def filter(
         self,
