@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from shield.acc_demo import run_acc_demo
-from shield.plots import plot_run
+from shield.acc_demo import plot_acc_demo, run_acc_demo
 
 
 def main() -> None:
@@ -20,14 +19,7 @@ def main() -> None:
     demo = run_acc_demo(duration_s=args.duration)
     print(f"minimum h with the filter: {demo.filtered.min_barrier:.4f} m")
     print(f"minimum h without it:      {demo.raw.min_barrier:.4f} m")
-    path = plot_run(
-        demo.filtered,
-        args.out,
-        demo.safety_filter.names,
-        ["wheel force (N)"],
-        title="ACC: headway barrier h = z - 1.8 v, and wheel force",
-        raw=demo.raw,
-    )
+    path = plot_acc_demo(demo, args.out)
     print(f"wrote {path}")
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -10,6 +11,8 @@ from controllers.nominal import cruise_force
 from verifiers import FilterConfig, SafetyFilter
 from verifiers.simulation import Trajectory, closed_loop
 from verifiers.systems import ACCParameters, acc_barrier, acc_system
+
+from .plots import plot_run
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,18 @@ def run_acc_demo(
         [safety_filter.filter(x, nominal(x)).solve_time_s for x in filtered.states[:-1]]
     )
     return ACCDemo(params, safety_filter, filtered, raw, latencies)
+
+
+def plot_acc_demo(demo: ACCDemo, path: str | Path) -> Path:
+    """Save the demo's PNG: h(t) with and without the filter, wheel force u(t) beside u_nom(t)."""
+    return plot_run(
+        demo.filtered,
+        path,
+        demo.safety_filter.names,
+        ["wheel force (N)"],
+        title="ACC: headway barrier h = z - 1.8 v, and wheel force",
+        raw=demo.raw,
+    )
 
 
 def summary_rows(demo: ACCDemo) -> list[tuple[str, str, str]]:

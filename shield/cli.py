@@ -11,7 +11,7 @@ def _demo(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from .acc_demo import run_acc_demo, summary_rows
+    from .acc_demo import plot_acc_demo, run_acc_demo, summary_rows
 
     console = Console()
     with console.status("running the ACC closed loop, raw and filtered..."):
@@ -26,16 +26,7 @@ def _demo(args: argparse.Namespace) -> int:
         table.add_row(*row)
     console.print(table)
     if args.plot:
-        from .plots import plot_run
-
-        path = plot_run(
-            demo.filtered,
-            args.plot,
-            demo.safety_filter.names,
-            ["wheel force (N)"],
-            title="ACC: headway barrier and wheel force",
-            raw=demo.raw,
-        )
+        path = plot_acc_demo(demo, args.plot)
         console.print(f"plot written to {path}")
     return 0
 

@@ -223,6 +223,22 @@ static Py_ssize_t doubles_in(PyObject *obj) {
     return n;
 }
 
+/* Acquire n buffers with the expected sizes (the last `outputs` writable); on failure release
+ * what was taken and return -1 with a Python error set. */
+static int acquire(PyObject **objs, Py_buffer *views, const Py_ssize_t *sizes, int n, int outputs) {
+    for (int i = 0; i < n; ++i) {
+        if (get_buffer(objs[i], &views[i], sizes[i], i >= n - outputs) != 0) {
+            for (int j = 0; j < i; ++j) PyBuffer_Release(&views[j]);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void release(Py_buffer *views, int n) {
+    for (int i = 0; i < n; ++i) PyBuffer_Release(&views[i]);
+}
+
 static const char filter_hard_doc[] =
     "filter_hard(R, lb, ub, u_nom, A, b, u_out, margins_out, feasibility_tolerance) -> int\n\n"
     "Solve the hard-mode CBF-QP for m inputs and k rows. R = L^{-T} for the weight H = L L^T\n"
@@ -240,16 +256,10 @@ static PyObject *filter_hard(PyObject *self, PyObject *args) {
     if (m < 0 || k < 0) return NULL;
     Py_ssize_t sizes[8] = {m * m, m, m, m, k * m, k, m, k};
     Py_buffer v[8];
-    int have = 0;
-    for (; have < 8; ++have) {
-        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) break;
-    }
-    int code = KERNEL_NUMERICAL;
-    if (have == 8)
-        code = filter_one((int)m, (int)k, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf,
+    if (acquire(objs, v, sizes, 8, 2) != 0) return NULL;
+    int code = filter_one((int)m, (int)k, v[0].buf, v[1].buf, v[2].buf, v[3].buf, v[4].buf,
                           v[5].buf, v[6].buf, v[7].buf, feas_tol);
-    for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
-    if (have < 8) return NULL;
+    release(v, 8);
     return PyLong_FromLong(code);
 }
 
@@ -269,11 +279,8 @@ static PyObject *filter_hard_batch(PyObject *self, PyObject *args) {
     Py_ssize_t k = B > 0 ? bk / B : 0;
     Py_ssize_t sizes[9] = {m * m, m, m, B * m, B * k * m, B * k, B * m, B * k, B};
     Py_buffer v[9];
-    int have = 0;
-    for (; have < 9; ++have) {
-        if (get_buffer(objs[have], &v[have], sizes[have], have >= 6) != 0) break;
-    }
-    if (have == 9) {
+    if (acquire(objs, v, sizes, 9, 3) != 0) return NULL;
+    {
         const double *U = v[3].buf, *A = v[4].buf, *b = v[5].buf;
         double *U_out = v[6].buf, *margins = v[7].buf, *codes = v[8].buf;
         Py_BEGIN_ALLOW_THREADS
@@ -284,8 +291,7 @@ static PyObject *filter_hard_batch(PyObject *self, PyObject *args) {
         }
         Py_END_ALLOW_THREADS
     }
-    for (int i = 0; i < have; ++i) PyBuffer_Release(&v[i]);
-    if (have < 9) return NULL;
+    release(v, 9);
     Py_RETURN_NONE;
 }
 
