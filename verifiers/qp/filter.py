@@ -135,7 +135,7 @@ class CBFQPFilter:
         name = self.config.backend
         if name == "auto":
             if lowest >= 0 and (not self._has_bounds or self._inside_box(u_nom)):
-                return self._finish(start, u_nom, A, b, "unchanged", margins)
+                return self._finish(start, u_nom.copy(), A, b, "unchanged", margins)
             name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
         return self._solve_with(start, name, u_nom, A, b)
 
@@ -146,20 +146,23 @@ class CBFQPFilter:
         k = b.shape[0]
         u = np.empty(self.m)
         margins = np.empty(k)
-        code = self._kernel(
-            self._R,
-            self._lb,
-            self._ub,
-            u_nom if u_nom.flags.c_contiguous else u_nom.copy(),
-            A if A.flags.c_contiguous else np.ascontiguousarray(A),
-            b if b.flags.c_contiguous else b.copy(),
-            u,
-            margins,
-            self._tol,
-        )
+        try:
+            code = self._kernel(
+                self._R,
+                self._lb,
+                self._ub,
+                u_nom if u_nom.flags.c_contiguous else u_nom.copy(),
+                A if A.flags.c_contiguous else np.ascontiguousarray(A),
+                b if b.flags.c_contiguous else b.copy(),
+                u,
+                margins,
+                self._tol,
+            )
+        except (ValueError, TypeError, BufferError):  # never crash the loop: Python path
+            return None
         if code >= 0:
             return FilterResult(
-                u_nom if code == KERNEL_UNCHANGED else u,
+                u,  # a copy of u_nom, bit for bit, when unchanged
                 FilterStatus.OPTIMAL,
                 self._zeros(k),
                 margins,
