@@ -45,7 +45,6 @@ class CBFQPFilter:
     def __init__(self, config: FilterConfig) -> None:
         self.config = config
         self.m = config.n_inputs
-        self._H = config.H
         self._two_H = 2.0 * config.H
         self._minus_two_H = -self._two_H
         self._lb = config.lower_bounds
