@@ -7,10 +7,11 @@ added. The backend ``auto`` chooses, per call, the fastest answer that is exact:
 
 1. ``u_nom`` itself when it already satisfies every row and bound (then it is the minimiser and it
    is returned unchanged, bit for bit);
-2. in hard mode, the compiled small-QP kernel (:mod:`verifiers.qp.kernel`, a Goldfarb–Idnani
-   dual active set in C) where it was built and the problem fits it;
+2. the compiled small-QP kernel (:mod:`verifiers.qp.kernel`, a Goldfarb–Idnani dual active set
+   in C) where it was built and the problem fits it: called directly in hard mode, and on the
+   slack-augmented problem in soft mode;
 3. otherwise the closed form when there is a single row and the projection stays inside the box,
-   and DAQP, a dual active-set solver, for the rest (and for soft mode).
+   and DAQP, a dual active-set solver, for the rest.
 
 The filter never returns ``u_nom`` as a fallback: an infeasible problem (hard mode) or a solver
 fault gives a result without an action, and the caller's safety controller must act.
@@ -56,6 +57,7 @@ class CBFQPFilter:
         self._no_rows = (np.zeros((0, self.m)), np.zeros(0))
         self._zero_slack: dict[int, np.ndarray] = {}
         kernel = filter_hard_function()
+        self._kernel_built = kernel is not None
         self._kernel = kernel if (kernel and config.backend == "auto" and not self._soft) else None
         self._R = np.ascontiguousarray(np.linalg.inv(np.linalg.cholesky(config.H)).T)
         self._backends: dict[tuple[str, int], QPBackend] = {}
@@ -135,7 +137,10 @@ class CBFQPFilter:
         if name == "auto":
             if lowest >= 0 and (not self._has_bounds or self._inside_box(u_nom)):
                 return self._finish(start, u_nom.copy(), A, b, "unchanged", margins)
-            name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
+            if self._kernel_built:
+                name = "smallqp"
+            else:
+                name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
         return self._solve_with(start, name, u_nom, A, b)
 
     def _solve_with_kernel(
