@@ -124,3 +124,33 @@ def test_safety_filter_batch_matches_its_single_state_filter(seed):
         assert batch.ok[i] == single.ok
         expected = single.action if single.ok else fallback
         np.testing.assert_allclose(batch.actions[i], expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("use_kernel", [True, False], ids=["kernel", "enumeration"])
+def test_rows_with_tiny_gradients_are_not_taken_for_degenerate(use_kernel):
+    config = FilterConfig(n_inputs=2, lower=-2.0, upper=2.0)
+    A = np.array([[[1e-7, 0.0]]])
+    result = BatchCBFQPFilter(config, use_kernel=use_kernel).solve(
+        np.array([[1.5, 0.0]]), A, np.array([[1e-7]]), np.zeros(2)
+    )
+    assert result.ok[0]
+    np.testing.assert_allclose(result.actions[0], [1.0, 0.0], atol=1e-9)
+
+
+def test_a_state_with_inf_is_a_fault_in_batches_too():
+    from verifiers import SafetyFilter
+    from verifiers.systems import ACCParameters, acc_barrier, acc_system
+
+    params = ACCParameters()
+    system = acc_system(params)
+    safety_filter = SafetyFilter(
+        system,
+        [acc_barrier(system, params)],
+        FilterConfig(n_inputs=1, lower=-params.force_bound, upper=params.force_bound),
+    )
+    states = np.array([[20.0, np.inf], [20.0, 50.0]])
+    result = safety_filter.filter_batch(states, np.full((2, 1), 4000.0), np.array([-4855.0]))
+    assert safety_filter.filter(states[0], np.array([4000.0])).status is FilterStatus.FAULT
+    assert not result.ok[0] and result.status[0] == FilterStatus.FAULT
+    np.testing.assert_array_equal(result.actions[0], [-4855.0])
+    assert result.ok[1]

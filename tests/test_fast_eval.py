@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -54,3 +55,28 @@ def test_domain_errors_come_back_as_nan_not_exceptions():
     assert np.isnan(root).all()
     root, inverse = fn(np.array([0.0]))
     assert np.isinf(inverse).all()
+
+
+def test_single_output_functions_fall_back_to_casadi_on_domain_errors():
+    x = ca.SX.sym("x")
+    fn = compile_sx(ca.Function("f", [x], [ca.sqrt(x)]))
+    assert np.isnan(fn(np.array([-1.0]))[0]).all()
+
+
+@pytest.mark.parametrize(
+    ("expression", "argument", "expected"),
+    [
+        (lambda x: ca.sign(x), np.nan, np.nan),
+        (lambda x: ca.fmin(x, 1.0), np.nan, 1.0),
+        (lambda x: ca.fmax(x, 1.0), np.nan, 1.0),
+        (lambda x: ca.floor(x), 2.5, 2.0),
+    ],
+)
+def test_scalar_semantics_follow_casadi(expression, argument, expected):
+    x = ca.SX.sym("x")
+    function = ca.Function("f", [x], [expression(x)])
+    compiled = compile_sx(function)(np.array([argument]))[0]
+    reference = np.asarray(function(argument))
+    np.testing.assert_array_equal(compiled, reference)
+    np.testing.assert_array_equal(compiled.ravel(), [expected])
+    assert isinstance(compiled.item(), float)

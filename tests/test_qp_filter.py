@@ -166,3 +166,43 @@ def test_default_backend_reports_which_solver_answered():
     p = random_problem(5, 2, 4)
     result = make_filter(p).solve(p.u_nom + 5.0, p.A, p.b)
     assert result.backend in ("smallqp", "daqp", "closed_form")
+
+
+@pytest.mark.parametrize(
+    ("weight", "lower", "upper", "u_nom", "A", "b", "expected"),
+    [
+        # an input fixed by lb == ub under a badly conditioned H, no rows: always feasible
+        (
+            [[9129.43, -5998.864], [-5998.864, 3943.23]],
+            [0.5, -8.8],
+            [0.5, 1.8],
+            [11533.0, -6744.0],
+            np.zeros((0, 2)),
+            np.zeros(0),
+            [0.5, -8.8],
+        ),
+        # u_nom far outside the box: the w-coordinates are huge and rounding must not bite
+        (
+            [[10968.352, 6489.079], [6489.079, 3840.408]],
+            [-1.7, -5.6],
+            [7.4, 0.2],
+            [-11965.0, 661.0],
+            [[1.61, -0.77]],
+            [0.64],
+            [-1.7, -4.385714285714286],
+        ),
+    ],
+)
+def test_badly_conditioned_problems_found_by_review(weight, lower, upper, u_nom, A, b, expected):
+    for backend in ("auto", "daqp"):
+        config = FilterConfig(n_inputs=2, weight=weight, lower=lower, upper=upper, backend=backend)
+        result = CBFQPFilter(config).solve(np.array(u_nom), np.array(A), np.array(b))
+        assert result.status is FilterStatus.OPTIMAL, (backend, result.message)
+        np.testing.assert_allclose(result.action, expected, atol=1e-7)
+
+
+def test_a_row_with_a_tiny_gradient_is_solved_exactly():
+    # |a| = 1e-6: a point within the feasibility tolerance of the row can be far from the optimum
+    config = FilterConfig(n_inputs=1, lower=-1e4, upper=1e4)
+    result = CBFQPFilter(config).solve(np.array([5000.0]), np.array([[1e-6]]), np.array([1e-3]))
+    np.testing.assert_allclose(result.action, [1000.0], rtol=1e-9)

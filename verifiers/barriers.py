@@ -26,13 +26,22 @@ BarrierExpression = ca.SX | Callable
 
 
 def _vanishes(expr: ca.SX, state: ca.SX, samples: np.ndarray) -> bool:
-    """True when every entry of ``expr`` is structurally zero or zero at every sample point."""
+    """True when every entry of ``expr`` is structurally zero or exactly zero at every sample.
+
+    Exact zero is the right test: a derivative that vanishes identically evaluates to 0.0 at
+    every point, while one that merely is small (badly scaled units) must still count.
+    """
     if all(expr[i].is_zero() for i in range(expr.numel())):
         return True
     fun = ca.Function("probe", [state], [expr])
     values = np.asarray(fun.map(samples.shape[0])(samples.T))
-    scale = max(1.0, float(np.nanmax(np.abs(values)))) if values.size else 1.0
-    return bool(np.all(np.abs(values) <= 1e-12 * scale))
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        raise ValueError(
+            "the barrier's derivatives are not finite at any sampled state; give a sample_box "
+            "inside the domain where h and the dynamics are defined"
+        )
+    return bool(np.all(finite == 0.0))
 
 
 def _default_samples(n: int, box: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:

@@ -18,7 +18,27 @@ from scipy.special import erf as _np_erf
 
 
 def _scalar_sign(a: float) -> float:
+    if a != a:
+        return a  # NaN stays NaN, as in casadi
     return float((a > 0) - (a < 0))
+
+
+def _scalar_fmin(a: float, b: float) -> float:
+    """C's fmin: a NaN argument loses to a number."""
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a <= b else b
+
+
+def _scalar_fmax(a: float, b: float) -> float:
+    """C's fmax: a NaN argument loses to a number."""
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a >= b else b
 
 
 def _scalar_pow(a: float, b: float) -> float:
@@ -87,8 +107,6 @@ _SCALAR_NAMESPACE = {
             "asin",
             "acos",
             "atan",
-            "floor",
-            "ceil",
             "fabs",
             "erf",
             "sinh",
@@ -102,6 +120,8 @@ _SCALAR_NAMESPACE = {
             "atan2",
         )
     },
+    "floor": lambda a: float(math.floor(a)),
+    "ceil": lambda a: float(math.ceil(a)),
     "sign": _scalar_sign,
     "pow_": _scalar_pow,
     "lt": lambda a, b: float(a < b),
@@ -112,8 +132,8 @@ _SCALAR_NAMESPACE = {
     "lor": lambda a, b: float(bool(a) or bool(b)),
     "lnot": lambda a: float(not a),
     "if_else_zero": lambda c, x: x if c else 0.0,
-    "fmin": min,
-    "fmax": max,
+    "fmin": _scalar_fmin,
+    "fmax": _scalar_fmax,
 }
 _ARRAY_NAMESPACE = {
     "exp": np.exp,
@@ -186,7 +206,8 @@ class CompiledFunction:
         try:
             values = self._scalar(*flat)
         except (ValueError, ZeroDivisionError, OverflowError):
-            values = [np.asarray(v).reshape(-1, order="F") for v in self.casadi_function(*inputs)]
+            outputs = self.casadi_function.call([np.asarray(x, dtype=float) for x in inputs])
+            values = [np.asarray(v).reshape(-1, order="F") for v in outputs]
         return tuple(
             np.array(v, dtype=float).reshape(shape[::-1]).T
             for v, shape in zip(values, self.output_shapes, strict=True)

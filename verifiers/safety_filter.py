@@ -79,7 +79,11 @@ class SafetyFilter:
         states whose QP is infeasible or whose numbers are bad. Hard mode only."""
         if self._batch is None:
             self._batch = BatchCBFQPFilter(self.qp.config)
+        states = np.asarray(states, dtype=float)
         A, b, _ = self.rows_batch(states)
+        bad = ~np.isfinite(states).all(axis=1)
+        if bad.any():  # a state with NaN or inf is a fault, whatever rows it happens to give
+            A[bad] = np.nan
         return self._batch.solve(u_nom, A, b, fallback)
 
     def filter(

@@ -22,7 +22,8 @@ class Trajectory:
             actually applied. barrier_values: ``(N + 1, k)`` every barrier's h at every state
             (empty ``k = 0`` without a filter). status: ``(N,)`` filter status per step
             (``"unfiltered"`` without a filter). fallback_used: ``(N,)`` whether the fallback
-            (safety) controller acted because the filter gave no action.
+            (safety) controller acted because the filter gave no action (at the step's start, or
+            at any integrator stage with ``hold="continuous"``).
     """
 
     t: np.ndarray
@@ -78,8 +79,12 @@ def closed_loop(
             raise RuntimeError(f"the filter gave no action ({result.message}) and no fallback")
         return u_nom, np.asarray(fallback(x), dtype=float), result.status.value, True
 
+    stage_fell_back = [False]
+
     def closed_loop_rhs(x: np.ndarray) -> np.ndarray:
-        return system.xdot(x, feedback(x)[1])
+        _, u, _, fell_back = feedback(x)
+        stage_fell_back[0] |= fell_back
+        return system.xdot(x, u)
 
     x = np.asarray(x0, dtype=float)
     states, nominals, applied, values, status, used = [x], [], [], [], [], []
@@ -94,11 +99,13 @@ def closed_loop(
         if hold == "zoh":
             x = system.step(x, u, dt)
         else:
+            stage_fell_back[0] = False
             k1 = system.xdot(x, u)
             k2 = closed_loop_rhs(x + 0.5 * dt * k1)
             k3 = closed_loop_rhs(x + 0.5 * dt * k2)
             k4 = closed_loop_rhs(x + dt * k3)
             x = x + (dt / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+            used[-1] |= stage_fell_back[0]
         states.append(x)
     if monitor is not None:
         values.append(monitor.rows(x)[2])

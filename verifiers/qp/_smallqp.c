@@ -13,15 +13,25 @@
  * that keep the multipliers non-negative, drop a row whose multiplier reaches zero. Each step
  * re-solves the small Gram system of the active normals by Cholesky (at most m rows active).
  *
+ * Rounding: w can be far larger than u (u_nom far outside, H badly conditioned), so a row counts
+ * as violated only beyond its tolerance plus the rounding of r_j - M_j w, and the answer is
+ * refined in u-space on the final active set (one Newton step on the active equalities).
+ *
  * Sign conventions: a row holds when its margin b_i - a_i u >= 0.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
 #define MAX_INPUTS 16
 #define MAX_ROWS 256
+/* A row joins the active set when violated by more than this (relative to max(1, |b|)) plus
+ * rounding: far below the caller's feasibility tolerance, so that the answer is the exact
+ * minimiser and not merely a point within tolerance (which, for a row with a tiny gradient, can
+ * be far from it). The caller's tolerance is only used to check the final answer. */
+#define ACTIVE_SET_TOL 1e-12
 
 enum {
     KERNEL_UNCHANGED = 0,   /* u_nom already satisfies every row and bound: returned as is */
@@ -68,11 +78,11 @@ static int gram_solve(const double *M, int m, const int *act, int q, const doubl
 
 /*
  * Project the origin onto {w : M w <= r} (K rows of length m, row-major). tol[j] is the
- * violation accepted on row j. Returns KERNEL_OPTIMAL, KERNEL_INFEASIBLE or KERNEL_NUMERICAL.
+ * violation accepted on row j. Returns KERNEL_OPTIMAL, KERNEL_INFEASIBLE or KERNEL_NUMERICAL;
+ * on KERNEL_OPTIMAL the active rows are act[0..*q-1].
  */
 static int project(int m, int K, const double *M, const double *r, const double *tol,
-                   const double *norm2, double *w) {
-    int act[MAX_INPUTS + 1];
+                   const double *norm2, double *w, int *act, int *q_out) {
     double lam[MAX_INPUTS + 1], y[MAX_INPUTS], rr[MAX_INPUTS], z[MAX_INPUTS];
     char is_active[MAX_ROWS];
     int q = 0;
@@ -80,16 +90,20 @@ static int project(int m, int K, const double *M, const double *r, const double 
     for (int i = 0; i < m; ++i) w[i] = 0.0;
     for (int iteration = 0; iteration < 20 * K + 20; ++iteration) {
         int p = -1;
-        double worst = 0.0;
+        double worst = 0.0, w_norm = sqrt(dot(w, w, m));
         for (int j = 0; j < K; ++j) {
             if (is_active[j]) continue;
             double s = r[j] - dot(M + j * m, w, m);
-            if (s >= -tol[j]) continue;
+            double rounding = 64.0 * DBL_EPSILON * (fabs(r[j]) + sqrt(norm2[j]) * w_norm);
+            if (s >= -(tol[j] + rounding)) continue;
             if (norm2[j] <= 0.0) return KERNEL_INFEASIBLE; /* 0 <= r_j < 0 */
             double v = s / sqrt(norm2[j]);
             if (v < worst) { worst = v; p = j; }
         }
-        if (p < 0) return KERNEL_OPTIMAL;
+        if (p < 0) {
+            *q_out = q;
+            return KERNEL_OPTIMAL;
+        }
         const double *mp = M + p * m;
         double lam_p = 0.0;
         for (int inner = 0;; ++inner) {
@@ -151,7 +165,9 @@ static int get_buffer(PyObject *obj, Py_buffer *view, Py_ssize_t expected, int w
 static int filter_one(int m, int k, const double *R, const double *lb, const double *ub,
                       const double *u_nom, const double *A, const double *b, double *u,
                       double *margins, double feas_tol) {
-    double M[MAX_ROWS * MAX_INPUTS], r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
+    double M[MAX_ROWS * MAX_INPUTS], G[MAX_ROWS * MAX_INPUTS], h[MAX_ROWS];
+    double r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
+    int act[MAX_INPUTS + 1], q = 0;
     int K = 0, feasible = 1;
     if (m > MAX_INPUTS || m < 1 || k + 2 * m > MAX_ROWS) return KERNEL_TOO_LARGE;
     for (int i = 0; i < m; ++i) {
@@ -182,8 +198,10 @@ static int filter_one(int m, int k, const double *R, const double *lb, const dou
             for (int i = 0; i < m; ++i) s += A[j * m + i] * R[i * m + c];
             M[K * m + c] = s;
         }
+        memcpy(G + K * m, A + j * m, (size_t)m * sizeof(double));
+        h[K] = b[j];
         r[K] = margins[j];
-        tol[K] = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+        tol[K] = ACTIVE_SET_TOL * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
         ++K;
     }
     for (int i = 0; i < m; ++i) {
@@ -191,26 +209,44 @@ static int filter_one(int m, int k, const double *R, const double *lb, const dou
             double bound = side == 0 ? ub[i] : lb[i];
             if (isinf(bound)) continue;
             double sign = side == 0 ? 1.0 : -1.0;
-            for (int c = 0; c < m; ++c) M[K * m + c] = sign * R[i * m + c];
+            for (int c = 0; c < m; ++c) {
+                M[K * m + c] = sign * R[i * m + c];
+                G[K * m + c] = c == i ? sign : 0.0;
+            }
+            h[K] = sign * bound;
             r[K] = sign * (bound - u_nom[i]);
-            tol[K] = feas_tol * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
+            tol[K] = ACTIVE_SET_TOL * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
             ++K;
         }
     }
     for (int j = 0; j < K; ++j) norm2[j] = dot(M + j * m, M + j * m, m);
-    int code = project(m, K, M, r, tol, norm2, w);
+    int code = project(m, K, M, r, tol, norm2, w, act, &q);
     if (code != KERNEL_OPTIMAL) return code;
     for (int i = 0; i < m; ++i) {
         double s = u_nom[i];
         for (int c = 0; c < m; ++c) s += R[i * m + c] * w[c];
-        if (s < lb[i]) s = lb[i];
-        if (s > ub[i]) s = ub[i];
         u[i] = s;
     }
+    /* refine in u-space: move u in the metric of H until the active rows hold with equality */
+    for (int pass = 0; pass < 2 && q > 0; ++pass) {
+        double residual[MAX_INPUTS], y[MAX_INPUTS];
+        for (int a = 0; a < q; ++a) residual[a] = h[act[a]] - dot(G + act[a] * m, u, m);
+        if (gram_solve(M, m, act, q, residual, y) != 0) break;
+        for (int c = 0; c < m; ++c) {
+            double dw = 0.0;
+            for (int a = 0; a < q; ++a) dw += M[act[a] * m + c] * y[a];
+            w[c] = dw;
+        }
+        for (int i = 0; i < m; ++i) u[i] += dot(R + i * m, w, m);
+    }
+    for (int i = 0; i < m; ++i) {
+        if (u[i] < lb[i]) u[i] = lb[i];
+        if (u[i] > ub[i]) u[i] = ub[i];
+    }
     for (int j = 0; j < k; ++j) {
+        double scale = fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0;
         margins[j] = b[j] - dot(A + j * m, u, m);
-        double allowed = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
-        if (!(margins[j] >= -allowed)) return KERNEL_NUMERICAL;
+        if (!(margins[j] >= -feas_tol * scale)) return KERNEL_NUMERICAL;
     }
     return KERNEL_OPTIMAL;
 }
@@ -246,14 +282,16 @@ static const char filter_hard_doc[] =
     "into u_out (m,) and b - A u into margins_out (k,). Returns 0 (u_nom unchanged), 1 (solved),\n"
     "-1 (infeasible), -2 (non-finite input), -3 (numerical failure) or -4 (problem too large).";
 
-static PyObject *filter_hard(PyObject *self, PyObject *args) {
+static PyObject *filter_hard(PyObject *Py_UNUSED(self), PyObject *args) {
     PyObject *objs[8];
     double feas_tol;
     if (!PyArg_ParseTuple(args, "OOOOOOOOd", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
                           &objs[5], &objs[6], &objs[7], &feas_tol))
         return NULL;
-    Py_ssize_t m = doubles_in(objs[1]), k = doubles_in(objs[5]);
-    if (m < 0 || k < 0) return NULL;
+    Py_ssize_t m = doubles_in(objs[1]);
+    if (m < 0) return NULL;
+    Py_ssize_t k = doubles_in(objs[5]);
+    if (k < 0) return NULL;
     Py_ssize_t sizes[8] = {m * m, m, m, m, k * m, k, m, k};
     Py_buffer v[8];
     if (acquire(objs, v, sizes, 8, 2) != 0) return NULL;
@@ -268,14 +306,18 @@ static const char filter_hard_batch_doc[] =
     "filter_hard for B states: U (B, m), A (B, k, m), b (B, k); writes U_out (B, m),\n"
     "margins_out (B, k) and one code per state into codes_out (B,) float64.";
 
-static PyObject *filter_hard_batch(PyObject *self, PyObject *args) {
+static PyObject *filter_hard_batch(PyObject *Py_UNUSED(self), PyObject *args) {
     PyObject *objs[9];
     double feas_tol;
     if (!PyArg_ParseTuple(args, "OOOOOOOOOd", &objs[0], &objs[1], &objs[2], &objs[3], &objs[4],
                           &objs[5], &objs[6], &objs[7], &objs[8], &feas_tol))
         return NULL;
-    Py_ssize_t m = doubles_in(objs[1]), B = doubles_in(objs[8]), bk = doubles_in(objs[5]);
-    if (m < 0 || B < 0 || bk < 0) return NULL;
+    Py_ssize_t m = doubles_in(objs[1]);
+    if (m < 0) return NULL;
+    Py_ssize_t B = doubles_in(objs[8]);
+    if (B < 0) return NULL;
+    Py_ssize_t bk = doubles_in(objs[5]);
+    if (bk < 0) return NULL;
     Py_ssize_t k = B > 0 ? bk / B : 0;
     Py_ssize_t sizes[9] = {m * m, m, m, B * m, B * k * m, B * k, B * m, B * k, B};
     Py_buffer v[9];
@@ -302,8 +344,11 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef module = {
-    PyModuleDef_HEAD_INIT, "_smallqp",
-    "Small dense CBF-QP kernel (Goldfarb-Idnani dual active set, identity metric).", -1, methods,
+    .m_base = PyModuleDef_HEAD_INIT,
+    .m_name = "_smallqp",
+    .m_doc = "Small dense CBF-QP kernel (Goldfarb-Idnani dual active set, identity metric).",
+    .m_size = -1,
+    .m_methods = methods,
 };
 
 PyMODINIT_FUNC PyInit__smallqp(void) { return PyModule_Create(&module); }

@@ -21,7 +21,7 @@ single exact solves (DAQP).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import combinations
 from math import comb
 from typing import Any
@@ -31,8 +31,16 @@ from array_api_compat import array_namespace, device, is_numpy_namespace, to_dev
 
 from .config import FilterConfig
 from .filter import CBFQPFilter
-from .kernel import KERNEL_NUMERICAL, KERNEL_TOO_LARGE, filter_hard_batch_function
+from .kernel import (
+    KERNEL_NONFINITE,
+    KERNEL_NUMERICAL,
+    KERNEL_TOO_LARGE,
+    filter_hard_batch_function,
+)
 from .result import FilterStatus
+
+_ACTIVE_SET_TOL = 1e-12
+_ROUNDING = 64 * float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,7 @@ class BatchCBFQPFilter:
         self._box_G = np.vstack([eye[np.isfinite(ub)], -eye[np.isfinite(lb)]])
         self._box_h = np.concatenate([ub[np.isfinite(ub)], -lb[np.isfinite(lb)]])
         self._single = CBFQPFilter(config)
+        self._daqp = CBFQPFilter(replace(config, backend="daqp"))
         self._subsets: dict[tuple[int, int], np.ndarray] = {}
         self._kernel = filter_hard_batch_function() if use_kernel else None
         self._R = np.ascontiguousarray(self._L_inv_T)
@@ -102,11 +111,13 @@ class BatchCBFQPFilter:
             self.config.feasibility_tolerance,
         )
         ok = codes >= 0
+        status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
+        status[codes == KERNEL_NONFINITE] = FilterStatus.FAULT.value
         for i in np.flatnonzero((codes == KERNEL_NUMERICAL) | (codes == KERNEL_TOO_LARGE)):
-            result = self._single.solve(u_nom[i], A[i], b[i])
+            result = self._daqp.solve(u_nom[i], A[i], b[i])
+            status[i] = result.status.value
             if result.ok:
                 u[i], margins[i], ok[i] = result.action, result.margins, True
-        status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
         status[~finite] = FilterStatus.FAULT.value
         actions = np.where(ok[:, None], u, fallback)
         if not ok.all():
@@ -210,7 +221,9 @@ class BatchCBFQPFilter:
         B, K, m = G.shape
         r = xp.permute_dims(h - (G @ u_nom[:, :, None])[..., 0], (1, 0))  # (K, B)
         abs_h = xp.abs(h)
-        tol = self.config.feasibility_tolerance * xp.where(abs_h > 1.0, abs_h, 1.0)
+        # rows count as violated beyond 1e-12 relative (plus rounding, below), far inside the
+        # feasibility tolerance, so that the answer is the exact minimiser (as in the kernel)
+        tol = _ACTIVE_SET_TOL * xp.where(abs_h > 1.0, abs_h, 1.0)
         tol = xp.permute_dims(xp.where(xp.isfinite(tol), tol, 0.0), (1, 0))
         bound = r + tol
         w = xp.zeros((m, B), dtype=xp.float64, device=device(G))
@@ -228,9 +241,15 @@ class BatchCBFQPFilter:
         stage = 0
         while (rows_of := self._stage_rows(xp, stage, K, p)) is not None:
             stage += 1
-            lam, regular, values = _candidates(xp, Q, rt, rows_of)
+            lam, regular, values, w_norm = _candidates(xp, Q, rt, rows_of)
+            row_norm = xp.sqrt(Q[xp.arange(K), xp.arange(K)])  # (K, T)
+            rounding = _ROUNDING * (
+                xp.abs(rt)[None, ...] + row_norm[None, ...] * w_norm[:, None, :]
+            )
             valid = (
-                regular & xp.all(lam >= -1e-12, axis=1) & xp.all(values <= bt[None, ...], axis=1)
+                regular
+                & xp.all(lam >= -1e-12, axis=1)
+                & xp.all(values <= bt[None, ...] + rounding, axis=1)
             )
             found = xp.any(valid, axis=0)
             hit = xp.nonzero(found)[0]
@@ -272,7 +291,8 @@ def _candidates(xp, Q, r, rows_of):
     right-hand sides at the unconstrained optimum, ``rows_of`` ``(S, size, T)`` or ``(S, size, 1)``
     the sets. For a set ``S`` the multipliers are ``lam = -(Q_SS)^{-1} r_S`` and the candidate's row
     values ``M w = -Q[:, S] lam``. Returns ``lam`` ``(S, size, T)``, a mask ``(S, T)`` of sets with
-    linearly independent rows and finite right-hand sides, and the values ``(S, K, T)``.
+    linearly independent rows and finite right-hand sides, the values ``(S, K, T)``, and each
+    candidate's distance from the start ``|w| = sqrt(-lam . r_S)`` ``(S, T)``.
     """
     _, size, width = rows_of.shape
     T = Q.shape[2]
@@ -294,7 +314,7 @@ def _candidates(xp, Q, r, rows_of):
     rS = xp.where(finite[:, None, :], rS, 0.0)
     if size == 1:
         q = entry(0, 0)
-        regular = (q > 1e-12) & finite
+        regular = (q > 0.0) & finite
         lam = (-rS[:, 0] / xp.where(regular, q, 1.0))[:, None]
     elif size == 2:
         a, c, d = entry(0, 0), entry(0, 1), entry(1, 1)
@@ -317,4 +337,5 @@ def _candidates(xp, Q, r, rows_of):
     values = -lam[:, 0, None, :] * row_block(0)
     for a in range(1, size):
         values = values - lam[:, a, None, :] * row_block(a)
-    return lam, regular, values
+    w_squared = -xp.sum(lam * rS, axis=1)
+    return lam, regular, values, xp.sqrt(xp.where(w_squared > 0.0, w_squared, 0.0))

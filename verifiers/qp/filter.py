@@ -78,7 +78,9 @@ class CBFQPFilter:
                 hi = np.concatenate([self._ub, np.full(k, np.inf)])
             else:
                 P, lo, hi = self._two_H, self._lb, self._ub
-            backend = make_backend(name, P, lo, hi, cvxpy_solver=self.config.cvxpy_solver)
+            backend = make_backend(
+                name, P, lo, hi, self.config.cvxpy_solver, self.config.feasibility_tolerance
+            )
             self._backends[key] = backend
         self._last_key, self._last_backend = key, backend
         return backend
@@ -137,7 +139,7 @@ class CBFQPFilter:
         if name == "auto":
             if lowest >= 0 and (not self._has_bounds or self._inside_box(u_nom)):
                 return self._finish(start, u_nom.copy(), A, b, "unchanged", margins)
-            if self._kernel_built:
+            if self._kernel_built and self._soft:  # hard mode already had the kernel's answer
                 name = "smallqp"
             else:
                 name = "closed_form" if (A.shape[0] == 1 and not self._soft) else "daqp"
@@ -207,7 +209,7 @@ class CBFQPFilter:
             outcome = self._backend(name, k).solve(q, C, b)
         except Exception as exc:  # a solver must never crash the control loop
             return self._fault(start, f"{name} raised {type(exc).__name__}: {exc}")
-        if outcome.status == "not_applicable":
+        if outcome.status == "not_applicable" or (name == "smallqp" and outcome.status == "fault"):
             return self._solve_with(start, "daqp", u_nom, A, b)
         if outcome.status == "infeasible":
             return self._fault(start, outcome.message, FilterStatus.INFEASIBLE)

@@ -26,18 +26,25 @@ __all__ = [
 
 
 def make_backend(
-    name: str, P: np.ndarray, lo: np.ndarray, hi: np.ndarray, cvxpy_solver: str = "CLARABEL"
+    name: str,
+    P: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    cvxpy_solver: str = "CLARABEL",
+    feasibility_tolerance: float = 1e-8,
 ) -> QPBackend:
     """Build the backend called ``name`` for the fixed cost matrix ``P`` and box ``[lo, hi]``."""
     if name == "cvxpy":
         return CvxpyBackend(P, lo, hi, solver=cvxpy_solver)
+    if name == "smallqp":
+        return SmallQPBackend(P, lo, hi, tol=feasibility_tolerance)
     classes = {
         "closed_form": ClosedFormBackend,
         "daqp": DaqpBackend,
         "osqp": OsqpBackend,
         "quadprog": QuadprogBackend,
-        "smallqp": SmallQPBackend,
     }
     if name not in classes:
-        raise ValueError(f"unknown backend {name!r}; choose one of {sorted([*classes, 'cvxpy'])}")
+        known = sorted([*classes, "cvxpy", "smallqp"])
+        raise ValueError(f"unknown backend {name!r}; choose one of {known}")
     return classes[name](P, lo, hi)

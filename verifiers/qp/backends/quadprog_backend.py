@@ -10,7 +10,9 @@ from .base import BackendOutcome, QPBackend
 class QuadprogBackend(QPBackend):
     """Exact active-set solution via ``quadprog.solve_qp``.
 
-    quadprog solves ``min 1/2 x^T G x - a^T x`` subject to ``C^T x >= b``.
+    quadprog solves ``min 1/2 x^T G x - a^T x`` subject to ``C^T x >= b``. It was seen to hang
+    on degenerate instances (equal bounds with duplicate and opposite rows) and has no time
+    limit: use it to compare, not in a control loop.
     """
 
     name = "quadprog"

@@ -22,7 +22,7 @@ class SmallQPBackend(QPBackend):
 
     name = "smallqp"
 
-    def __init__(self, P: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 1e-9) -> None:
+    def __init__(self, P: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float = 1e-8) -> None:
         kernel = filter_hard_function()
         if kernel is None:
             raise ImportError(
