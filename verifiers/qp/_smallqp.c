@@ -77,28 +77,40 @@ static int gram_solve(const double *M, int m, const int *act, int q, const doubl
 }
 
 /*
- * Project the origin onto {w : M w <= r} (K rows of length m, row-major). tol[j] is the
- * violation accepted on row j. Returns KERNEL_OPTIMAL, KERNEL_INFEASIBLE or KERNEL_NUMERICAL;
- * on KERNEL_OPTIMAL the active rows are act[0..*q-1].
+ * Project the origin onto {w : M w <= r} (K rows of length m, row-major). A row violated by
+ * more than tol[j] joins the active set. A row that cannot join (it depends on the active rows
+ * and no multiplier can give way: the certificate of infeasibility) makes the problem
+ * infeasible only when it is violated by more than loose[j], the caller's feasibility
+ * tolerance; otherwise it is set aside as satisfied within tolerance (what DAQP's primal
+ * tolerance does), which keeps knife-edge sets such as lb == ub from being declared empty by
+ * rounding. Returns KERNEL_OPTIMAL, KERNEL_INFEASIBLE or KERNEL_NUMERICAL; on KERNEL_OPTIMAL
+ * the active rows are act[0..*q-1].
  */
 static int project(int m, int K, const double *M, const double *r, const double *tol,
-                   const double *norm2, double *w, int *act, int *q_out) {
+                   const double *loose, const double *norm2, double *w, int *act, int *q_out) {
     double lam[MAX_INPUTS + 1], y[MAX_INPUTS], rr[MAX_INPUTS], z[MAX_INPUTS];
-    char is_active[MAX_ROWS];
+    double saved_w[MAX_INPUTS], saved_lam[MAX_INPUTS + 1];
+    int saved_act[MAX_INPUTS + 1], saved_q;
+    char is_active[MAX_ROWS], set_aside[MAX_ROWS];
     int q = 0;
     memset(is_active, 0, (size_t)K);
+    memset(set_aside, 0, (size_t)K);
     for (int i = 0; i < m; ++i) w[i] = 0.0;
     for (int iteration = 0; iteration < 20 * K + 20; ++iteration) {
         int p = -1;
-        double worst = 0.0, w_norm = sqrt(dot(w, w, m));
+        double worst = 0.0, w_norm = sqrt(dot(w, w, m)), violation = 0.0, allowance = 0.0;
         for (int j = 0; j < K; ++j) {
-            if (is_active[j]) continue;
+            if (is_active[j] || set_aside[j]) continue;
             double s = r[j] - dot(M + j * m, w, m);
             double rounding = 64.0 * DBL_EPSILON * (fabs(r[j]) + sqrt(norm2[j]) * w_norm);
             if (s >= -(tol[j] + rounding)) continue;
-            if (norm2[j] <= 0.0) return KERNEL_INFEASIBLE; /* 0 <= r_j < 0 */
+            if (norm2[j] <= 0.0) { /* 0 <= r_j < 0 */
+                if (s < -loose[j]) return KERNEL_INFEASIBLE;
+                set_aside[j] = 1;
+                continue;
+            }
             double v = s / sqrt(norm2[j]);
-            if (v < worst) { worst = v; p = j; }
+            if (v < worst) { worst = v; p = j; violation = s; allowance = loose[j] + rounding; }
         }
         if (p < 0) {
             *q_out = q;
@@ -106,6 +118,10 @@ static int project(int m, int K, const double *M, const double *r, const double 
         }
         const double *mp = M + p * m;
         double lam_p = 0.0;
+        memcpy(saved_w, w, (size_t)m * sizeof(double));
+        memcpy(saved_lam, lam, (size_t)q * sizeof(double));
+        memcpy(saved_act, act, (size_t)q * sizeof(int));
+        saved_q = q;
         for (int inner = 0;; ++inner) {
             if (inner > 4 * MAX_INPUTS + 4) return KERNEL_NUMERICAL;
             /* rr = (N N^T)^{-1} N m_p, z = -(m_p - N^T rr): the step direction in w */
@@ -126,7 +142,18 @@ static int project(int m, int K, const double *M, const double *r, const double 
             }
             if (zz > 1e-12 * norm2[p]) t2 = (dot(mp, w, m) - r[p]) / zz;
             double t = t1 < t2 ? t1 : t2;
-            if (isinf(t)) return KERNEL_INFEASIBLE;
+            if (isinf(t)) {
+                if (violation < -allowance) return KERNEL_INFEASIBLE;
+                /* within the caller's tolerance: undo the partial steps, set the row aside */
+                memcpy(w, saved_w, (size_t)m * sizeof(double));
+                q = saved_q;
+                memcpy(lam, saved_lam, (size_t)q * sizeof(double));
+                memcpy(act, saved_act, (size_t)q * sizeof(int));
+                memset(is_active, 0, (size_t)K);
+                for (int a = 0; a < q; ++a) is_active[act[a]] = 1;
+                set_aside[p] = 1;
+                break;
+            }
             if (!isinf(t2)) {
                 for (int i = 0; i < m; ++i) w[i] += t * z[i];
             }
@@ -137,6 +164,18 @@ static int project(int m, int K, const double *M, const double *r, const double 
                 lam[q] = lam_p;
                 is_active[p] = 1;
                 ++q;
+                /* w is now the projection of the origin onto the active rows' affine set:
+                 * recompute it (and the multipliers, lam = -y) from scratch, so that rounding
+                 * accumulated over the steps does not build up */
+                for (int a = 0; a < q; ++a) y[a] = r[act[a]];
+                if (gram_solve(M, m, act, q, y, rr) == 0) {
+                    for (int i = 0; i < m; ++i) {
+                        double s = 0.0;
+                        for (int a = 0; a < q; ++a) s += M[act[a] * m + i] * rr[a];
+                        w[i] = s;
+                    }
+                    for (int a = 0; a < q; ++a) lam[a] = rr[a] < 0.0 ? -rr[a] : 0.0;
+                }
                 break;
             }
             /* partial step: the row whose multiplier reached zero leaves */
@@ -166,7 +205,7 @@ static int filter_one(int m, int k, const double *R, const double *lb, const dou
                       const double *u_nom, const double *A, const double *b, double *u,
                       double *margins, double feas_tol) {
     double M[MAX_ROWS * MAX_INPUTS], G[MAX_ROWS * MAX_INPUTS], h[MAX_ROWS];
-    double r[MAX_ROWS], tol[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
+    double r[MAX_ROWS], tol[MAX_ROWS], loose[MAX_ROWS], norm2[MAX_ROWS], w[MAX_INPUTS];
     int act[MAX_INPUTS + 1], q = 0;
     int K = 0, feasible = 1;
     if (m > MAX_INPUTS || m < 1 || k + 2 * m > MAX_ROWS) return KERNEL_TOO_LARGE;
@@ -202,6 +241,7 @@ static int filter_one(int m, int k, const double *R, const double *lb, const dou
         h[K] = b[j];
         r[K] = margins[j];
         tol[K] = ACTIVE_SET_TOL * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
+        loose[K] = feas_tol * (fabs(b[j]) > 1.0 ? fabs(b[j]) : 1.0);
         ++K;
     }
     for (int i = 0; i < m; ++i) {
@@ -216,11 +256,12 @@ static int filter_one(int m, int k, const double *R, const double *lb, const dou
             h[K] = sign * bound;
             r[K] = sign * (bound - u_nom[i]);
             tol[K] = ACTIVE_SET_TOL * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
+            loose[K] = feas_tol * (fabs(bound) > 1.0 ? fabs(bound) : 1.0);
             ++K;
         }
     }
     for (int j = 0; j < K; ++j) norm2[j] = dot(M + j * m, M + j * m, m);
-    int code = project(m, K, M, r, tol, norm2, w, act, &q);
+    int code = project(m, K, M, r, tol, loose, norm2, w, act, &q);
     if (code != KERNEL_OPTIMAL) return code;
     for (int i = 0; i < m; ++i) {
         double s = u_nom[i];

@@ -32,6 +32,7 @@ from array_api_compat import array_namespace, device, is_numpy_namespace, to_dev
 from .config import FilterConfig
 from .filter import CBFQPFilter
 from .kernel import (
+    KERNEL_INFEASIBLE,
     KERNEL_NONFINITE,
     KERNEL_NUMERICAL,
     KERNEL_TOO_LARGE,
@@ -93,7 +94,8 @@ class BatchCBFQPFilter:
         self._ub = np.ascontiguousarray(config.upper_bounds)
 
     def _solve_with_kernel(self, start, u_nom, A, b, fallback, finite) -> BatchFilterResult:
-        """Every state through the compiled kernel; states it cannot answer go to DAQP."""
+        """Every state through the compiled kernel; DAQP answers what it cannot, and confirms
+        every infeasible verdict."""
         B, k = A.shape[0], A.shape[1]
         u = np.empty_like(u_nom)
         margins = np.empty((B, k))
@@ -113,7 +115,8 @@ class BatchCBFQPFilter:
         ok = codes >= 0
         status = np.where(ok, FilterStatus.OPTIMAL.value, FilterStatus.INFEASIBLE.value)
         status[codes == KERNEL_NONFINITE] = FilterStatus.FAULT.value
-        for i in np.flatnonzero((codes == KERNEL_NUMERICAL) | (codes == KERNEL_TOO_LARGE)):
+        unanswered = (codes == KERNEL_NUMERICAL) | (codes == KERNEL_TOO_LARGE)
+        for i in np.flatnonzero(unanswered | (codes == KERNEL_INFEASIBLE)):  # DAQP confirms
             result = self._daqp.solve(u_nom[i], A[i], b[i])
             status[i] = result.status.value
             if result.ok:

@@ -8,7 +8,8 @@ added. The backend ``auto`` chooses, per call, the fastest answer that is exact:
 1. ``u_nom`` itself when it already satisfies every row and bound (then it is the minimiser and it
    is returned unchanged, bit for bit);
 2. the compiled small-QP kernel (:mod:`verifiers.qp.kernel`, a Goldfarb–Idnani dual active set
-   in C) where it was built and the problem fits it: called directly in hard mode, and on the
+   in C) where it was built and the problem fits it: called directly in hard mode (its answer is
+   checked against every row; an infeasible verdict is confirmed by DAQP), and on the
    slack-augmented problem in soft mode;
 3. otherwise the closed form when there is a single row and the projection stays inside the box,
    and DAQP, a dual active-set solver, for the rest.
@@ -26,7 +27,7 @@ import numpy as np
 
 from .backends import QPBackend, make_backend
 from .config import FilterConfig
-from .kernel import KERNEL_INFEASIBLE, KERNEL_UNCHANGED, filter_hard_function
+from .kernel import KERNEL_UNCHANGED, filter_hard_function
 from .result import FilterResult, FilterStatus
 
 _perf_counter = time.perf_counter
@@ -148,7 +149,7 @@ class CBFQPFilter:
     def _solve_with_kernel(
         self, start: float, u_nom: np.ndarray, A: np.ndarray, b: np.ndarray
     ) -> FilterResult | None:
-        """The compiled fast path; None hands the call to the Python path (bad numbers, size)."""
+        """The compiled fast path; None hands the call to the Python path (faults, infeasible)."""
         k = b.shape[0]
         u = np.empty(self.m)
         margins = np.empty(k)
@@ -178,10 +179,10 @@ class CBFQPFilter:
                 "",
                 self._active_tol,
             )
-        if code == KERNEL_INFEASIBLE:
-            return self._fault(
-                start, "smallqp: the rows and bounds are inconsistent", FilterStatus.INFEASIBLE
-            )
+        # anything else goes to the Python path: bad numbers get their exact fault message, and
+        # an infeasible verdict is confirmed by DAQP (on knife-edge sets, badly conditioned, the
+        # kernel's rounding can call a barely feasible problem infeasible; rare, and then the
+        # safety controller would have acted, but the verdict should not hang on rounding)
         return None
 
     def _inside_box(self, u: np.ndarray) -> bool:
