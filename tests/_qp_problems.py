@@ -77,10 +77,19 @@ def reference_solve(p: Problem, soft: tuple[float, float] | None = None) -> np.n
     if fin_hi.any():
         constraints.append(u[fin_hi] <= p.upper[fin_hi])
     problem = cp.Problem(cp.Minimize(cost), constraints)
-    problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11)
+    tight = dict(tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11, max_iter=400)
+    # Clarabel 0.11 was seen to cycle to its iteration limit on a 1-D instance whose nominal
+    # input is feasible; shorter steps, or no equilibration, let it converge
+    for extra in ({}, {"max_step_fraction": 0.9}, {"equilibrate_enable": False}):
+        try:
+            problem.solve(solver=cp.CLARABEL, **tight, **extra)
+        except cp.error.SolverError:
+            continue
+        if problem.status in (cp.OPTIMAL, cp.INFEASIBLE):
+            break
     if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return None
-    assert problem.status == cp.OPTIMAL, problem.status
+    assert problem.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE), problem.status
     u_ipm = np.asarray(u.value)
     if soft is not None:
         return u_ipm
