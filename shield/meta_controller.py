@@ -1,0 +1,151 @@
+"""Who drives: the learned controller (AC) or the safety controller (SC).
+
+The rule-based :class:`MetaController` is a two-state machine with hysteresis (SBF-DRL's meta
+controller, as a rule):
+
+- **FSC** (switch to SC) at once, when the AC's proposed action has a margin below
+  ``switch_threshold``, when no safe correction of it exists, or when the step had a fault;
+- **RSC** (return to AC) only after every margin of the AC's proposals has stayed at or above
+  ``recovery_threshold`` (with a correction available and no fault) for ``dwell_steps``
+  consecutive steps, so that control does not chatter between the two.
+
+Margins are in each constraint's own units, ``>= 0`` safe, and always those of the AC's
+*proposed* action, also while the SC drives: they say whether handing control back would be
+safe. A learned switching policy (SBF-DRL's DDQN meta controller) takes this rule's place through
+the :class:`SwitchingPolicy` protocol.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+from typing import Protocol
+
+
+class Mode(str, Enum):
+    """Who drives: ``AC`` the learned (advanced) controller, ``SC`` the safety controller."""
+
+    AC = "AC"
+    SC = "SC"
+
+
+class SwitchEvent(str, Enum):
+    """A change of mode: ``FSC`` hands control to the SC, ``RSC`` returns it to the AC."""
+
+    FSC = "FSC"
+    RSC = "RSC"
+
+
+@dataclass(frozen=True)
+class SwitchingConfig:
+    """Thresholds of the rule, in margin units (>= 0 safe), and the dwell time in steps.
+
+    ``recovery_threshold >= switch_threshold`` gives the hysteresis band; ``dwell_steps >= 1``.
+    """
+
+    switch_threshold: float = 0.0
+    recovery_threshold: float = 0.5
+    dwell_steps: int = 10
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.switch_threshold) and math.isfinite(self.recovery_threshold)):
+            raise ValueError("switch_threshold and recovery_threshold must be finite numbers")
+        if self.recovery_threshold < self.switch_threshold:
+            raise ValueError(
+                f"recovery_threshold ({self.recovery_threshold}) must be at least "
+                f"switch_threshold ({self.switch_threshold}), or control would chatter"
+            )
+        if not (isinstance(self.dwell_steps, int) and self.dwell_steps >= 1):
+            raise ValueError(f"dwell_steps must be a positive integer, got {self.dwell_steps!r}")
+
+
+@dataclass(frozen=True)
+class SwitchDecision:
+    """One step's decision.
+
+    Attributes:
+        mode: who drives this step.
+        event: the switch this step made, or None.
+        reason: why (the constraint under the threshold, "no safe correction", "fault", ...).
+        calm_steps: consecutive steps, so far, that would allow a return to AC (SC mode only).
+        lowest_margin: the smallest margin of the AC's proposal (``-inf`` if one was NaN).
+    """
+
+    mode: Mode
+    event: SwitchEvent | None
+    reason: str
+    calm_steps: int
+    lowest_margin: float
+
+
+class SwitchingPolicy(Protocol):
+    """What decides the mode each step; the rule below or a learned policy."""
+
+    def reset(self) -> None:
+        """Start an episode (in AC)."""
+
+    def decide(
+        self, margins: Mapping[str, float], correction_exists: bool = True, fault: bool = False
+    ) -> SwitchDecision:
+        """Decide this step's mode from the AC proposal's margins."""
+
+
+def _lowest(margins: Mapping[str, float]) -> tuple[float, str]:
+    """The smallest margin and its constraint; a NaN margin counts as ``-inf`` (unsafe)."""
+    lowest, name = math.inf, ""
+    for key, value in margins.items():
+        value = -math.inf if value != value else float(value)
+        if value < lowest:
+            lowest, name = value, key
+    return lowest, name
+
+
+class MetaController:
+    """The rule-based switching policy (see the module docstring)."""
+
+    def __init__(self, config: SwitchingConfig | None = None) -> None:
+        self.config = config or SwitchingConfig()
+        self.mode = Mode.AC
+        self._calm = 0
+
+    def reset(self) -> None:
+        """Start an episode: the AC drives."""
+        self.mode = Mode.AC
+        self._calm = 0
+
+    def decide(
+        self, margins: Mapping[str, float], correction_exists: bool = True, fault: bool = False
+    ) -> SwitchDecision:
+        """Decide this step's mode.
+
+        Args:
+            margins: per constraint, the margin of the AC's proposed action (>= 0 safe).
+            correction_exists: whether a safe correction of the AC's action exists this step
+                (in ``filter`` style: the QP was feasible).
+            fault: whether this step had a fault (bad input, policy error, solver failure).
+        """
+        lowest, name = _lowest(margins)
+        config = self.config
+        if self.mode is Mode.AC:
+            if fault:
+                return self._switch(Mode.SC, SwitchEvent.FSC, "fault", lowest)
+            if not correction_exists:
+                return self._switch(Mode.SC, SwitchEvent.FSC, "no safe correction", lowest)
+            if lowest < config.switch_threshold:
+                reason = f"{name} margin {lowest:.3g} < {config.switch_threshold:g}"
+                return self._switch(Mode.SC, SwitchEvent.FSC, reason, lowest)
+            return SwitchDecision(Mode.AC, None, "", 0, lowest)
+        calm = not fault and correction_exists and lowest >= config.recovery_threshold
+        self._calm = self._calm + 1 if calm else 0
+        if self._calm >= config.dwell_steps:
+            reason = f"every margin >= {config.recovery_threshold:g} for {self._calm} steps"
+            return self._switch(Mode.AC, SwitchEvent.RSC, reason, lowest)
+        return SwitchDecision(Mode.SC, None, "", self._calm, lowest)
+
+    def _switch(self, mode: Mode, event: SwitchEvent, reason: str, lowest: float) -> SwitchDecision:
+        calm = self._calm
+        self.mode = mode
+        self._calm = 0
+        return SwitchDecision(mode, event, reason, calm, lowest)
