@@ -1,0 +1,52 @@
+"""Monitors: named safety margins of a candidate action (>= 0 safe), and linear rows for the QP.
+
+A monitor answers, for a state and a candidate action, one margin per named constraint, in that
+constraint's units. Monitors of continuous actions also give the rows ``a·u <= b`` whose margins
+``b - a·u`` they are, so that the CBF-QP can correct the action minimally.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from verifiers import SafetyFilter
+
+
+class Monitor(Protocol):
+    """What the shield asks about every step."""
+
+    names: tuple[str, ...]
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """Per constraint, the margin of ``action`` at ``state`` (>= 0 safe)."""
+
+    def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(A (k, m), b (k,))`` with the margins ``b - A u``, or None for discrete monitors."""
+
+
+class BarrierMonitor:
+    """The (high-order) CBF conditions of a :class:`SafetyFilter`'s barriers as a monitor.
+
+    The margin of an action u is the slack of each barrier's condition,
+    ``L_f psi + alpha(psi) + L_g psi u`` (the row ``b - a·u``), in the barrier's units per second.
+    """
+
+    def __init__(self, safety_filter: SafetyFilter) -> None:
+        self.safety_filter = safety_filter
+        self.names = safety_filter.names
+
+    def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The barrier rows at ``state``."""
+        A, b, _ = self.safety_filter.rows(state)
+        return A, b
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """``b - A u`` for the action u."""
+        A, b = self.rows(state)
+        return b - A @ np.asarray(action, dtype=float)
+
+    def barrier_values(self, state: np.ndarray) -> np.ndarray:
+        """``h(x)`` per barrier (>= 0 inside the safe set)."""
+        return self.safety_filter.rows(state)[2]

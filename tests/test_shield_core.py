@@ -1,0 +1,127 @@
+"""The shield's step: every style keeps its promises, and no fault lets the proposal through."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from shield.core import Shield, ShieldFault
+from shield.meta_controller import MetaController, Mode, SwitchingConfig
+from shield.monitors import BarrierMonitor
+from verifiers import FilterConfig, SafetyFilter
+from verifiers.systems import CircularObstacle, obstacle_barriers, unicycle_system
+
+SYSTEM = unicycle_system()
+LOW, HIGH = np.array([-2.0, -3.0]), np.array([2.0, 3.0])
+MONITOR = BarrierMonitor(
+    SafetyFilter(
+        SYSTEM,
+        obstacle_barriers(SYSTEM, [CircularObstacle(1.0, 0.0, 0.5), CircularObstacle(0, 2, 0.4)]),
+        FilterConfig(n_inputs=2, lower=LOW, upper=HIGH),
+    )
+)
+
+
+def brake(state):
+    """The safety controller: full braking, no turning."""
+    return np.array([-2.0 * np.sign(state[3]), 0.0])
+
+
+def make(style, **kwargs):
+    return Shield([MONITOR], brake, LOW, HIGH, style=style, **kwargs)
+
+
+states = st.tuples(
+    st.floats(-3, 3), st.floats(-3, 3), st.floats(-np.pi, np.pi), st.floats(-1.5, 1.5)
+).map(np.array)
+actions = st.tuples(st.floats(-2, 2), st.floats(-3, 3)).map(np.array)
+bad_actions = st.sampled_from(
+    [np.array([np.nan, 0.0]), np.array([np.inf, 0.0]), np.zeros(3), np.array([5.0, 0.0]), "x"]
+)
+
+
+@pytest.mark.parametrize("style", ["filter", "switch", "hybrid"])
+@given(state=states, proposed=actions | bad_actions)
+def test_the_executed_action_is_always_finite_and_within_bounds(style, state, proposed):
+    decision = make(style).step(state, proposed)
+    assert np.isfinite(decision.executed).all()
+    assert (decision.executed >= LOW).all() and (decision.executed <= HIGH).all()
+    if decision.fault:
+        assert decision.mode is Mode.SC
+        np.testing.assert_array_equal(decision.executed, brake(state))
+
+
+@given(state=states, proposed=actions)
+def test_filter_style_executes_a_safe_correction_or_the_safety_controller(state, proposed):
+    decision = make("filter").step(state, proposed)
+    if decision.mode is Mode.AC:
+        assert decision.solver_status == "optimal"
+        assert min(decision.executed_margins.values()) >= -1e-7
+        if min(decision.margins.values()) >= 0:
+            np.testing.assert_array_equal(decision.executed, proposed)
+    else:
+        assert decision.solver_status == "infeasible"
+        np.testing.assert_array_equal(decision.executed, brake(state))
+
+
+@given(state=states, proposed=actions)
+def test_switch_style_passes_the_proposal_untouched_while_the_ac_drives(state, proposed):
+    shield = make("switch")
+    decision = shield.step(state, proposed)
+    if decision.mode is Mode.AC:
+        assert decision.executed is decision.proposed or np.array_equal(decision.executed, proposed)
+        assert min(decision.margins.values()) >= shield.switching.config.switch_threshold
+        assert not decision.intervened
+
+
+def test_hybrid_switches_to_sc_when_no_correction_exists_and_back_after_the_dwell():
+    shield = make("hybrid", switching=MetaController(SwitchingConfig(0.0, 0.0, 2)))
+    # heading straight at the obstacle at speed, 0.1 m from its edge: no input can avoid it
+    doomed = np.array([0.4 - 0.1, 0.0, 0.0, 1.5])
+    decision = shield.step(doomed, np.array([2.0, 0.0]))
+    assert decision.mode is Mode.SC and decision.event is not None
+    assert decision.solver_status == "infeasible" and decision.reason
+    far = np.array([-2.5, 0.0, np.pi, 0.5])  # driving away
+    assert shield.step(far, np.array([0.0, 0.0])).mode is Mode.SC  # dwell 1 of 2
+    back = shield.step(far, np.array([0.0, 0.0]))
+    assert back.mode is Mode.AC and back.event is not None
+
+
+def test_faults_are_recorded_or_raised_with_strict():
+    decision = make("hybrid").step(np.array([np.nan, 0, 0, 0]), np.zeros(2))
+    assert decision.fault == "the state contains NaN or inf" and decision.mode is Mode.SC
+    with pytest.raises(ShieldFault, match="NaN"):
+        make("hybrid", strict=True).step(np.zeros(4), np.array([np.nan, 0.0]))
+
+
+def test_a_failing_safety_controller_uses_the_emergency_action_or_stops_the_run():
+    def broken(state):
+        raise RuntimeError("sensor lost")
+
+    shield = Shield([MONITOR], broken, LOW, HIGH, emergency_action=np.array([-2.0, 0.0]))
+    decision = shield.step(np.zeros(4), np.array([np.nan, 0.0]))
+    assert "sensor lost" in decision.fault
+    np.testing.assert_array_equal(decision.executed, [-2.0, 0.0])
+    with pytest.raises(ShieldFault, match="safety controller failed"):
+        Shield([MONITOR], broken, LOW, HIGH).step(np.zeros(4), np.array([np.nan, 0.0]))
+
+
+def test_decisions_flatten_to_json_friendly_dicts():
+    import json
+
+    record = make("hybrid").step(np.array([-2.0, 0.0, 0.0, 1.0]), np.array([1.0, 0.0])).as_dict()
+    assert set(record) >= {"mode", "event", "proposed", "executed", "margins", "fault"}
+    json.dumps(record)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [(dict(style="panic"), "style"), (dict(action_low=np.array([3.0, 0.0])), "low <= high")],
+)
+def test_bad_shield_configuration_is_rejected(kwargs, message):
+    arguments = dict(monitors=[MONITOR], safety_controller=brake, action_low=LOW, action_high=HIGH)
+    arguments.update(kwargs)
+    with pytest.raises(ValueError, match=message):
+        Shield(**arguments)
