@@ -1,0 +1,110 @@
+"""The run log: one JSON line per episode, appended and flushed (and fsynced) as each one ends.
+
+A run killed part-way keeps every finished episode: the file only ever grows by whole lines, and
+:func:`read_episodes` ignores a final line cut short by the kill. Per-step values are stored as
+columns (one list per key), margins as one column per constraint; NaN and inf become ``null``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from .core import Decision
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: numpy to Python, non-finite floats to None."""
+    if hasattr(value, "tolist"):
+        value = value.tolist()
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    return value
+
+
+class EpisodeRecorder:
+    """Appends one JSON line per finished episode to ``path`` (a ``.jsonl`` file).
+
+    Use ``begin()``, then ``step()`` once per environment step, then ``end()``; or as a context
+    manager that closes the file. An episode that never reaches ``end()`` is not written.
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("a", encoding="utf-8")
+        self._episode: dict[str, Any] | None = None
+
+    def begin(self, episode: int, seed: int | None = None, **info: Any) -> None:
+        """Start episode number ``episode`` (its seed and any other information kept with it)."""
+        self._episode = {"episode": episode, "seed": seed, "info": _clean(info), "columns": {}}
+
+    def step(self, decision: Decision | Mapping[str, Any] | None = None, **values: Any) -> None:
+        """Record one step: the shield's decision (if any) and further values (reward, speed...)."""
+        if self._episode is None:
+            raise RuntimeError("call begin() before step()")
+        record = dict(decision.as_dict() if isinstance(decision, Decision) else decision or {})
+        record.update(values)
+        columns = self._episode["columns"]
+        steps = self._episode.get("steps", 0)
+        for key, value in record.items():
+            if key in ("margins", "executed_margins") and isinstance(value, Mapping):
+                for name, margin in value.items():
+                    columns.setdefault(f"{key}.{name}", [None] * steps).append(_clean(margin))
+            else:
+                columns.setdefault(key, [None] * steps).append(_clean(value))
+        self._episode["steps"] = steps + 1
+        for column in columns.values():  # keys missing at this step
+            if len(column) < steps + 1:
+                column.append(None)
+
+    def end(self, **summary: Any) -> dict[str, Any]:
+        """Finish the episode: write its line, flush it to disk, and return the record."""
+        if self._episode is None:
+            raise RuntimeError("call begin() before end()")
+        record = {**self._episode, "summary": _clean(summary)}
+        record.setdefault("steps", 0)
+        self._file.write(json.dumps(record, allow_nan=False) + "\n")
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._episode = None
+        return record
+
+    def close(self) -> None:
+        """Close the file (an unfinished episode is dropped)."""
+        self._file.close()
+
+    def __enter__(self) -> EpisodeRecorder:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+
+def read_episodes(path: str | Path) -> list[dict[str, Any]]:
+    """Every finished episode in a run log; a last line cut short by a kill is ignored.
+
+    Raises:
+        ValueError: if a line other than the last is not valid JSON (the file was damaged).
+    """
+    lines: Iterable[str] = Path(path).read_text(encoding="utf-8").splitlines()
+    lines = list(lines)
+    episodes = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            episodes.append(json.loads(line))
+        except json.JSONDecodeError as exc:
+            if number == len(lines):
+                break  # the write the run was killed in
+            raise ValueError(f"{path}: line {number} is not valid JSON: {exc}") from exc
+    return episodes
