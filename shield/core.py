@@ -17,6 +17,7 @@ the decision and the SC acts. ``strict=True`` re-raises them instead, for debugg
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ InterventionStyle = Literal["filter", "switch", "hybrid"]
 STYLES = ("filter", "switch", "hybrid")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Decision:
     """What the shield did in one step (the ``info["shield"]`` record).
 
@@ -46,6 +47,9 @@ class Decision:
         solver_status: the QP's status, or ``"not_run"``. fault: what went wrong, or "".
         intervened: whether ``executed`` differs from ``proposed``. latency_s: seconds.
         reason: why the mode is what it is (the meta-controller's reason, or the fault).
+
+    Two decisions are equal when everything but the latency is (so that an environment whose
+    ``info`` carries decisions stays deterministic for Gymnasium's checker).
     """
 
     mode: Mode
@@ -60,6 +64,15 @@ class Decision:
     intervened: bool
     latency_s: float
     reason: str
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Decision):
+            return NotImplemented
+        mine, theirs = self.as_dict(), other.as_dict()
+        del mine["latency_s"], theirs["latency_s"]
+        return json.dumps(mine, default=str) == json.dumps(theirs, default=str)
+
+    __hash__ = object.__hash__
 
     def as_dict(self) -> dict:
         """A flat, JSON-friendly dict with the same keys (arrays as lists)."""
