@@ -196,12 +196,19 @@ class Shield:
                 raise ShieldFault(message) from exc
             return np.clip(self.emergency_action, self.low, self.high), message
 
-    def step(self, state: np.ndarray, proposed: object) -> Decision:
-        """The executed action for ``state`` given the AC's ``proposed`` action."""
+    def step(self, state: np.ndarray, proposed: object, policy_fault: str = "") -> Decision:
+        """The executed action for ``state`` given the AC's ``proposed`` action.
+
+        ``policy_fault`` reports a failure the caller saw while asking the AC (it raised): the
+        step is then a fault and the SC acts.
+        """
         start = time.perf_counter()
         state = np.asarray(state, dtype=float)
         nan_margins = self._named(np.full(len(self.names), np.nan))
-        action, fault = self._check_proposal(proposed)
+        if policy_fault:
+            action, fault = None, self._fault(policy_fault)
+        else:
+            action, fault = self._check_proposal(proposed)
         if not fault and not np.isfinite(state).all():
             fault = self._fault("the state contains NaN or inf")
         A = b = None

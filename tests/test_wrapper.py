@@ -85,3 +85,23 @@ def test_a_discrete_action_space_is_refused_with_a_reason():
     shield = make_shield(env)
     with pytest.raises(TypeError, match="Box action spaces"):
         ShieldWrapper(gym.make("CartPole-v1"), shield)
+
+
+@pytest.mark.parametrize("vector", ["sync", "async"])
+def test_the_wrapper_works_inside_vector_envs(vector):
+    def make():
+        env = SingleIntegratorObstacles()
+        return ShieldWrapper(env, make_shield(env))
+
+    cls = gym.vector.SyncVectorEnv if vector == "sync" else gym.vector.AsyncVectorEnv
+    envs = cls([make, make])
+    try:
+        envs.reset(seed=0)
+        collisions = 0
+        for _ in range(60):
+            _, _, _, _, info = envs.step(np.tile([1.0, 0.0], (2, 1)))
+            collisions += int(np.sum(info["collision"]))
+            assert len(info["shield"]) == 2
+        assert collisions == 0
+    finally:
+        envs.close()
