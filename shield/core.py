@@ -156,7 +156,10 @@ class Shield:
         """Start an episode: the AC drives."""
         self.switching.reset()
 
-    def _named(self, values: np.ndarray) -> dict[str, float]:
+    def _named_or_nan(self, values: np.ndarray | None) -> dict[str, float]:
+        """Margins by constraint name; NaN for every constraint when they could not be computed."""
+        if values is None:
+            return dict.fromkeys(self.names, float("nan"))
         return dict(zip(self.names, (float(v) for v in values), strict=True))
 
     def _fault(self, message: str) -> str:
@@ -204,7 +207,6 @@ class Shield:
         """
         start = time.perf_counter()
         state = np.asarray(state, dtype=float)
-        nan_margins = self._named(np.full(len(self.names), np.nan))
         if policy_fault:
             action, fault = None, self._fault(policy_fault)
         else:
@@ -221,35 +223,34 @@ class Shield:
                 if self.strict:
                     raise ShieldFault(f"a monitor failed: {exc}") from exc
                 fault, A, b = f"a monitor failed: {type(exc).__name__}: {exc}", None, None
-        margins = nan_margins if A is None else self._named(b - A @ action)
-        solver_status, candidate = "not_run", None
+        proposed_margins = None if A is None else b - A @ action
+        solver_status, candidate, candidate_margins = "not_run", None, None
         if not fault and self.style in ("filter", "hybrid"):
             result = self.qp.solve(action, A, b)
             solver_status = result.status.value
-            candidate = result.action
+            candidate, candidate_margins = result.action, result.margins
             if result.status.value == "fault":
                 fault = self._fault(f"the filter failed: {result.message}")
         if self.style == "filter":  # corrects every step; the SC acts only without a correction
             mode = Mode.AC if (candidate is not None and not fault) else Mode.SC
             event, reason = None, ""
         else:
-            if self.style == "hybrid" and candidate is not None:
-                decision_margins = self._named(b - A @ candidate)
-            else:
-                decision_margins = margins
+            judged = candidate_margins if candidate is not None else proposed_margins
             verdict = self.switching.decide(
-                decision_margins,
+                self._named_or_nan(judged),
                 correction_exists=self.style == "switch" or candidate is not None,
                 fault=bool(fault),
             )
             mode, event, reason = verdict.mode, verdict.event, verdict.reason
-        if mode is Mode.AC:
-            executed = action if self.style == "switch" else candidate
+        if mode is Mode.AC and self.style == "switch":
+            executed, executed_margins = action, proposed_margins
+        elif mode is Mode.AC:
+            executed, executed_margins = candidate, candidate_margins
         else:
             executed, sc_fault = self.safety_action(state)
+            executed_margins = None if A is None else b - A @ executed
             fault = "; ".join(f for f in (fault, sc_fault) if f)
             reason = reason or fault or "no safe correction"
-        executed_margins = nan_margins if A is None else self._named(b - A @ executed)
         intervened = action is None or not np.array_equal(executed, action)
         return Decision(
             mode,
@@ -257,8 +258,8 @@ class Shield:
             self.style,
             action,
             executed,
-            margins,
-            executed_margins,
+            self._named_or_nan(proposed_margins),
+            self._named_or_nan(executed_margins),
             solver_status,
             fault,
             intervened,
