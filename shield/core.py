@@ -1,128 +1,92 @@
-"""The shield's step for continuous (Box) actions: monitors, the CBF-QP, the meta-controller.
+"""The shield's step: monitors, a correction, the meta-controller; and the shield for Box actions.
 
 One step, as data (DESIGN.md): the learned controller (AC) proposes an action; every monitor
-gives its rows ``a·u <= b`` and the proposal's margins; then, by intervention style,
+gives the proposal's margins (and, for continuous actions, its rows ``a·u <= b``); then, by
+intervention style,
 
-- ``filter``: the QP corrects the proposal minimally every step; the safety controller (SC)
-  acts on the steps where no correction exists;
+- ``filter``: the proposal is corrected minimally every step (the CBF-QP for Box actions, the
+  best safe candidate for discrete ones); the safety controller (SC) acts on the steps where no
+  correction exists;
 - ``switch`` (simplex): the proposal passes untouched while the meta-controller keeps the AC in
   charge, and the SC acts otherwise;
-- ``hybrid``: the QP corrects the proposal, and the meta-controller hands control to the SC
-  when no correction exists (and back after its dwell time).
+- ``hybrid``: the proposal is corrected, and the meta-controller hands control to the SC when no
+  correction exists (and back after its dwell time).
 
 Faults (NaN or inf in the state or the proposal, a proposal of the wrong shape or outside the
-action bounds, a monitor or solver error) never let the proposal through: they are recorded in
-the decision and the SC acts. ``strict=True`` re-raises them instead, for debugging.
+action space, a monitor or solver error, an assessment over its time budget) never let the
+proposal through: they are recorded in the decision and the SC acts. ``strict=True`` re-raises
+them instead, for debugging. :class:`ShieldBase` holds this step; its subclasses say how a
+proposal is checked and corrected (:class:`Shield` here, :class:`~shield.discrete.DiscreteShield`
+for Discrete and MultiDiscrete actions).
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
+import gymnasium as gym
 import numpy as np
 
 from verifiers import CBFQPFilter, FilterConfig
 
-from .meta_controller import MetaController, Mode, SwitchEvent, SwitchingPolicy
+from .decision import Decision, ShieldFault
+from .meta_controller import MetaController, Mode, SwitchingPolicy
 from .monitors import Monitor
 
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 STYLES = ("filter", "switch", "hybrid")
 
 
-@dataclass(frozen=True, eq=False)
-class Decision:
-    """What the shield did in one step (the ``info["shield"]`` record).
+@dataclass
+class Assessment:
+    """A proposal judged by the monitors, and its correction.
 
     Attributes:
-        mode: who drove (``AC`` or ``SC``); event: ``FSC``/``RSC`` when the mode changed.
-        style: the intervention style. proposed: the AC's action as given (None if unusable).
-        executed: the action sent to the environment (always finite, within the bounds).
-        margins: per constraint, the proposal's margin (>= 0 safe; NaN when not computable).
-        executed_margins: per constraint, the executed action's margin.
-        solver_status: the QP's status, or ``"not_run"``. fault: what went wrong, or "".
-        intervened: whether ``executed`` differs from ``proposed``. latency_s: seconds.
-        reason: why the mode is what it is (the meta-controller's reason, or the fault).
-
-    Two decisions are equal when everything but the latency is (so that an environment whose
-    ``info`` carries decisions stays deterministic for Gymnasium's checker).
+        proposed_margins: per constraint (monitor order), the proposal's margins.
+        candidate: the corrected action, or None (none exists, or the style does not correct).
+        candidate_margins: the correction's margins (None without one).
+        solver_status: the correction's status (``optimal``, ``infeasible``, ... or
+            ``not_run``).
+        fault: a failure of the correction, or "".
+        margins_of: ``action -> margins`` for any other action at this state (the SC's).
     """
 
-    mode: Mode
-    event: SwitchEvent | None
-    style: str
-    proposed: np.ndarray | None
-    executed: np.ndarray
-    margins: dict[str, float]
-    executed_margins: dict[str, float]
+    proposed_margins: np.ndarray
+    candidate: np.ndarray | None
+    candidate_margins: np.ndarray | None
     solver_status: str
     fault: str
-    intervened: bool
-    latency_s: float
-    reason: str
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, Decision):
-            return NotImplemented
-        mine, theirs = self.as_dict(), other.as_dict()
-        del mine["latency_s"], theirs["latency_s"]
-        return json.dumps(mine, default=str) == json.dumps(theirs, default=str)
-
-    __hash__ = object.__hash__
-
-    def as_dict(self) -> dict:
-        """A flat, JSON-friendly dict with the same keys (arrays as lists)."""
-        return {
-            "mode": self.mode.value,
-            "event": None if self.event is None else self.event.value,
-            "style": self.style,
-            "proposed": None if self.proposed is None else self.proposed.tolist(),
-            "executed": self.executed.tolist(),
-            "margins": self.margins,
-            "executed_margins": self.executed_margins,
-            "solver_status": self.solver_status,
-            "fault": self.fault,
-            "intervened": self.intervened,
-            "latency_s": self.latency_s,
-            "reason": self.reason,
-        }
+    margins_of: Callable[[np.ndarray], np.ndarray]
 
 
-class ShieldFault(RuntimeError):
-    """A runtime fault, raised only with ``strict=True`` (otherwise recorded)."""
-
-
-class Shield:
-    """Decides, each step, the action that is executed (see the module docstring).
+class ShieldBase:
+    """The step shared by every action kind (see the module docstring).
 
     Args:
-        monitors: continuous monitors (with rows); their constraint names must be distinct.
-        safety_controller: ``state -> action``, the SC; it must always be able to act. Its
-            action is clipped to the bounds; if it raises or returns NaN, ``emergency_action``
-            is used, and without one the step raises (nothing safe is left to do).
-        action_low, action_high: the action bounds (also the QP's box), shape ``(m,)``.
+        monitors: their constraint names must be distinct.
+        safety_controller: ``state -> action``, the SC; it must always be able to act. If it
+            raises or returns an invalid action, ``emergency_action`` is used, and without one
+            the step raises (nothing safe is left to do).
         style: ``"filter"``, ``"switch"`` or ``"hybrid"``.
-        filter_config: the QP's configuration; its bounds default to the action bounds.
         switching: the switching policy (default: the rule-based :class:`MetaController`).
         emergency_action: the last resort when the SC itself fails.
         strict: re-raise faults as :class:`ShieldFault` instead of recording them.
+        time_budget_s: seconds the monitors and the correction may take per step; a step over
+            budget is a fault (its late answer is discarded and the SC acts). None: no budget.
     """
 
     def __init__(
         self,
         monitors: Sequence[Monitor],
-        safety_controller: Callable[[np.ndarray], np.ndarray],
-        action_low: np.ndarray,
-        action_high: np.ndarray,
+        safety_controller: Callable[[np.ndarray], Any],
         style: InterventionStyle = "hybrid",
-        filter_config: FilterConfig | None = None,
         switching: SwitchingPolicy | None = None,
-        emergency_action: np.ndarray | None = None,
+        emergency_action: Any = None,
         strict: bool = False,
+        time_budget_s: float | None = None,
     ) -> None:
         if style not in STYLES:
             raise ValueError(f"style must be one of {STYLES}, got {style!r}")
@@ -131,27 +95,43 @@ class Shield:
         names = [name for monitor in monitors for name in monitor.names]
         if len(set(names)) != len(names):
             raise ValueError(f"constraint names must be distinct across monitors, got {names}")
-        self.low = np.asarray(action_low, dtype=float).reshape(-1)
-        self.high = np.asarray(action_high, dtype=float).reshape(-1)
-        if self.low.shape != self.high.shape or (self.low > self.high).any():
-            raise ValueError("action_low and action_high must have one shape and low <= high")
-        self.m = self.low.size
-        config = filter_config or FilterConfig(n_inputs=self.m, lower=self.low, upper=self.high)
-        if config.n_inputs != self.m:
-            raise ValueError(
-                f"filter_config.n_inputs is {config.n_inputs}, the action has {self.m}"
-            )
+        if time_budget_s is not None and not time_budget_s > 0:
+            raise ValueError(f"time_budget_s must be positive seconds or None, got {time_budget_s}")
+        if not callable(safety_controller):
+            raise TypeError("safety_controller must be a callable state -> action")
         self.monitors = tuple(monitors)
         self.names = tuple(names)
         self.safety_controller = safety_controller
         self.style = style
-        self.qp = CBFQPFilter(config)
         self.switching = switching or MetaController()
-        self.emergency_action = (
-            None if emergency_action is None else np.asarray(emergency_action, dtype=float)
-        )
+        self.emergency_action = emergency_action
         self.strict = strict
+        self.time_budget_s = time_budget_s
 
+    # What each action kind provides.
+    def validate_action(self, action: object) -> np.ndarray:
+        """``action`` in this shield's array form; ``ValueError`` saying what is wrong if not."""
+        raise NotImplementedError
+
+    def assess(
+        self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
+    ) -> Assessment:
+        """Judge ``action`` at ``state`` and correct it (when the style corrects)."""
+        raise NotImplementedError
+
+    def check_space(self, space: gym.Space) -> None:
+        """Raise ``TypeError``/``ValueError`` when ``space`` is not the action space shielded."""
+        raise NotImplementedError
+
+    def env_action(self, executed: np.ndarray, space: gym.Space) -> Any:
+        """The executed action in ``space``'s own form (dtype, int), for ``env.step``."""
+        raise NotImplementedError
+
+    def coerce_safety_action(self, action: object) -> object:
+        """What the SC's action becomes before validation (here: unchanged)."""
+        return action
+
+    # The step.
     def reset(self) -> None:
         """Start an episode: the AC drives."""
         self.switching.reset()
@@ -169,41 +149,61 @@ class Shield:
 
     def _check_proposal(self, proposed: object) -> tuple[np.ndarray | None, str]:
         try:
-            action = np.asarray(proposed, dtype=float).reshape(-1)
+            return self.validate_action(proposed), ""
         except (TypeError, ValueError) as exc:
-            return None, self._fault(f"the proposed action is not numeric: {exc}")
-        if action.shape != (self.m,):
-            return None, self._fault(
-                f"the proposed action has shape {action.shape}, not ({self.m},)"
-            )
-        if not np.isfinite(action).all():
-            return action, self._fault("the proposed action contains NaN or inf")
-        if (action < self.low).any() or (action > self.high).any():
-            return action, self._fault("the proposed action is outside the action bounds")
-        return action, ""
-
-    def _rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows = [monitor.rows(state) for monitor in self.monitors]
-        return np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+            fault = self._fault(f"the proposed action is invalid: {exc}")
+            try:  # kept for the record, when it is numbers at all
+                return np.asarray(proposed, dtype=float), fault
+            except (TypeError, ValueError):
+                return None, fault
 
     def safety_action(self, state: np.ndarray) -> tuple[np.ndarray, str]:
-        """The SC's action, clipped to the bounds, and a fault message if it failed."""
+        """The SC's action and a fault message if it failed (the emergency action then acts)."""
         try:
-            action = np.asarray(self.safety_controller(state), dtype=float).reshape(self.m)
-            if not np.isfinite(action).all():
-                raise ValueError("it returned NaN or inf")
-            return np.clip(action, self.low, self.high), ""
+            return self.validate_action(
+                self.coerce_safety_action(self.safety_controller(state))
+            ), ""
         except Exception as exc:
             message = f"the safety controller failed: {type(exc).__name__}: {exc}"
             if self.emergency_action is None or self.strict:
                 raise ShieldFault(message) from exc
-            return np.clip(self.emergency_action, self.low, self.high), message
+            return self.validate_action(self.coerce_safety_action(self.emergency_action)), message
 
-    def step(self, state: np.ndarray, proposed: object, policy_fault: str = "") -> Decision:
+    def _assess_guarded(
+        self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
+    ) -> tuple[Assessment | None, str]:
+        """The assessment, or None and the fault (monitor error, solver fault, over budget)."""
+        start = time.perf_counter()
+        try:
+            assessment = self.assess(state, action, preferences)
+        except ShieldFault:
+            raise
+        except Exception as exc:
+            if self.strict:
+                raise ShieldFault(f"a monitor failed: {exc}") from exc
+            return None, f"a monitor failed: {type(exc).__name__}: {exc}"
+        elapsed = time.perf_counter() - start
+        if self.time_budget_s is not None and elapsed > self.time_budget_s:
+            return None, self._fault(
+                f"the assessment took {elapsed * 1e3:.3g} ms, over its budget of "
+                f"{self.time_budget_s * 1e3:.3g} ms"
+            )
+        if assessment.fault:
+            return assessment, self._fault(assessment.fault)
+        return assessment, ""
+
+    def step(
+        self,
+        state: np.ndarray,
+        proposed: object,
+        policy_fault: str = "",
+        preferences: np.ndarray | None = None,
+    ) -> Decision:
         """The executed action for ``state`` given the AC's ``proposed`` action.
 
         ``policy_fault`` reports a failure the caller saw while asking the AC (it raised): the
-        step is then a fault and the SC acts.
+        step is then a fault and the SC acts. ``preferences`` (discrete shields) scores the
+        candidate actions, higher preferred (e.g. the policy's Q-values).
         """
         start = time.perf_counter()
         state = np.asarray(state, dtype=float)
@@ -213,26 +213,15 @@ class Shield:
             action, fault = self._check_proposal(proposed)
         if not fault and not np.isfinite(state).all():
             fault = self._fault("the state contains NaN or inf")
-        A = b = None
+        assessment = None
         if not fault:
-            try:
-                A, b = self._rows(state)
-                if not (np.isfinite(A).all() and not np.isnan(b).any()):
-                    raise ValueError("the monitors' rows contain NaN or inf")
-            except Exception as exc:
-                if self.strict:
-                    raise ShieldFault(f"a monitor failed: {exc}") from exc
-                fault, A, b = f"a monitor failed: {type(exc).__name__}: {exc}", None, None
-        proposed_margins = None if A is None else b - A @ action
-        solver_status, candidate, candidate_margins = "not_run", None, None
-        if not fault and self.style in ("filter", "hybrid"):
-            result = self.qp.solve(action, A, b)
-            solver_status = result.status.value
-            candidate, candidate_margins = result.action, result.margins
-            if result.status.value == "fault":
-                fault = self._fault(f"the filter failed: {result.message}")
+            assessment, fault = self._assess_guarded(state, action, preferences)
+        proposed_margins = None if assessment is None else assessment.proposed_margins
+        candidate = None if assessment is None or fault else assessment.candidate
+        candidate_margins = None if candidate is None else assessment.candidate_margins
+        solver_status = "not_run" if assessment is None else assessment.solver_status
         if self.style == "filter":  # corrects every step; the SC acts only without a correction
-            mode = Mode.AC if (candidate is not None and not fault) else Mode.SC
+            mode = Mode.AC if candidate is not None else Mode.SC
             event, reason = None, ""
         else:
             judged = candidate_margins if candidate is not None else proposed_margins
@@ -248,7 +237,7 @@ class Shield:
             executed, executed_margins = candidate, candidate_margins
         else:
             executed, sc_fault = self.safety_action(state)
-            executed_margins = None if A is None else b - A @ executed
+            executed_margins = None if assessment is None else assessment.margins_of(executed)
             fault = "; ".join(f for f in (fault, sc_fault) if f)
             reason = reason or fault or "no safe correction"
         intervened = action is None or not np.array_equal(executed, action)
@@ -266,3 +255,93 @@ class Shield:
             time.perf_counter() - start,
             reason,
         )
+
+
+class Shield(ShieldBase):
+    """The shield for continuous (Box) actions: the CBF-QP corrects the proposal.
+
+    Args:
+        monitors: continuous monitors (with rows).
+        safety_controller: ``state -> action``; its action is clipped to the bounds.
+        action_low, action_high: the action bounds (also the QP's box), shape ``(m,)``.
+        filter_config: the QP's configuration; its bounds default to the action bounds.
+        The other arguments are those of :class:`ShieldBase`.
+    """
+
+    def __init__(
+        self,
+        monitors: Sequence[Monitor],
+        safety_controller: Callable[[np.ndarray], np.ndarray],
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        style: InterventionStyle = "hybrid",
+        filter_config: FilterConfig | None = None,
+        switching: SwitchingPolicy | None = None,
+        emergency_action: np.ndarray | None = None,
+        strict: bool = False,
+        time_budget_s: float | None = None,
+    ) -> None:
+        self.low = np.asarray(action_low, dtype=float).reshape(-1)
+        self.high = np.asarray(action_high, dtype=float).reshape(-1)
+        if self.low.shape != self.high.shape or (self.low > self.high).any():
+            raise ValueError("action_low and action_high must have one shape and low <= high")
+        self.m = self.low.size
+        config = filter_config or FilterConfig(n_inputs=self.m, lower=self.low, upper=self.high)
+        if config.n_inputs != self.m:
+            raise ValueError(
+                f"filter_config.n_inputs is {config.n_inputs}, the action has {self.m}"
+            )
+        super().__init__(
+            monitors, safety_controller, style, switching, emergency_action, strict, time_budget_s
+        )
+        self.qp = CBFQPFilter(config)
+
+    def validate_action(self, action: object) -> np.ndarray:
+        """A float array of shape ``(m,)``, finite and within the bounds."""
+        action = np.asarray(action, dtype=float).reshape(-1)
+        if action.shape != (self.m,):
+            raise ValueError(f"it has shape {action.shape}, not ({self.m},)")
+        if not np.isfinite(action).all():
+            raise ValueError("it contains NaN or inf")
+        if (action < self.low).any() or (action > self.high).any():
+            raise ValueError("it is outside the action bounds")
+        return action
+
+    def coerce_safety_action(self, action: object) -> object:
+        """The SC's (or the emergency) action clipped to the bounds."""
+        return np.clip(np.asarray(action, dtype=float).reshape(self.m), self.low, self.high)
+
+    def _rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows = [monitor.rows(state) for monitor in self.monitors]
+        A, b = np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+        if not (np.isfinite(A).all() and not np.isnan(b).any()):
+            raise ValueError("the monitors' rows contain NaN or inf")
+        return A, b
+
+    def assess(
+        self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None = None
+    ) -> Assessment:
+        """The rows' margins of the proposal, and its QP correction (filter, hybrid)."""
+        A, b = self._rows(state)
+        assessment = Assessment(b - A @ action, None, None, "not_run", "", lambda u: b - A @ u)
+        if self.style in ("filter", "hybrid"):
+            result = self.qp.solve(action, A, b)
+            assessment.solver_status = result.status.value
+            assessment.candidate, assessment.candidate_margins = result.action, result.margins
+            if result.status.value == "fault":
+                assessment.fault = f"the filter failed: {result.message}"
+        return assessment
+
+    def check_space(self, space: gym.Space) -> None:
+        """A Box of shape ``(m,)``."""
+        if not isinstance(space, gym.spaces.Box):
+            raise TypeError(
+                f"Shield shields Box action spaces, got {type(space).__name__}; use "
+                "DiscreteShield for Discrete/MultiDiscrete and MultiAgentShield for Tuple"
+            )
+        if space.shape != (self.m,):
+            raise ValueError(f"the action space has shape {space.shape}, the shield ({self.m},)")
+
+    def env_action(self, executed: np.ndarray, space: gym.Space) -> np.ndarray:
+        """The action in the Box's dtype, clipped to its bounds."""
+        return np.clip(executed.astype(space.dtype), space.low, space.high)

@@ -9,7 +9,10 @@ import numpy as np
 from controllers.policies import PolicyAdapter, as_policy
 
 from .adapters import ObservationState, StateAdapter
-from .core import Decision, Shield
+from .core import ShieldBase
+from .decision import Decision, JointDecision
+from .discrete import DiscreteShield
+from .multi_agent import MultiAgentShield
 
 
 class ShieldedPolicy:
@@ -17,16 +20,21 @@ class ShieldedPolicy:
 
     The state comes from the observation (``state_adapter``, default: the observation is the
     state). A policy that raises is a fault: the safety controller acts and the decision
-    records it (``strict`` on the shield re-raises). ``last_decision`` keeps the latest step.
+    records it (``strict`` on the shield re-raises). A :class:`~shield.discrete.DiscreteShield`
+    gets the policy's Q-values as its preferences, so the correction is the best safe action by
+    the policy's own values. ``last_decision`` keeps the latest step.
     """
 
     def __init__(
-        self, policy: Any, shield: Shield, state_adapter: StateAdapter | None = None
+        self,
+        policy: Any,
+        shield: ShieldBase | MultiAgentShield,
+        state_adapter: StateAdapter | None = None,
     ) -> None:
         self.policy: PolicyAdapter = as_policy(policy)
         self.shield = shield
         self.state_adapter = state_adapter or ObservationState()
-        self.last_decision: Decision | None = None
+        self.last_decision: Decision | JointDecision | None = None
 
     def predict(
         self,
@@ -42,6 +50,12 @@ class ShieldedPolicy:
             proposed, fault = self.policy(observation), ""
         except Exception as exc:  # a raising policy must not stop the loop
             proposed, fault = None, f"the policy raised {type(exc).__name__}: {exc}"
+        preferences = None
+        if not fault and isinstance(self.shield, DiscreteShield):
+            try:
+                preferences = self.policy.q_values(observation)
+            except Exception:  # no values: the nearest safe action is taken instead
+                preferences = None
         safety_state = self.state_adapter.state(None, observation, {})
-        self.last_decision = self.shield.step(safety_state, proposed, policy_fault=fault)
+        self.last_decision = self.shield.step(safety_state, proposed, fault, preferences)
         return self.last_decision.executed, state

@@ -7,11 +7,12 @@ constraint's units. Monitors of continuous actions also give the rows ``a·u <= 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
 
-from verifiers import SafetyFilter
+from verifiers import DiscreteTimeBarrier, SafetyFilter
 
 
 class Monitor(Protocol):
@@ -50,3 +51,37 @@ class BarrierMonitor:
     def barrier_values(self, state: np.ndarray) -> np.ndarray:
         """``h(x)`` per barrier (>= 0 inside the safe set)."""
         return self.safety_filter.rows(state)[2]
+
+
+class DiscreteBarrierMonitor:
+    """Discrete-time barrier conditions over predicted next states, for discrete actions.
+
+    ``predict(state, candidates) -> next_states (N, n)`` is the model of one step under each of
+    N candidate actions; the margin of a candidate is ``h(x⁺) - (1 - gamma) h(x)`` per barrier
+    (:class:`~verifiers.DiscreteTimeBarrier`, in the barrier's units).
+    """
+
+    def __init__(
+        self,
+        barriers: Sequence[DiscreteTimeBarrier],
+        predict: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    ) -> None:
+        if not barriers:
+            raise ValueError("give at least one DiscreteTimeBarrier")
+        self.barriers = tuple(barriers)
+        self.predict = predict
+        self.names = tuple(b.name for b in self.barriers)
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: each candidate's margin per barrier."""
+        next_states = np.asarray(self.predict(state, candidates), dtype=float)
+        next_states = next_states.reshape(len(candidates), -1)
+        return np.stack([b.candidate_margins(state, next_states) for b in self.barriers], axis=1)
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The margins of one action."""
+        return self.candidate_margins(state, np.asarray(action)[None])[0]
+
+    def rows(self, state: np.ndarray) -> None:
+        """Discrete monitors give no rows."""
+        return None

@@ -14,19 +14,19 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from .core import Decision
+from .decision import Decision, JointDecision
 
 
-def _clean(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """JSON-safe: numpy to Python, non-finite floats to None."""
     if hasattr(value, "tolist"):
         value = value.tolist()
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, Mapping):
-        return {str(k): _clean(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
@@ -45,22 +45,24 @@ class EpisodeRecorder:
 
     def begin(self, episode: int, seed: int | None = None, **info: Any) -> None:
         """Start episode number ``episode`` (its seed and any other information kept with it)."""
-        self._episode = {"episode": episode, "seed": seed, "info": _clean(info), "columns": {}}
+        self._episode = {"episode": episode, "seed": seed, "info": json_safe(info), "columns": {}}
 
-    def step(self, decision: Decision | Mapping[str, Any] | None = None, **values: Any) -> None:
+    def step(
+        self, decision: Decision | JointDecision | Mapping[str, Any] | None = None, **values: Any
+    ) -> None:
         """Record one step: the shield's decision (if any) and further values (reward, speed...)."""
         if self._episode is None:
             raise RuntimeError("call begin() before step()")
-        record = dict(decision.as_dict() if isinstance(decision, Decision) else decision or {})
+        record = dict(decision.as_dict() if hasattr(decision, "as_dict") else decision or {})
         record.update(values)
         columns = self._episode["columns"]
         steps = self._episode.get("steps", 0)
         for key, value in record.items():
             if key in ("margins", "executed_margins") and isinstance(value, Mapping):
                 for name, margin in value.items():
-                    columns.setdefault(f"{key}.{name}", [None] * steps).append(_clean(margin))
+                    columns.setdefault(f"{key}.{name}", [None] * steps).append(json_safe(margin))
             else:
-                columns.setdefault(key, [None] * steps).append(_clean(value))
+                columns.setdefault(key, [None] * steps).append(json_safe(value))
         self._episode["steps"] = steps + 1
         for column in columns.values():  # keys missing at this step
             if len(column) < steps + 1:
@@ -70,7 +72,7 @@ class EpisodeRecorder:
         """Finish the episode: write its line, flush it to disk, and return the record."""
         if self._episode is None:
             raise RuntimeError("call begin() before end()")
-        record = {**self._episode, "summary": _clean(summary)}
+        record = {**self._episode, "summary": json_safe(summary)}
         record.setdefault("steps", 0)
         self._file.write(json.dumps(record, allow_nan=False) + "\n")
         self._file.flush()

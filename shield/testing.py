@@ -20,7 +20,9 @@ import gymnasium as gym
 import numpy as np
 from hypothesis import strategies as st
 
-from .core import Shield
+from .core import ShieldBase
+from .multi_agent import MultiAgentShield
+from .recorder import json_safe
 from .wrapper import ShieldWrapper
 
 _FINITE = dict(allow_nan=False, allow_infinity=False)
@@ -78,7 +80,7 @@ def adversarial_action_sequences(
 
 
 def assert_never_violates(
-    shield: Shield,
+    shield: ShieldBase | MultiAgentShield,
     env: gym.Env,
     proposed: Sequence[Any] | Callable[[Any], Any],
     seed: int = 0,
@@ -101,17 +103,18 @@ def assert_never_violates(
         action = policy(observation) if policy else sequence[t]
         observation, _, terminated, truncated, info = wrapped.step(action)
         decision = info["shield"]
+        executed = decision.as_dict()["executed"]
         worst = min(decision.executed_margins.items(), key=lambda kv: kv[1], default=("", 0.0))
         if worst[1] < -tolerance:
             raise AssertionError(
                 f"step {t}: {worst[0]} margin {worst[1]:.3g} after the shield executed "
-                f"{decision.executed.tolist()} for the proposal {np.asarray(action).tolist()} "
+                f"{executed} for the proposal {json_safe(action)} "
                 f"(mode {decision.mode.value}, {decision.reason or 'no reason given'})"
             )
         if violation(info):
             raise AssertionError(
                 f"step {t}: the environment reports a violation after the shield executed "
-                f"{decision.executed.tolist()} (mode {decision.mode.value}, fault "
+                f"{executed} (mode {decision.mode.value}, fault "
                 f"{decision.fault!r}, margins {decision.executed_margins})"
             )
         if terminated or truncated:

@@ -8,7 +8,8 @@ import gymnasium as gym
 import numpy as np
 
 from .adapters import ObservationState, StateAdapter
-from .core import Shield
+from .core import ShieldBase
+from .multi_agent import MultiAgentShield
 
 
 class ShieldWrapper(gym.Wrapper):
@@ -18,26 +19,21 @@ class ShieldWrapper(gym.Wrapper):
     proposed and executed action, margins, solver status, fault, latency; ``.as_dict()`` gives
     the flat record). With
     ``intervention_penalty > 0`` the reward of a step where the shield changed the action is
-    lowered by that much, for safe exploration during training. Box action spaces are shielded
-    here; the discrete and multi-agent shields arrive with the highway shields.
+    lowered by that much, for safe exploration during training. The shield decides the action
+    kind: :class:`~shield.core.Shield` for Box, :class:`~shield.discrete.DiscreteShield` for
+    Discrete and MultiDiscrete, :class:`~shield.multi_agent.MultiAgentShield` for Tuple spaces
+    (whose ``info["shield"]`` is a :class:`~shield.decision.JointDecision`).
     """
 
     def __init__(
         self,
         env: gym.Env,
-        shield: Shield,
+        shield: ShieldBase | MultiAgentShield,
         adapter: StateAdapter | None = None,
         intervention_penalty: float = 0.0,
     ) -> None:
         super().__init__(env)
-        space = env.action_space
-        if not isinstance(space, gym.spaces.Box):
-            raise TypeError(
-                f"this ShieldWrapper shields Box action spaces; got {type(space).__name__}. "
-                "Discrete, MultiDiscrete and Tuple spaces come with the discrete shield."
-            )
-        if space.shape != (shield.m,):
-            raise ValueError(f"the action space has shape {space.shape}, the shield {shield.m}")
+        shield.check_space(env.action_space)
         if intervention_penalty < 0:
             raise ValueError("intervention_penalty must be >= 0")
         self.shield = shield
@@ -55,8 +51,7 @@ class ShieldWrapper(gym.Wrapper):
     def step(self, action):
         """Shield ``action``, step the environment with the executed action."""
         decision = self.shield.step(self._state, action)
-        space = self.env.action_space
-        executed = np.clip(decision.executed.astype(space.dtype), space.low, space.high)
+        executed = self.shield.env_action(decision.executed, self.env.action_space)
         observation, reward, terminated, truncated, info = self.env.step(executed)
         if decision.intervened and self.intervention_penalty:
             reward = reward - self.intervention_penalty

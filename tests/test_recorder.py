@@ -43,7 +43,7 @@ def test_episodes_keep_every_step_as_columns(tmp_path):
     columns = episodes[0]["columns"]
     assert episodes[0]["steps"] == 5 and len(columns["mode"]) == 5
     assert len(columns["margins.obstacle_0"]) == 5 and columns["reward"] == [1.0] * 5
-    assert columns["fault"][3] == "the proposed action contains NaN or inf"
+    assert columns["fault"][3] == "the proposed action is invalid: it contains NaN or inf"
     assert columns["proposed"][3][0] is None  # NaN is stored as null, the file stays valid JSON
     assert episodes[0]["summary"] == {"collided": False}
 

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.core import Shield, ShieldFault
+from shield.core import Shield
+from shield.decision import ShieldFault
 from shield.meta_controller import MetaController, Mode, SwitchingConfig
 from shield.monitors import BarrierMonitor
 from verifiers import FilterConfig, SafetyFilter
