@@ -124,11 +124,13 @@ class DiscreteShield(ShieldBase):
                 )
             order = np.lexsort((-lowest, -np.where(safe, scores, -np.inf)))
         else:
-            changed = self.candidates.reshape(self.n_candidates, -1) != self.candidates[proposal]
-            change = np.abs(
-                self.candidates.reshape(self.n_candidates, -1) - self.candidates[proposal]
-            ).sum(axis=1)
-            order = np.lexsort((-lowest, change, changed.sum(axis=1)))
+            flat = self.candidates.reshape(self.n_candidates, -1)
+            changed = (flat != flat[proposal]).sum(axis=1)
+            if isinstance(self.action_space, gym.spaces.Discrete):
+                change = np.zeros(self.n_candidates)  # Discrete actions have no order
+            else:
+                change = np.abs(flat - flat[proposal]).sum(axis=1)
+            order = np.lexsort((-lowest, change, changed))
         return int(next(i for i in order if safe[i]))
 
     def assess(

@@ -126,3 +126,23 @@ def test_bad_shield_configuration_is_rejected(kwargs, message):
     arguments.update(kwargs)
     with pytest.raises(ValueError, match=message):
         Shield(**arguments)
+
+
+def test_an_assessment_over_its_time_budget_is_a_fault_and_the_sc_acts():
+    slow_rows = MONITOR.rows
+
+    class SlowMonitor:
+        names = MONITOR.names
+
+        def rows(self, state):
+            import time
+
+            time.sleep(0.003)
+            return slow_rows(state)
+
+    shield = Shield([SlowMonitor()], brake, LOW, HIGH, time_budget_s=0.001)
+    decision = shield.step(np.array([-2.0, 0.0, 0.0, 1.0]), np.array([1.0, 0.0]))
+    assert "over its budget" in decision.fault and decision.mode is Mode.SC
+    np.testing.assert_array_equal(decision.executed, brake(np.array([0, 0, 0, 1.0])))
+    with pytest.raises(ValueError, match="time_budget_s"):
+        Shield([MONITOR], brake, LOW, HIGH, time_budget_s=0)
