@@ -33,6 +33,9 @@ class PolicyAdapter:
         """Action values for Discrete spaces, or None when the policy has none."""
         return None
 
+    def seed(self, seed: int | None) -> None:
+        """Seed the policy's randomness, if it has any (here: none)."""
+
 
 class CallablePolicy(PolicyAdapter):
     """A plain function ``obs -> action``."""
@@ -55,6 +58,10 @@ class RandomPolicy(PolicyAdapter):
 
     def __init__(self, action_space: gym.Space, seed: int | None = None) -> None:
         self.action_space = action_space
+        self.seed(seed)
+
+    def seed(self, seed: int | None) -> None:
+        """Seed the action space's sampler."""
         self.action_space.seed(seed)
 
     def __call__(self, observation: Any) -> Any:

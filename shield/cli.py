@@ -31,6 +31,100 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _error(message: str) -> None:
+    """A misuse message on stderr, unwrapped."""
+    print(message, file=sys.stderr)
+
+
+def _summary_table(report: dict, title: str):
+    """The terminal table of a report's summary, one column per run."""
+    from rich.table import Table
+
+    from .report import format_cell
+
+    table = Table(title=title)
+    table.add_column("metric")
+    for run in report["runs"]:
+        table.add_column(run, justify="right")
+    for key in next(iter(report["summary"].values())):
+        table.add_row(key, *[format_cell(report["summary"][run][key]) for run in report["runs"]])
+    return table
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from .evaluation import EvalConfig, run_evaluation
+    from .report import write_reports
+
+    console = Console()
+    runs = ("raw",) if args.no_shield else ("raw", "shielded") if args.compare else ("shielded",)
+    try:
+        config = EvalConfig(
+            env_id=args.env,
+            policy=args.policy,
+            episodes=args.episodes,
+            seed=args.seed,
+            preset=args.preset,
+            style=args.style,
+            max_steps=args.max_steps,
+        )
+    except ValueError as exc:
+        _error(f"shield eval: {exc}")
+        return 2
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=console) as progress:
+        bars = {run: progress.add_task(f"{run} episodes", total=args.episodes) for run in runs}
+        try:
+            run_evaluation(
+                config,
+                args.out,
+                runs,
+                args.workers,
+                on_episode=lambda run, record: progress.advance(bars[run]),
+            )
+        except (ValueError, FileNotFoundError, ImportError) as exc:
+            progress.stop()
+            _error(f"shield eval: {exc}")
+            return 2
+    with console.status("writing the reports..."):
+        report = write_reports(args.out)
+    console.print(_summary_table(report, f"{args.env}, policy {args.policy}"))
+    console.print(f"reports written to {args.out}/report.{{json,md,html}}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from .report import write_reports
+
+    console = Console()
+    try:
+        report = write_reports(args.dir)
+    except (FileNotFoundError, ValueError) as exc:
+        _error(f"shield report: {exc}")
+        return 2
+    config = report["config"]
+    console.print(_summary_table(report, f"{config.get('env_id')}, policy {config.get('policy')}"))
+    console.print(f"reports written to {args.dir}/report.{{json,md,html}}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``shield`` and its subcommands."""
     parser = argparse.ArgumentParser(
@@ -51,6 +145,49 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--dt", type=float, default=0.02, help="integration step in s (0.02)")
     demo.add_argument("--plot", metavar="PNG", help="also save h(t) and u(t) to this PNG file")
     demo.set_defaults(handler=_demo)
+
+    evaluate = commands.add_parser(
+        "eval",
+        help="run a policy's episodes raw and/or shielded and write the safety-violation report",
+        description=(
+            "Runs N episodes of a policy on an environment, shielded (default), raw "
+            "(--no-shield) or both (--compare), in a process pool; writes the JSONL logs, "
+            "report.json, report.md and report.html into --out and prints a summary. For a "
+            "given seed the results are the same whatever the worker count."
+        ),
+    )
+    evaluate.add_argument(
+        "--env", required=True, help="Gymnasium id, e.g. barrier_shield/IntegratorObstacles-v0"
+    )
+    evaluate.add_argument(
+        "--policy",
+        required=True,
+        help="random | module.path:callable | sb3:ALGO:path.zip | torch:path.pt",
+    )
+    evaluate.add_argument("--episodes", type=int, default=10, help="episodes per run (10)")
+    evaluate.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
+    which = evaluate.add_mutually_exclusive_group()
+    which.add_argument("--no-shield", action="store_true", help="only the raw policy")
+    which.add_argument("--compare", action="store_true", help="raw and shielded, side by side")
+    evaluate.add_argument("--preset", help="shield preset (default: chosen from the env)")
+    evaluate.add_argument(
+        "--style",
+        choices=("filter", "switch", "hybrid"),
+        default="hybrid",
+        help="intervention style (hybrid)",
+    )
+    evaluate.add_argument("--workers", type=int, default=1, help="worker processes (1)")
+    evaluate.add_argument("--max-steps", type=int, default=1000, help="step cap per episode")
+    evaluate.add_argument("--out", required=True, help="folder for the logs and reports")
+    evaluate.set_defaults(handler=_eval)
+
+    report = commands.add_parser(
+        "report",
+        help="render the reports of an evaluation folder again from its JSONL logs",
+        description="Reads DIR/raw.jsonl and/or DIR/shielded.jsonl and writes the reports.",
+    )
+    report.add_argument("dir", help="the folder `shield eval --out` wrote")
+    report.set_defaults(handler=_report)
     return parser
 
 

@@ -40,7 +40,8 @@ class SingleIntegratorObstacles(gym.Env):
     or ``"multidiscrete"`` (``MultiDiscrete([3, 3])``: ``a`` is the velocity ``a - 1``).
     Reward: progress towards the goal (m) per step. The episode terminates at the goal (within
     0.2 m) or on entering an obstacle (``info["collision"]``), and is truncated after
-    ``max_steps``. Starts are drawn near the origin, outside every obstacle.
+    ``max_steps``. Starts are drawn near the origin, outside every obstacle. ``info`` carries
+    ``collision``, ``speed`` (m/s) and ``success`` (at the goal).
     """
 
     metadata: ClassVar[dict] = {"render_modes": []}
@@ -88,7 +89,7 @@ class SingleIntegratorObstacles(gym.Env):
         super().reset(seed=seed)
         self._position = self.np_random.uniform([-0.5, -0.5], [0.5, 0.5])
         self._steps = 0
-        return self._position.copy(), {"collision": False}
+        return self._position.copy(), {"collision": False, "speed": 0.0, "success": False}
 
     def step(self, action):
         """Move with the velocity ``action`` commands for ``dt`` seconds."""
@@ -100,13 +101,8 @@ class SingleIntegratorObstacles(gym.Env):
         reward = float(before - np.linalg.norm(self.goal - self._position))
         at_goal = bool(np.linalg.norm(self.goal - self._position) < 0.2)
         truncated = self._steps >= self.max_steps
-        return (
-            self._position.copy(),
-            reward,
-            collision or at_goal,
-            truncated,
-            {"collision": collision},
-        )
+        info = {"collision": collision, "speed": float(np.linalg.norm(action)), "success": at_goal}
+        return self._position.copy(), reward, collision or at_goal, truncated, info
 
 
 class MultiAgentIntegrators(gym.Env):
@@ -117,7 +113,8 @@ class MultiAgentIntegrators(gym.Env):
     :class:`SingleIntegratorObstacles`. Agent ``i`` starts near the circle of radius 2 m at angle
     ``2 pi i / n`` and drives to the opposite point, so the paths cross at the centre. Two agents
     closer than ``2 * agent_radius`` collide (``info["collision"]``, the episode terminates).
-    Reward: the agents' summed progress towards their goals (m) per step.
+    Reward: the agents' summed progress towards their goals (m) per step. ``info`` carries
+    ``collision``, ``speed`` (the agents' mean, m/s) and ``success`` (every agent at its goal).
     """
 
     metadata: ClassVar[dict] = {"render_modes": []}
@@ -160,7 +157,11 @@ class MultiAgentIntegrators(gym.Env):
         super().reset(seed=seed)
         self._positions = self._starts + self.np_random.uniform(-0.3, 0.3, self._starts.shape)
         self._steps = 0
-        return self._positions.reshape(-1).copy(), {"collision": False}
+        return self._positions.reshape(-1).copy(), {
+            "collision": False,
+            "speed": 0.0,
+            "success": False,
+        }
 
     def step(self, action):
         """Move each agent with the velocity its action commands for ``dt`` seconds."""
@@ -176,5 +177,24 @@ class MultiAgentIntegrators(gym.Env):
             float(before - distances.sum()),
             collision or at_goal,
             self._steps >= self.max_steps,
-            {"collision": collision},
+            {
+                "collision": collision,
+                "speed": float(np.linalg.norm(velocities, axis=1).mean()),
+                "success": at_goal,
+            },
         )
+
+
+REGISTERED = {
+    "barrier_shield/IntegratorObstacles-v0": ("SingleIntegratorObstacles", "box"),
+    "barrier_shield/IntegratorObstaclesDiscrete-v0": ("SingleIntegratorObstacles", "discrete"),
+    "barrier_shield/IntegratorObstaclesMultiDiscrete-v0": (
+        "SingleIntegratorObstacles",
+        "multidiscrete",
+    ),
+    "barrier_shield/IntegratorAgents-v0": ("MultiAgentIntegrators", "box"),
+    "barrier_shield/IntegratorAgentsDiscrete-v0": ("MultiAgentIntegrators", "discrete"),
+}
+for _id, (_class, _action_type) in REGISTERED.items():
+    if _id not in gym.registry:
+        gym.register(_id, f"shield.envs:{_class}", kwargs={"action_type": _action_type})
