@@ -22,6 +22,7 @@ for Discrete and MultiDiscrete actions).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -37,10 +38,11 @@ from .meta_controller import MetaController, Mode, SwitchingPolicy
 from .monitors import Monitor
 
 InterventionStyle = Literal["filter", "switch", "hybrid"]
+_AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
 STYLES = ("filter", "switch", "hybrid")
 
 
-@dataclass
+@dataclass(slots=True)
 class Assessment:
     """A proposal judged by the monitors, and its correction.
 
@@ -60,6 +62,12 @@ class Assessment:
     solver_status: str
     fault: str
     margins_of: Callable[[np.ndarray], np.ndarray]
+
+
+def all_finite(values: np.ndarray) -> bool:
+    """Whether every entry is finite (one dot product; entries beyond 1e154 count as not)."""
+    flat = values.ravel()
+    return math.isfinite(flat.dot(flat))
 
 
 class ShieldBase:
@@ -127,9 +135,10 @@ class ShieldBase:
         """The executed action in ``space``'s own form (dtype, int), for ``env.step``."""
         raise NotImplementedError
 
-    def coerce_safety_action(self, action: object) -> object:
-        """What the SC's action becomes before validation (here: unchanged)."""
-        return action
+    def checked_safety_action(self, action: object) -> np.ndarray:
+        """The SC's (or the emergency) action as executed; ``ValueError`` if it is unusable.
+        Here: it must be a valid action (:meth:`validate_action`)."""
+        return self.validate_action(action)
 
     # The step.
     def reset(self) -> None:
@@ -140,7 +149,7 @@ class ShieldBase:
         """Margins by constraint name; NaN for every constraint when they could not be computed."""
         if values is None:
             return dict.fromkeys(self.names, float("nan"))
-        return dict(zip(self.names, (float(v) for v in values), strict=True))
+        return dict(zip(self.names, values.tolist(), strict=True))
 
     def _fault(self, message: str) -> str:
         if self.strict:
@@ -160,14 +169,12 @@ class ShieldBase:
     def safety_action(self, state: np.ndarray) -> tuple[np.ndarray, str]:
         """The SC's action and a fault message if it failed (the emergency action then acts)."""
         try:
-            return self.validate_action(
-                self.coerce_safety_action(self.safety_controller(state))
-            ), ""
+            return self.checked_safety_action(self.safety_controller(state)), ""
         except Exception as exc:
             message = f"the safety controller failed: {type(exc).__name__}: {exc}"
             if self.emergency_action is None or self.strict:
                 raise ShieldFault(message) from exc
-            return self.validate_action(self.coerce_safety_action(self.emergency_action)), message
+            return self.checked_safety_action(self.emergency_action), message
 
     def _assess_guarded(
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
@@ -211,44 +218,53 @@ class ShieldBase:
             action, fault = None, self._fault(policy_fault)
         else:
             action, fault = self._check_proposal(proposed)
-        if not fault and not np.isfinite(state).all():
+        if not fault and not all_finite(state):
             fault = self._fault("the state contains NaN or inf")
         assessment = None
         if not fault:
             assessment, fault = self._assess_guarded(state, action, preferences)
-        proposed_margins = None if assessment is None else assessment.proposed_margins
-        candidate = None if assessment is None or fault else assessment.candidate
-        candidate_margins = None if candidate is None else assessment.candidate_margins
-        solver_status = "not_run" if assessment is None else assessment.solver_status
+        named = self._named_or_nan
+        if assessment is None:
+            proposed_named = named(None)
+            candidate, candidate_named, solver_status = None, proposed_named, "not_run"
+        else:
+            proposed_named = named(assessment.proposed_margins)
+            candidate = None if fault else assessment.candidate
+            candidate_named = None if candidate is None else named(assessment.candidate_margins)
+            solver_status = assessment.solver_status
         if self.style == "filter":  # corrects every step; the SC acts only without a correction
-            mode = Mode.AC if candidate is not None else Mode.SC
+            mode = _AC if candidate is not None else _SC
             event, reason = None, ""
         else:
-            judged = candidate_margins if candidate is not None else proposed_margins
             verdict = self.switching.decide(
-                self._named_or_nan(judged),
+                proposed_named if candidate is None else candidate_named,
                 correction_exists=self.style == "switch" or candidate is not None,
                 fault=bool(fault),
             )
             mode, event, reason = verdict.mode, verdict.event, verdict.reason
-        if mode is Mode.AC and self.style == "switch":
-            executed, executed_margins = action, proposed_margins
-        elif mode is Mode.AC:
-            executed, executed_margins = candidate, candidate_margins
+        if mode is _AC and self.style == "switch":
+            executed, executed_named = action, proposed_named
+        elif mode is _AC:
+            executed, executed_named = candidate, candidate_named
         else:
             executed, sc_fault = self.safety_action(state)
-            executed_margins = None if assessment is None else assessment.margins_of(executed)
-            fault = "; ".join(f for f in (fault, sc_fault) if f)
+            executed_named = (
+                proposed_named if assessment is None else named(assessment.margins_of(executed))
+            )
+            if sc_fault:
+                fault = f"{fault}; {sc_fault}" if fault else sc_fault
             reason = reason or fault or "no safe correction"
-        intervened = action is None or not np.array_equal(executed, action)
+        intervened = (
+            action is None or executed.shape != action.shape or executed.tolist() != action.tolist()
+        )
         return Decision(
             mode,
             event,
             self.style,
             action,
             executed,
-            self._named_or_nan(proposed_margins),
-            self._named_or_nan(executed_margins),
+            proposed_named,
+            executed_named,
             solver_status,
             fault,
             intervened,
@@ -295,26 +311,37 @@ class Shield(ShieldBase):
             monitors, safety_controller, style, switching, emergency_action, strict, time_budget_s
         )
         self.qp = CBFQPFilter(config)
+        self._low, self._high = self.low.tolist(), self.high.tolist()
 
     def validate_action(self, action: object) -> np.ndarray:
         """A float array of shape ``(m,)``, finite and within the bounds."""
-        action = np.asarray(action, dtype=float).reshape(-1)
+        if type(action) is not np.ndarray or action.dtype != np.float64:
+            action = np.asarray(action, dtype=float)
         if action.shape != (self.m,):
-            raise ValueError(f"it has shape {action.shape}, not ({self.m},)")
-        if not np.isfinite(action).all():
-            raise ValueError("it contains NaN or inf")
-        if (action < self.low).any() or (action > self.high).any():
-            raise ValueError("it is outside the action bounds")
+            action = action.reshape(-1)
+            if action.shape != (self.m,):
+                raise ValueError(f"it has shape {action.shape}, not ({self.m},)")
+        for value, low, high in zip(action.tolist(), self._low, self._high, strict=True):
+            if not low <= value <= high or value - value != 0.0:  # NaN fails both, inf the 2nd
+                if not np.isfinite(action).all():
+                    raise ValueError("it contains NaN or inf")
+                raise ValueError("it is outside the action bounds")
         return action
 
-    def coerce_safety_action(self, action: object) -> object:
-        """The SC's (or the emergency) action clipped to the bounds."""
-        return np.clip(np.asarray(action, dtype=float).reshape(self.m), self.low, self.high)
+    def checked_safety_action(self, action: object) -> np.ndarray:
+        """The SC's (or the emergency) action clipped to the bounds; NaN or inf is refused."""
+        action = np.asarray(action, dtype=float).reshape(self.m)
+        if not all_finite(action):
+            raise ValueError("it contains NaN or inf")
+        return np.minimum(np.maximum(action, self.low), self.high)
 
     def _rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows = [monitor.rows(state) for monitor in self.monitors]
-        A, b = np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
-        if not (np.isfinite(A).all() and not np.isnan(b).any()):
+        if len(self.monitors) == 1:
+            A, b = self.monitors[0].rows(state)
+        else:
+            rows = [monitor.rows(state) for monitor in self.monitors]
+            A, b = np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+        if not all_finite(A) or math.isnan(b.dot(b)):  # b = +inf is a row that never binds
             raise ValueError("the monitors' rows contain NaN or inf")
         return A, b
 
@@ -344,4 +371,4 @@ class Shield(ShieldBase):
 
     def env_action(self, executed: np.ndarray, space: gym.Space) -> np.ndarray:
         """The action in the Box's dtype, clipped to its bounds."""
-        return np.clip(executed.astype(space.dtype), space.low, space.high)
+        return np.minimum(np.maximum(executed.astype(space.dtype), space.low), space.high)

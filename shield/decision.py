@@ -10,7 +10,7 @@ import numpy as np
 from .meta_controller import Mode, SwitchEvent
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False, slots=True)
 class Decision:
     """What the shield did in one step (the ``info["shield"]`` record).
 
@@ -25,7 +25,9 @@ class Decision:
         reason: why the mode is what it is (the meta-controller's reason, or the fault).
 
     Two decisions are equal when everything but the latency is (so that an environment whose
-    ``info`` carries decisions stays deterministic for Gymnasium's checker).
+    ``info`` carries decisions stays deterministic for Gymnasium's checker). A decision is a
+    record: treat it as read-only (it is not frozen only because a frozen dataclass costs a
+    microsecond per step to build).
     """
 
     mode: Mode

@@ -61,7 +61,7 @@ class SwitchingConfig:
             raise ValueError(f"dwell_steps must be a positive integer, got {self.dwell_steps!r}")
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class SwitchDecision:
     """One step's decision.
 
@@ -92,6 +92,9 @@ class SwitchingPolicy(Protocol):
         """Decide this step's mode from the AC proposal's margins."""
 
 
+_AC, _SC, _FSC, _RSC = Mode.AC, Mode.SC, SwitchEvent.FSC, SwitchEvent.RSC  # enum lookups cost
+
+
 def _lowest(margins: Mapping[str, float]) -> tuple[float, str]:
     """The smallest margin and its constraint; a NaN margin counts as ``-inf`` (unsafe)."""
     lowest, name = math.inf, ""
@@ -107,12 +110,12 @@ class MetaController:
 
     def __init__(self, config: SwitchingConfig | None = None) -> None:
         self.config = config or SwitchingConfig()
-        self.mode = Mode.AC
+        self.mode = _AC
         self._calm = 0
 
     def reset(self) -> None:
         """Start an episode: the AC drives."""
-        self.mode = Mode.AC
+        self.mode = _AC
         self._calm = 0
 
     def decide(
@@ -128,21 +131,22 @@ class MetaController:
         """
         lowest, name = _lowest(margins)
         config = self.config
-        if self.mode is Mode.AC:
+        if self.mode is _AC:
             if fault:
-                return self._switch(Mode.SC, SwitchEvent.FSC, "fault", lowest)
+                return self._switch(_SC, _FSC, "fault", lowest)
             if not correction_exists:
-                return self._switch(Mode.SC, SwitchEvent.FSC, "no safe correction", lowest)
+                return self._switch(_SC, _FSC, "no safe correction", lowest)
             if lowest < config.switch_threshold:
                 reason = f"{name} margin {lowest:.3g} < {config.switch_threshold:g}"
-                return self._switch(Mode.SC, SwitchEvent.FSC, reason, lowest)
-            return SwitchDecision(Mode.AC, None, "", 0, lowest)
+                return self._switch(_SC, _FSC, reason, lowest)
+            return SwitchDecision(_AC, None, "", 0, lowest)
         calm = not fault and correction_exists and lowest >= config.recovery_threshold
         self._calm = self._calm + 1 if calm else 0
         if self._calm >= config.dwell_steps:
             reason = f"every margin >= {config.recovery_threshold:g} for {self._calm} steps"
-            return self._switch(Mode.AC, SwitchEvent.RSC, reason, lowest)
-        return SwitchDecision(Mode.SC, None, "", self._calm, lowest)
+            return self._switch(_AC, _RSC, reason, lowest)
+        reason = f"recovering: {self._calm} of {config.dwell_steps} calm steps"
+        return SwitchDecision(_SC, None, reason, self._calm, lowest)
 
     def _switch(self, mode: Mode, event: SwitchEvent, reason: str, lowest: float) -> SwitchDecision:
         calm = self._calm

@@ -40,8 +40,7 @@ class BarrierMonitor:
 
     def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The barrier rows at ``state``."""
-        A, b, _ = self.safety_filter.rows(state)
-        return A, b
+        return self.safety_filter.constraint_rows(state)
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """``b - A u`` for the action u."""

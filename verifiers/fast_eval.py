@@ -198,19 +198,22 @@ class CompiledFunction:
         self._scalar = scalar_ns["evaluate"]
         self._array = array_ns["evaluate"]
 
-    def __call__(self, *inputs: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Evaluate at one point; returns dense arrays with the casadi output shapes."""
+    def flat(self, *inputs: np.ndarray) -> list:
+        """Evaluate at one point; each output as a flat sequence of floats, column-major."""
         flat = [
             x.tolist() if type(x) is np.ndarray and x.ndim == 1 else _flat_list(x) for x in inputs
         ]
         try:
-            values = self._scalar(*flat)
+            return self._scalar(*flat)
         except (ValueError, ZeroDivisionError, OverflowError):
             outputs = self.casadi_function.call([np.asarray(x, dtype=float) for x in inputs])
-            values = [np.asarray(v).reshape(-1, order="F") for v in outputs]
+            return [np.asarray(v).reshape(-1, order="F") for v in outputs]
+
+    def __call__(self, *inputs: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Evaluate at one point; returns dense arrays with the casadi output shapes."""
         return tuple(
             np.array(v, dtype=float).reshape(shape[::-1]).T
-            for v, shape in zip(values, self.output_shapes, strict=True)
+            for v, shape in zip(self.flat(*inputs), self.output_shapes, strict=True)
         )
 
     def batch(self, *inputs: np.ndarray) -> tuple[np.ndarray, ...]:

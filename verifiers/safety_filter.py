@@ -47,6 +47,8 @@ class SafetyFilter:
             a = ca.horzcat(*[b.row_outputs[1] for b in barriers]).T
             rhs = ca.vertcat(*[b.row_outputs[2] for b in barriers])
             self._stacked = compile_sx(ca.Function("barrier_rows", [system.symbol], [h, a, rhs]))
+            # the rows alone, A transposed so that its column-major values are A row by row
+            self._rows_only = compile_sx(ca.Function("rows", [system.symbol], [a.T, rhs]))
 
     def rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A (k, m), b (k,), h (k,))`` at state x, one row per barrier."""
@@ -58,6 +60,15 @@ class SafetyFilter:
             np.array([r[0] for r in rows]),
             np.array([r[1] for r in rows]),
             np.array([r[2] for r in rows]),
+        )
+
+    def constraint_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (k, m), b (k,))`` at state x: :meth:`rows` without ``h``, faster per call."""
+        if self._stacked is None:
+            return self.rows(x)[:2]
+        a, b = self._rows_only.flat(x)
+        return np.array(a, dtype=float).reshape(len(self.barriers), self.system.m), np.array(
+            b, dtype=float
         )
 
     def rows_batch(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
