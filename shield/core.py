@@ -352,7 +352,12 @@ class Shield(ShieldBase):
         A, b = self._rows(state)
         assessment = Assessment(b - A @ action, None, None, "not_run", "", lambda u: b - A @ u)
         if self.style in ("filter", "hybrid"):
-            result = self.qp.solve(action, A, b)
+            try:
+                result = self.qp.solve(action, A, b)
+            except Exception as exc:  # a solver error is a fault of this step, not a crash
+                assessment.solver_status = "fault"
+                assessment.fault = f"the filter failed: {type(exc).__name__}: {exc}"
+                return assessment
             assessment.solver_status = result.status.value
             assessment.candidate, assessment.candidate_margins = result.action, result.margins
             if result.status.value == "fault":

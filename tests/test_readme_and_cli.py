@@ -15,12 +15,14 @@ from shield.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_readme_quick_start_runs(capsys):
+def test_readme_python_blocks_run(capsys):
     text = (ROOT / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "the README has no python quick start"
-    exec(compile(blocks[0], "README quick start", "exec"), {})
-    assert "FilterStatus" in capsys.readouterr().out
+    for number, block in enumerate(blocks):
+        exec(compile(block, f"README python block {number}", "exec"), {})
+    out = capsys.readouterr().out
+    assert "FilterStatus" in out and "Mode." in out and "False" in out  # no collision
 
 
 def test_readme_commands_match_ci():

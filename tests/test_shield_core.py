@@ -146,3 +146,50 @@ def test_an_assessment_over_its_time_budget_is_a_fault_and_the_sc_acts():
     np.testing.assert_array_equal(decision.executed, brake(np.array([0, 0, 0, 1.0])))
     with pytest.raises(ValueError, match="time_budget_s"):
         Shield([MONITOR], brake, LOW, HIGH, time_budget_s=0)
+
+
+class FaultyMonitor:
+    """The real monitor, made to fail one way."""
+
+    names = MONITOR.names
+
+    def __init__(self, kind):
+        self.kind = kind
+
+    def rows(self, state):
+        A, b = MONITOR.rows(state)
+        if self.kind == "raises":
+            raise RuntimeError("lidar lost")
+        if self.kind == "nan_rows":
+            return A * np.nan, b
+        return A, b
+
+
+@pytest.mark.parametrize(
+    ("kind", "style", "message"),
+    [
+        ("raises", "hybrid", "lidar lost"),
+        ("raises", "switch", "lidar lost"),
+        ("nan_rows", "filter", "rows contain NaN"),
+        ("solver_raises", "hybrid", "the filter failed: MemoryError"),
+    ],
+)
+def test_every_monitor_and_filter_fault_lets_the_sc_act_and_the_loop_go_on(kind, style, message):
+    def crash(*args):
+        raise MemoryError("solver workspace")
+
+    def make(**kwargs):
+        shield = Shield([FaultyMonitor(kind)], brake, LOW, HIGH, style=style, **kwargs)
+        if kind == "solver_raises":
+            shield.qp.solve = crash
+        return shield
+
+    shield = make()
+    state = np.array([-1.0, 0.0, 0.0, 1.0])
+    for _ in range(5):
+        decision = shield.step(state, np.array([2.0, 0.0]))
+        assert message in decision.fault and decision.mode is Mode.SC
+        np.testing.assert_array_equal(decision.executed, brake(state))
+        state = SYSTEM.step(state, decision.executed, 0.05)
+    with pytest.raises(ShieldFault):
+        make(strict=True).step(state, np.array([2.0, 0.0]))
