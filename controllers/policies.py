@@ -50,6 +50,14 @@ class CallablePolicy(PolicyAdapter):
         """``function(observation)``."""
         return self.function(observation)
 
+    def seed(self, seed: int | None) -> None:
+        """Seed the global generators a plain function may draw from (``random``,
+        ``numpy.random``), so that its episodes are reproducible."""
+        import random
+
+        random.seed(seed)
+        np.random.seed(None if seed is None else seed % 2**32)
+
 
 class RandomPolicy(PolicyAdapter):
     """Uniformly random actions from the action space (seeded)."""

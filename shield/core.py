@@ -64,6 +64,18 @@ class Assessment:
     margins_of: Callable[[np.ndarray], np.ndarray]
 
 
+def as_state(state: object) -> tuple[np.ndarray, str]:
+    """The state as a flat float array, and a fault message if it is not numbers or not finite
+    (the array is then NaN and must not be used)."""
+    try:
+        array = np.asarray(state, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        return np.array([np.nan]), f"the state is not an array of numbers: {exc}"
+    if not all_finite(array):
+        return array, "the state contains NaN or inf"
+    return array, ""
+
+
 def all_finite(values: np.ndarray) -> bool:
     """Whether every entry is finite (one dot product; entries beyond 1e154 count as not)."""
     flat = values.ravel()
@@ -76,11 +88,11 @@ class ShieldBase:
     Args:
         monitors: their constraint names must be distinct.
         safety_controller: ``state -> action``, the SC; it must always be able to act. If it
-            raises or returns an invalid action, ``emergency_action`` is used, and without one
-            the step raises (nothing safe is left to do).
+            raises or returns an invalid action, ``emergency_action`` acts, or else the SC's
+            last good action is held (see :meth:`safety_action`).
         style: ``"filter"``, ``"switch"`` or ``"hybrid"``.
         switching: the switching policy (default: the rule-based :class:`MetaController`).
-        emergency_action: the last resort when the SC itself fails.
+        emergency_action: the last resort when the SC itself fails (validated at construction).
         strict: re-raise faults as :class:`ShieldFault` instead of recording them.
         time_budget_s: seconds the monitors and the correction may take per step; a step over
             budget is a fault (its late answer is discarded and the SC acts). None: no budget.
@@ -115,6 +127,8 @@ class ShieldBase:
         self.emergency_action = emergency_action
         self.strict = strict
         self.time_budget_s = time_budget_s
+        self._held: np.ndarray | None = None
+        self._emergency: np.ndarray | None = None
 
     # What each action kind provides.
     def validate_action(self, action: object) -> np.ndarray:
@@ -142,8 +156,17 @@ class ShieldBase:
 
     # The step.
     def reset(self) -> None:
-        """Start an episode: the AC drives."""
+        """Start an episode: the AC drives (and no SC action is held)."""
         self.switching.reset()
+        self._held = None
+
+    def _check_emergency_action(self) -> None:
+        """Validate the emergency action once, at construction (misuse is a ``ValueError``)."""
+        if self.emergency_action is not None:
+            try:
+                self._emergency = self.checked_safety_action(self.emergency_action)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"emergency_action is not a usable action: {exc}") from exc
 
     def _named_or_nan(self, values: np.ndarray | None) -> dict[str, float]:
         """Margins by constraint name; NaN for every constraint when they could not be computed."""
@@ -159,22 +182,32 @@ class ShieldBase:
     def _check_proposal(self, proposed: object) -> tuple[np.ndarray | None, str]:
         try:
             return self.validate_action(proposed), ""
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             fault = self._fault(f"the proposed action is invalid: {exc}")
             try:  # kept for the record, when it is numbers at all
                 return np.asarray(proposed, dtype=float), fault
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):
                 return None, fault
 
     def safety_action(self, state: np.ndarray) -> tuple[np.ndarray, str]:
-        """The SC's action and a fault message if it failed (the emergency action then acts)."""
+        """The SC's action and a fault message if it failed.
+
+        When the SC fails, the emergency action acts; without one, the SC's last good action
+        of this episode is held. Only when neither exists (the SC fails on the episode's first
+        step and no emergency action was given) does the step raise :class:`ShieldFault`:
+        nothing known to be safe is left to do.
+        """
         try:
-            return self.checked_safety_action(self.safety_controller(state)), ""
+            action = self.checked_safety_action(self.safety_controller(state))
         except Exception as exc:
             message = f"the safety controller failed: {type(exc).__name__}: {exc}"
-            if self.emergency_action is None or self.strict:
+            if self.strict or (self.emergency_action is None and self._held is None):
                 raise ShieldFault(message) from exc
-            return self.checked_safety_action(self.emergency_action), message
+            if self._emergency is not None:
+                return self._emergency, message
+            return self._held, f"{message}; its last action is held"
+        self._held = action
+        return action, ""
 
     def _assess_guarded(
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
@@ -213,13 +246,13 @@ class ShieldBase:
         candidate actions, higher preferred (e.g. the policy's Q-values).
         """
         start = time.perf_counter()
-        state = np.asarray(state, dtype=float)
+        state, state_fault = as_state(state)
         if policy_fault:
             action, fault = None, self._fault(policy_fault)
         else:
             action, fault = self._check_proposal(proposed)
-        if not fault and not all_finite(state):
-            fault = self._fault("the state contains NaN or inf")
+        if not fault and state_fault:
+            fault = self._fault(state_fault)
         assessment = None
         if not fault:
             assessment, fault = self._assess_guarded(state, action, preferences)
@@ -242,6 +275,10 @@ class ShieldBase:
                 fault=bool(fault),
             )
             mode, event, reason = verdict.mode, verdict.event, verdict.reason
+            if mode is _AC and (fault or (candidate is None and self.style != "switch")):
+                # a switching policy (a learned one, say) may not hand control to the AC here
+                mode, event = _SC, None
+                reason = f"{fault or 'no safe correction'} (overriding the switching policy)"
         if mode is _AC and self.style == "switch":
             executed, executed_named = action, proposed_named
         elif mode is _AC:
@@ -312,6 +349,7 @@ class Shield(ShieldBase):
         )
         self.qp = CBFQPFilter(config)
         self._low, self._high = self.low.tolist(), self.high.tolist()
+        self._check_emergency_action()
 
     def validate_action(self, action: object) -> np.ndarray:
         """A float array of shape ``(m,)``, finite and within the bounds."""

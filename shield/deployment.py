@@ -15,6 +15,20 @@ from .discrete import DiscreteShield
 from .multi_agent import MultiAgentShield
 
 
+def policy_preferences(
+    policy: PolicyAdapter, shield: ShieldBase | MultiAgentShield, observation: Any
+) -> np.ndarray | None:
+    """The policy's Q-values as a :class:`~shield.discrete.DiscreteShield`'s preferences; None
+    for other shields, or when the policy has none or fails to give them (the shield then takes
+    the nearest safe action)."""
+    if not isinstance(shield, DiscreteShield):
+        return None
+    try:
+        return policy.q_values(observation)
+    except Exception:
+        return None
+
+
 class ShieldedPolicy:
     """The learned policy proposes, the shield decides; Stable-Baselines3's ``predict`` signature.
 
@@ -50,12 +64,7 @@ class ShieldedPolicy:
             proposed, fault = self.policy(observation), ""
         except Exception as exc:  # a raising policy must not stop the loop
             proposed, fault = None, f"the policy raised {type(exc).__name__}: {exc}"
-        preferences = None
-        if not fault and isinstance(self.shield, DiscreteShield):
-            try:
-                preferences = self.policy.q_values(observation)
-            except Exception:  # no values: the nearest safe action is taken instead
-                preferences = None
+        preferences = None if fault else policy_preferences(self.policy, self.shield, observation)
         safety_state = self.state_adapter.state(None, observation, {})
         self.last_decision = self.shield.step(safety_state, proposed, fault, preferences)
         return self.last_decision.executed, state

@@ -1,6 +1,7 @@
 """The shield for Discrete and MultiDiscrete actions: every candidate action is judged.
 
-The action set is enumerated once (MultiDiscrete in ``numpy.ndindex`` order of its ``nvec``).
+The action set is enumerated once (MultiDiscrete in ``numpy.ndindex`` order of its ``nvec``,
+offset by its ``start``).
 Each step every monitor gives the margins of every candidate (``candidate_margins`` when the
 monitor has it, else ``margins`` one candidate at a time); a candidate is safe when all its
 margins are ``>= 0``. The correction keeps a safe proposal; otherwise it takes the safe
@@ -11,6 +12,7 @@ smallest L1 change), ties broken by the largest smallest margin. No safe candida
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -55,9 +57,10 @@ class DiscreteShield(ShieldBase):
                     f"DiscreteShield takes one-dimensional MultiDiscrete spaces, got nvec of "
                     f"shape {action_space.nvec.shape}; flatten the space first"
                 )
-            n = int(np.prod(action_space.nvec))
+            n = math.prod(int(v) for v in action_space.nvec)  # Python ints: no overflow
             if n <= MAX_CANDIDATES:
-                self.candidates = np.array(list(np.ndindex(*action_space.nvec)), dtype=np.int64)
+                offsets = np.array(list(np.ndindex(*action_space.nvec)), dtype=np.int64)
+                self.candidates = offsets + np.asarray(action_space.start, dtype=np.int64)
         else:
             raise TypeError(
                 f"DiscreteShield shields Discrete and MultiDiscrete spaces, got "
@@ -73,12 +76,14 @@ class DiscreteShield(ShieldBase):
         )
         self.action_space = action_space
         self.n_candidates = n
+        self._check_emergency_action()
 
     def index_of(self, action: np.ndarray) -> int:
         """The candidate number of a valid action."""
         if isinstance(self.action_space, gym.spaces.Discrete):
             return int(action) - int(self.action_space.start)
-        return int(np.ravel_multi_index(tuple(action), self.action_space.nvec))
+        offsets = np.asarray(action) - np.asarray(self.action_space.start)
+        return int(np.ravel_multi_index(tuple(offsets), self.action_space.nvec))
 
     def validate_action(self, action: object) -> np.ndarray:
         """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space."""

@@ -25,9 +25,9 @@ def action_velocity(action_type: str, action) -> np.ndarray:
     """
     if action_type == "discrete":
         a = np.asarray(action, dtype=np.int64)
-        return np.stack([a // 3 - 1, a % 3 - 1], axis=-1).astype(float)
+        return np.clip(np.stack([a // 3 - 1, a % 3 - 1], axis=-1), -1, 1).astype(float)
     if action_type == "multidiscrete":
-        return np.asarray(action, dtype=float) - 1.0
+        return np.clip(np.asarray(action, dtype=float) - 1.0, -1.0, 1.0)
     return np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
 
 
@@ -67,7 +67,7 @@ class SingleIntegratorObstacles(gym.Env):
         self.goal = np.array(goal, dtype=float)
         self.dt = dt
         self.max_steps = max_steps
-        self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(2,), dtype=np.float64)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float64)
         self._position = np.zeros(2)
         self._steps = 0
 
@@ -95,7 +95,7 @@ class SingleIntegratorObstacles(gym.Env):
         """Move with the velocity ``action`` commands for ``dt`` seconds."""
         action = self.velocity(action)
         before = np.linalg.norm(self.goal - self._position)
-        self._position = np.clip(self._position + self.dt * action, -10.0, 10.0)
+        self._position = self._position + self.dt * action
         self._steps += 1
         collision = bool((self.clearances(self._position) < 0).any())
         reward = float(before - np.linalg.norm(self.goal - self._position))
@@ -137,7 +137,7 @@ class MultiAgentIntegrators(gym.Env):
         self.action_type = action_type
         self.action_space = gym.spaces.Tuple([self._agent.action_space] * n_agents)
         self.observation_space = gym.spaces.Box(
-            -10.0, 10.0, shape=(2 * n_agents,), dtype=np.float64
+            -np.inf, np.inf, shape=(2 * n_agents,), dtype=np.float64
         )
         angles = 2 * np.pi * np.arange(n_agents) / n_agents
         self._starts = 2.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -167,7 +167,7 @@ class MultiAgentIntegrators(gym.Env):
         """Move each agent with the velocity its action commands for ``dt`` seconds."""
         velocities = np.array([self._agent.velocity(a) for a in action])
         before = np.linalg.norm(self.goals - self._positions, axis=1).sum()
-        self._positions = np.clip(self._positions + self.dt * velocities, -10.0, 10.0)
+        self._positions = self._positions + self.dt * velocities
         self._steps += 1
         collision = bool((self.separations(self._positions) < 0).any())
         distances = np.linalg.norm(self.goals - self._positions, axis=1)

@@ -24,9 +24,9 @@ import numpy as np
 
 from controllers.policies import PolicyAdapter, load_policy
 
-from .discrete import DiscreteShield
+from .deployment import policy_preferences
 from .files import atomic_write
-from .presets import make_preset
+from .presets import has_preset, make_preset
 from .recorder import EpisodeLog, EpisodeRecorder, json_safe
 
 RUNS = ("raw", "shielded")
@@ -102,11 +102,9 @@ class _Episodes:
     def __init__(self, config: EvalConfig, shielded: bool) -> None:
         self.config = config
         self.env = make_env(config.env_id, **config.env_kwargs)
-        try:
+        if shielded or config.preset is not None or has_preset(self.env):
             self.shield, self.adapter = make_preset(self.env, config.preset, config.style)
-        except ValueError:
-            if shielded:
-                raise
+        else:
             self.shield = self.adapter = None  # a raw run of an env no preset knows
         self.policy: PolicyAdapter = load_policy(config.policy, self.env.action_space, config.seed)
 
@@ -115,10 +113,7 @@ class _Episodes:
             proposal, fault = self.policy(observation), ""
         except Exception as exc:
             return None, f"the policy raised {type(exc).__name__}: {exc}", None
-        preferences = None
-        if isinstance(self.shield, DiscreteShield):
-            preferences = self.policy.q_values(observation)
-        return proposal, fault, preferences
+        return proposal, fault, policy_preferences(self.policy, self.shield, observation)
 
     def run(self, run: str, index: int) -> dict:
         """Episode ``index`` of ``run`` (``raw`` or ``shielded``) as a record."""
@@ -247,8 +242,12 @@ def run_evaluation(
             context = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(workers, mp_context=context) as pool:
                 futures = {pool.submit(_run_in_worker, config, *task): task for task in tasks}
-                for future in as_completed(futures):
-                    collect(futures[future][0], future.result())
+                try:
+                    for future in as_completed(futures):
+                        collect(futures[future][0], future.result())
+                except BaseException:
+                    pool.shutdown(cancel_futures=True)  # the finished episodes are kept
+                    raise
     finally:
         for recorder in recorders.values():
             recorder.close()

@@ -8,12 +8,13 @@ per-step columns an evaluation records besides the shield's decision: ``reward``
 
 Definitions (per episode): ``length`` steps; ``collision`` whether any step reported one;
 ``reward`` the sum; ``mean_speed`` over the steps that report a speed; ``distance`` the sum of
-speed times the step duration (m); ``action_change_rate`` the fraction of steps whose executed
-action differs from the previous step's (beyond 1e-6 per component); ``lane_changes`` the number
-of changes of ``lane``; ``intervention_rate`` the fraction of steps where the shield changed
-the proposal; ``time_in_sc`` the fraction of steps the safety controller drove;
-``min_margin`` the smallest executed margin over all constraints and steps; ``faults`` the
-steps with a fault; ``success`` whether the last step reached the goal.
+speed times the step duration (m); ``action_change_rate`` the number of steps whose executed
+action differs from the previous step's (beyond 1e-6 per component), per step of the episode;
+``lane_changes`` the number of changes of ``lane``; ``intervention_rate`` the fraction of steps
+where the shield changed the proposal; ``time_in_sc`` the fraction of steps the safety
+controller drove; ``min_margin`` the smallest executed margin over all constraints and steps;
+``faults`` the steps with a fault; ``success`` the last reported value (whether the episode
+ended at the goal).
 """
 
 from __future__ import annotations
@@ -155,7 +156,7 @@ def violation_events(record: Mapping[str, Any], tolerance: float = 1e-6) -> list
     Each event: ``episode``, ``step`` (first), ``last_step``, ``constraint``, ``margin`` (the
     worst proposed margin of the run), ``worst_step``, ``executed_margin`` there, ``state``,
     ``proposed`` and ``executed`` actions there, and ``prevented``: whether the executed action
-    kept the constraint (margin >= -tolerance) at every step of the run.
+    provably kept the constraint (a margin >= -tolerance, not unknown) at every step of the run.
     """
     columns = record["columns"]
     proposed_margins = margin_columns(columns, "margins.")
@@ -181,9 +182,7 @@ def violation_events(record: Mapping[str, Any], tolerance: float = 1e-6) -> list
                 "state": _at(columns, "state", worst),
                 "proposed": _at(columns, "proposed", worst),
                 "executed": _at(columns, "executed", worst),
-                "prevented": all(
-                    not value(executed, t) < -tolerance for t in range(start, end + 1)
-                ),
+                "prevented": all(value(executed, t) >= -tolerance for t in range(start, end + 1)),
             }
         )
 

@@ -67,13 +67,20 @@ class MultiAgentShield:
         if policy_fault:
             parts = [None] * n
         preferences = list(preferences) if preferences is not None else [None] * n
+        if len(preferences) != n:
+            raise ValueError(f"give one preferences entry (or None) per agent: {n}")
         decisions = []
-        current = np.asarray(state, dtype=float)
+        current, fault = state, policy_fault
         for i, shield in enumerate(self.shields):
-            decision = shield.step(current, parts[i], policy_fault, preferences[i])
+            decision = shield.step(current, parts[i], fault, preferences[i])
             decisions.append(decision)
-            if self.commit is not None and i + 1 < n:
-                current = np.asarray(self.commit(current, i, decision.executed), dtype=float)
+            if self.commit is not None and i + 1 < n and not fault:
+                try:
+                    current = np.asarray(self.commit(current, i, decision.executed), dtype=float)
+                except Exception as exc:  # the later agents cannot know the space left: SC
+                    if any(s.strict for s in self.shields):
+                        raise
+                    fault = f"the commit model failed after agent {i}: {type(exc).__name__}: {exc}"
         return JointDecision(tuple(decisions))
 
     def check_space(self, space: gym.Space) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 from verifiers import ControlAffineSystem, DiscreteTimeBarrier, HighOrderCBF, SafetyFilter
 
 from .adapters import ObservationState, StateAdapter
-from .core import InterventionStyle, Shield, ShieldBase
+from .core import STYLES, InterventionStyle, Shield, ShieldBase
 from .discrete import DiscreteShield
 from .envs import MultiAgentIntegrators, SingleIntegratorObstacles, action_velocity
 from .monitors import BarrierMonitor, DiscreteBarrierMonitor
@@ -131,19 +131,15 @@ def integrator_agents(env: gym.Env, style: InterventionStyle = "hybrid") -> Mult
     return MultiAgentShield(shields, commit)
 
 
-PRESETS: dict[str, Callable[..., ShieldBase | MultiAgentShield]] = {
-    "integrator-obstacles": integrator_obstacles,
-    "integrator-agents": integrator_agents,
-}
-_BY_ENV = {
-    SingleIntegratorObstacles: "integrator-obstacles",
-    MultiAgentIntegrators: "integrator-agents",
+PRESETS: dict[str, tuple[type, Callable[..., ShieldBase | MultiAgentShield]]] = {
+    "integrator-obstacles": (SingleIntegratorObstacles, integrator_obstacles),
+    "integrator-agents": (MultiAgentIntegrators, integrator_agents),
 }
 
 
 def preset_for(env: gym.Env) -> str:
     """The preset name for ``env``; ``ValueError`` listing the presets when none fits."""
-    name = _BY_ENV.get(type(env.unwrapped))
+    name = next((n for n, (kind, _) in PRESETS.items() if isinstance(env.unwrapped, kind)), None)
     if name is None:
         raise ValueError(
             f"no preset knows {type(env.unwrapped).__name__}; presets: {sorted(PRESETS)}. "
@@ -159,4 +155,17 @@ def make_preset(
     name = name or preset_for(env)
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
-    return PRESETS[name](env, style), ObservationState()
+    kind, build = PRESETS[name]
+    if not isinstance(env.unwrapped, kind):
+        raise ValueError(
+            f"preset {name!r} is for {kind.__name__} environments, not "
+            f"{type(env.unwrapped).__name__}; leave --preset out to choose one automatically"
+        )
+    if style not in STYLES:
+        raise ValueError(f"style must be one of {STYLES}, got {style!r}")
+    return build(env, style), ObservationState()
+
+
+def has_preset(env: gym.Env) -> bool:
+    """Whether some preset knows ``env``."""
+    return any(isinstance(env.unwrapped, kind) for kind, _ in PRESETS.values())

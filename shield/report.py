@@ -67,11 +67,12 @@ def load_runs(out_dir: str | Path) -> tuple[dict, dict[str, list[dict]]]:
     runs = {}
     for run in RUNS:
         path = out / f"{run}.jsonl"
-        if path.exists():
-            runs[run] = sorted(read_episodes(path), key=lambda r: r["episode"])
+        records = read_episodes(path) if path.exists() else []
+        if records:  # a run killed before its first episode ended has nothing to report
+            runs[run] = sorted(records, key=lambda r: r["episode"])
     if not runs:
         raise FileNotFoundError(
-            f"{out} holds no run log ({', '.join(f'{r}.jsonl' for r in RUNS)}); "
+            f"{out} holds no finished episode ({', '.join(f'{r}.jsonl' for r in RUNS)}); "
             "run `shield eval ... --out DIR` first"
         )
     return config, runs
@@ -87,7 +88,7 @@ def build_report(config: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> d
             {
                 "episode": r["episode"],
                 "seed": r["seed"],
-                "outcome": r["summary"].get("outcome"),
+                "outcome": r["summary"].get("outcome") or "unknown",
                 **episode_metrics(r, seconds),
             }
             for r in records

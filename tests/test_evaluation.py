@@ -91,4 +91,4 @@ def test_a_raw_run_needs_no_preset_and_report_needs_a_log(tmp_path, capsys):
                  "--no-shield", "--out", str(out)]) == 0  # fmt: skip
     assert json.loads((out / "report.json").read_text())["summary"]["raw"]["episodes"] == 2
     assert main(["report", str(tmp_path / "empty")]) == 2
-    assert "holds no run log" in capsys.readouterr().err
+    assert "holds no finished episode" in capsys.readouterr().err

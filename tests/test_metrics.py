@@ -72,7 +72,7 @@ def test_violation_events_cover_every_negative_step_once_and_are_maximal(record)
             assert not (e["last_step"] + 1 < record["steps"] and bad(name, e["last_step"] + 1))
             run = range(e["step"], e["last_step"] + 1)
             executed = [c[f"executed_margins.{name}"][t] for t in run]
-            assert e["prevented"] == all(v is None or v >= -tol for v in executed)
+            assert e["prevented"] == all(v is not None and v >= -tol for v in executed)
             assert e["state"] == c["state"][e["worst_step"]]
     collisions = [e["step"] for e in events if e["constraint"] == "collision"]
     assert collisions == [t for t, hit in enumerate(c["collision"]) if hit]
