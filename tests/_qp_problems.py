@@ -115,3 +115,28 @@ def _polished(p: Problem, u_ipm: np.ndarray) -> np.ndarray:
     if (multipliers >= -1e-9).all() and (G @ u_kkt <= h + 1e-9).all():
         return u_kkt
     return u_ipm
+
+
+def assert_optimal(p: Problem, u: np.ndarray, reference: np.ndarray, tol: float = 1e-7) -> None:
+    """``u`` is the minimiser: feasible, its cost no worse than the reference's, and a KKT
+    certificate exists (non-negative multipliers on the active constraints, found by NNLS, make
+    the gradient vanish). For a strictly convex QP that is optimality, exactly."""
+    from scipy.optimize import nnls
+
+    eye = np.eye(u.size)
+    up, lo = np.isfinite(p.upper), np.isfinite(p.lower)
+    G = np.vstack([p.A, eye[up], -eye[lo]])
+    h = np.concatenate([p.b, p.upper[up], -p.lower[lo]])
+    assert (G @ u <= h + tol * np.maximum(1.0, np.abs(h))).all(), "infeasible"
+
+    def cost(v: np.ndarray) -> float:
+        return float((v - p.u_nom) @ p.H @ (v - p.u_nom))
+
+    assert cost(u) <= cost(reference) + tol * max(1.0, cost(reference)), "costlier than reference"
+    gradient = 2 * p.H @ (u - p.u_nom)
+    active = np.flatnonzero(h - G @ u < 1e-7 * np.maximum(1.0, np.abs(h)))
+    if active.size:
+        _, residual = nnls(G[active].T, -gradient)
+    else:
+        residual = float(np.linalg.norm(gradient))
+    assert residual <= 1e-6 * max(1.0, float(np.linalg.norm(gradient))), f"KKT residual {residual}"

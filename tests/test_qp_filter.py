@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _qp_problems import problem_shapes, random_problem, reference_solve
+from _qp_problems import assert_optimal, problem_shapes, random_problem, reference_solve
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -40,7 +40,7 @@ def test_feasible_problems_are_solved_exactly(backend, shape):
     assert (u >= p.lower - 1e-7).all() and (u <= p.upper + 1e-7).all()
     reference = reference_solve(p)
     assert reference is not None
-    np.testing.assert_allclose(u, reference, atol=1e-6, rtol=0)
+    assert_optimal(p, u, reference)
     np.testing.assert_allclose(result.margins, p.b - p.A @ u, atol=1e-12)
     assert (result.slack == 0).all()
 

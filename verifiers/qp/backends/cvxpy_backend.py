@@ -50,6 +50,43 @@ class CvxpyBackend(QPBackend):
             entry = self._problems[k] = (problem, z, q, C, d)
         return entry
 
+    def _polished(self, q: np.ndarray, C: np.ndarray, d: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The interior-point answer refined to the exact minimiser.
+
+        An interior-point solver stops a little inside the active constraints (about 1e-6 in z
+        along flat directions, even at tight tolerances). Starting from the rows and bounds
+        within 1e-6 of active, a primal active-set refinement solves the working set's KKT
+        system, adds the most violated constraint or drops the most negative multiplier, and
+        stops at a KKT point: feasible to 1e-9 with non-negative multipliers, the exact
+        minimiser. If it does not get there (degenerate sets), the interior-point answer stays.
+        """
+        eye = np.eye(self.n)
+        up, lo = np.isfinite(self.hi), np.isfinite(self.lo)
+        G = np.vstack([C, eye[up], -eye[lo]])
+        h = np.concatenate([d, self.hi[up], -self.lo[lo]])
+        scale = np.maximum(1.0, np.abs(h))
+        working = set(np.flatnonzero(h - G @ z < 1e-6 * scale).tolist())
+        for _ in range(2 * h.size + 2):
+            rows = sorted(working)
+            if len(rows) > self.n:
+                return z
+            A = G[rows]
+            kkt = np.block([[self.P, A.T], [A, np.zeros((len(rows), len(rows)))]])
+            try:
+                solution = np.linalg.solve(kkt, np.concatenate([-q, h[rows]]))
+            except np.linalg.LinAlgError:
+                return z
+            x, multipliers = solution[: self.n], solution[self.n :]
+            slack = (h - G @ x) / scale
+            worst = int(np.argmin(slack)) if slack.size else -1
+            if slack.size and slack[worst] < -1e-9:
+                working.add(worst)
+            elif rows and multipliers.min() < -1e-12:
+                working.discard(rows[int(np.argmin(multipliers))])
+            else:
+                return x
+        return z
+
     def solve(self, q: np.ndarray, C: np.ndarray, d: np.ndarray) -> BackendOutcome:
         """Solve one instance; rows with ``d = +inf`` are given a large finite bound instead."""
         problem, z, q_par, C_par, d_par = self._problem(C.shape[0])
@@ -61,7 +98,9 @@ class CvxpyBackend(QPBackend):
         except cp.error.SolverError as exc:
             return BackendOutcome(None, "fault", f"cvxpy/{self._solver_name}: {exc}")
         if problem.status == cp.OPTIMAL:
-            return BackendOutcome(np.asarray(z.value, dtype=float), "optimal")
+            return BackendOutcome(
+                self._polished(q, C, d, np.asarray(z.value, dtype=float)), "optimal"
+            )
         if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
             return BackendOutcome(None, "infeasible", f"cvxpy/{self._solver_name}: infeasible")
         return BackendOutcome(None, "fault", f"cvxpy/{self._solver_name}: {problem.status}")
