@@ -78,32 +78,31 @@ def policy(observation: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def paired_overheads(
     wrap: Callable[[gym.Env], gym.Env],
     executed: Callable[[gym.Env, dict], np.ndarray],
-    episodes: int,
-) -> tuple[np.ndarray, int]:
-    """Per-step (wrapped - raw) seconds over ``episodes``, and the steps where the shield
+    episode: int,
+) -> tuple[list[int], int]:
+    """Per-step (wrapped - raw) nanoseconds of one episode, and the steps where the shield
     changed the action."""
-    overheads, changed = [], 0
-    for episode in range(episodes):
-        rng = np.random.default_rng(episode)
-        wrapped = wrap(SingleIntegratorObstacles(max_steps=STEPS))
-        observation, _ = wrapped.reset(seed=episode)
-        times, actions = [], []
-        for _ in range(STEPS):
-            action = policy(observation, rng)
-            start = time.perf_counter_ns()
-            observation, _, terminated, truncated, info = wrapped.step(action)
-            times.append(time.perf_counter_ns() - start)
-            actions.append(executed(wrapped, info))
-            changed += not np.array_equal(actions[-1], action)
-            if terminated or truncated:
-                break
-        raw = SingleIntegratorObstacles(max_steps=STEPS)
-        raw.reset(seed=episode)
-        for t, action in enumerate(actions):
-            start = time.perf_counter_ns()
-            raw.step(action)
-            overheads.append(times[t] - (time.perf_counter_ns() - start))
-    return np.array(overheads) * 1e-9, changed
+    rng = np.random.default_rng(episode)
+    wrapped = wrap(SingleIntegratorObstacles(max_steps=STEPS))
+    observation, _ = wrapped.reset(seed=episode)
+    times, actions, changed = [], [], 0
+    for _ in range(STEPS):
+        action = policy(observation, rng)
+        start = time.perf_counter_ns()
+        observation, _, terminated, truncated, info = wrapped.step(action)
+        times.append(time.perf_counter_ns() - start)
+        actions.append(executed(wrapped, info))
+        changed += not np.array_equal(actions[-1], action)
+        if terminated or truncated:
+            break
+    raw = SingleIntegratorObstacles(max_steps=STEPS)
+    raw.reset(seed=episode)
+    overheads = []
+    for t, action in enumerate(actions):
+        start = time.perf_counter_ns()
+        raw.step(action)
+        overheads.append(times[t] - (time.perf_counter_ns() - start))
+    return overheads, changed
 
 
 def ours(style: str) -> tuple[Callable, Callable]:
@@ -134,23 +133,29 @@ def make_peer(name: str) -> Callable[[], Callable]:
 
 
 def measure(names: list[str], episodes: int) -> list[dict]:
-    """Rows ``{shield, median_us, p99_us, steps, changed}``; ours first, then the peers."""
-    rows = []
+    """Rows ``{shield, median_us, p99_us, steps, changed}``; ours first, then the peers. The
+    shields take turns episode by episode, so that drifts of the machine touch them alike."""
     makers = {"ours, filter": ours("filter"), "ours, hybrid": ours("hybrid")}
     makers.update({name: peer(make_peer(name)) for name in names})
-    paired_overheads(*makers["ours, filter"], 1)  # warm up
-    for shield, (wrap, executed) in makers.items():
-        overheads, changed = paired_overheads(wrap, executed, episodes)
-        rows.append(
-            {
-                "shield": shield,
-                "median_us": float(np.median(overheads) * 1e6),
-                "p99_us": float(np.percentile(overheads, 99) * 1e6),
-                "steps": int(overheads.size),
-                "changed": changed,
-            }
-        )
-    return rows
+    for wrap, executed in makers.values():  # warm up
+        paired_overheads(wrap, executed, episodes)
+    overheads: dict[str, list[int]] = {name: [] for name in makers}
+    changed = dict.fromkeys(makers, 0)
+    for episode in range(episodes):
+        for name, (wrap, executed) in makers.items():
+            values, count = paired_overheads(wrap, executed, episode)
+            overheads[name] += values
+            changed[name] += count
+    return [
+        {
+            "shield": name,
+            "median_us": float(np.median(values) / 1e3),
+            "p99_us": float(np.percentile(values, 99) / 1e3),
+            "steps": len(values),
+            "changed": changed[name],
+        }
+        for name, values in overheads.items()
+    ]
 
 
 def main() -> None:

@@ -32,6 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from verifiers import CBFQPFilter, FilterConfig
+from verifiers.qp import FilterResult, FilterStatus
 
 from .decision import Decision, ShieldFault
 from .meta_controller import MetaController, Mode, SwitchingPolicy
@@ -213,7 +214,7 @@ class ShieldBase:
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
     ) -> tuple[Assessment | None, str]:
         """The assessment, or None and the fault (monitor error, solver fault, over budget)."""
-        start = time.perf_counter()
+        start = time.perf_counter() if self.time_budget_s is not None else 0.0
         try:
             assessment = self.assess(state, action, preferences)
         except ShieldFault:
@@ -222,8 +223,9 @@ class ShieldBase:
             if self.strict:
                 raise ShieldFault(f"a monitor failed: {exc}") from exc
             return None, f"a monitor failed: {type(exc).__name__}: {exc}"
-        elapsed = time.perf_counter() - start
-        if self.time_budget_s is not None and elapsed > self.time_budget_s:
+        if self.time_budget_s is not None and (
+            (elapsed := time.perf_counter() - start) > self.time_budget_s
+        ):
             return None, self._fault(
                 f"the assessment took {elapsed * 1e3:.3g} ms, over its budget of "
                 f"{self.time_budget_s * 1e3:.3g} ms"
@@ -388,18 +390,20 @@ class Shield(ShieldBase):
     ) -> Assessment:
         """The rows' margins of the proposal, and its QP correction (filter, hybrid)."""
         A, b = self._rows(state)
-        assessment = Assessment(b - A @ action, None, None, "not_run", "", lambda u: b - A @ u)
+        assessment = Assessment(None, None, None, "not_run", "", lambda u: b - A @ u)
         if self.style in ("filter", "hybrid"):
             try:
                 result = self.qp.solve(action, A, b)
             except Exception as exc:  # a solver error is a fault of this step, not a crash
-                assessment.solver_status = "fault"
-                assessment.fault = f"the filter failed: {type(exc).__name__}: {exc}"
-                return assessment
+                result = FilterResult.failure(FilterStatus.FAULT, f"{type(exc).__name__}: {exc}", 0)
             assessment.solver_status = result.status.value
             assessment.candidate, assessment.candidate_margins = result.action, result.margins
-            if result.status.value == "fault":
+            if result.status is FilterStatus.FAULT:
                 assessment.fault = f"the filter failed: {result.message}"
+            elif result.backend == "unchanged":  # the proposal itself: its margins are known
+                assessment.proposed_margins = result.margins
+        if assessment.proposed_margins is None:
+            assessment.proposed_margins = b - A @ action
         return assessment
 
     def check_space(self, space: gym.Space) -> None:
