@@ -1,0 +1,110 @@
+"""Train the DQN that ships with barrier-shield, on highway-env's ``highway-fast-v0``.
+
+Stable-Baselines3's DQN with the hyperparameters highway-env's documentation gives for this
+environment (MLP 256-256, learning rate 5e-4, buffer 15,000, batch 32, gamma 0.8, target update
+every 50 steps, exploration over the first 70 %). The trained Q-network is saved as a
+``torch.export`` program (graph and weights, loaded without unpickling Python objects; an SB3
+``.zip`` stores cloudpickled objects), ``controllers/models/highway_dqn.pt2``: input the
+Kinematics observation ``(5, 5)`` float32, output the five action values (LANE_LEFT, IDLE,
+LANE_RIGHT, FASTER, SLOWER). Then a short evaluation prints the collision rate and mean speed.
+
+    python examples/train_highway_dqn.py [--steps 20000] [--seed 0] [--out PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+import torch
+from stable_baselines3 import DQN
+
+DEFAULT_OUT = Path(__file__).resolve().parents[1] / "controllers" / "models" / "highway_dqn.pt2"
+
+
+class QValues(torch.nn.Module):
+    """The SB3 Q-network on one unbatched observation ``(5, 5)`` -> five action values."""
+
+    def __init__(self, q_net: torch.nn.Module, size: int) -> None:
+        super().__init__()
+        self.q_net = q_net
+        self.size = size
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        """Action values, shape ``(n_actions,)``."""
+        return self.q_net(observation.reshape(1, self.size)).reshape(-1)
+
+
+def export(model: DQN, path: Path) -> Path:
+    """Save the Q-network as a ``torch.export`` program, atomically."""
+    shape = model.observation_space.shape
+    module = QValues(model.q_net.q_net, int(np.prod(shape))).eval()
+    program = torch.export.export(module, (torch.zeros(shape, dtype=torch.float32),))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.pt2")
+    torch.export.save(program, tmp)
+    tmp.replace(path)
+    return path
+
+
+def evaluate(path: Path, episodes: int, seed: int) -> tuple[float, float]:
+    """Collision rate and mean speed (m/s) of the exported policy, raw."""
+    q = torch.export.load(path).module()
+    env = gym.make("highway-fast-v0")
+    crashes, speeds = 0, []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=seed + 10_000 + episode)
+        done = False
+        while not done:
+            with torch.no_grad():
+                action = int(q(torch.as_tensor(observation, dtype=torch.float32)).argmax())
+            observation, _, terminated, truncated, info = env.step(action)
+            speeds.append(info["speed"])
+            done = terminated or truncated
+        crashes += bool(info["crashed"])
+    return crashes / episodes, float(np.mean(speeds))
+
+
+def main() -> None:
+    """Train, export, evaluate."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20_000, help="training steps (20000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    env = gym.make("highway-fast-v0")
+    model = DQN(
+        "MlpPolicy",
+        env,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        learning_rate=5e-4,
+        buffer_size=15_000,
+        learning_starts=200,
+        batch_size=32,
+        gamma=0.8,
+        train_freq=1,
+        gradient_steps=1,
+        target_update_interval=50,
+        exploration_fraction=0.7,
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=args.steps, progress_bar=True)
+    trained = time.perf_counter() - start
+    path = export(model, args.out)
+    print(f"trained {args.steps} steps in {trained:.0f} s; saved {path} ({path.stat().st_size} B)")
+    rate, speed = evaluate(path, args.eval_episodes, args.seed)
+    print(f"raw evaluation over {args.eval_episodes} episodes: collision rate {rate:.2f}, "
+          f"mean speed {speed:.1f} m/s")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
