@@ -15,7 +15,12 @@ import numpy as np
 
 
 class StateAdapter(Protocol):
-    """Gives the safety state (a flat float array) after ``reset`` and after every ``step``."""
+    """Gives the safety state (a flat float array) after ``reset`` and after every ``step``.
+
+    An adapter may also have ``before_step(env, decision)``, called with each step's decision
+    just before ``env.step``: the place for a safety controller that acts on the simulator
+    directly (the highway adapter's braking override).
+    """
 
     def state(self, env: gym.Env, observation: Any, info: Mapping[str, Any]) -> np.ndarray:
         """The state the monitors and the safety controller see."""

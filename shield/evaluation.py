@@ -135,6 +135,9 @@ class _Episodes:
                 record["state"] = state
             if run == "shielded":
                 action = shield.env_action(decision.executed, env.action_space)
+                before_step = getattr(self.adapter, "before_step", None)
+                if before_step is not None:
+                    before_step(env, decision)
             else:
                 action = proposal
                 record.update(

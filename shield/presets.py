@@ -5,13 +5,14 @@ A preset builds, for an environment instance, the shield and the state adapter t
 ``integrator-agents`` :class:`~shield.envs.MultiAgentIntegrators`, for every action type they
 have (Box: a CBF-QP on ``h = |p - c|^2 - r^2``; Discrete and MultiDiscrete: the discrete-time
 condition on the predicted next position). Both safety controllers stop (velocity zero), which
-keeps every barrier of a single integrator constant, so it is always safe. Highway-env presets
-join this registry with the highway adapter.
+keeps every barrier of a single integrator constant, so it is always safe. ``highway-discrete``
+(:mod:`shield.highway.presets`) serves highway-env with DiscreteMetaAction.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -131,15 +132,70 @@ def integrator_agents(env: gym.Env, style: InterventionStyle = "hybrid") -> Mult
     return MultiAgentShield(shields, commit)
 
 
-PRESETS: dict[str, tuple[type, Callable[..., ShieldBase | MultiAgentShield]]] = {
-    "integrator-obstacles": (SingleIntegratorObstacles, integrator_obstacles),
-    "integrator-agents": (MultiAgentIntegrators, integrator_agents),
+@dataclass(frozen=True)
+class Preset:
+    """A ready-made shield: which environments it is for, and how to build it for one.
+
+    Attributes:
+        kind: what it is for, for messages ("SingleIntegratorObstacles", ...).
+        matches: ``env -> bool``, whether it fits an environment.
+        build: ``(env, style) -> (shield, state adapter)``.
+    """
+
+    kind: str
+    matches: Callable[[gym.Env], bool]
+    build: Callable[
+        [gym.Env, InterventionStyle], tuple[ShieldBase | MultiAgentShield, StateAdapter]
+    ]
+
+
+def _observation_state(
+    build: Callable[[gym.Env, InterventionStyle], ShieldBase | MultiAgentShield],
+) -> Callable[[gym.Env, InterventionStyle], tuple[ShieldBase | MultiAgentShield, StateAdapter]]:
+    return lambda env, style: (build(env, style), ObservationState())
+
+
+def _is(kind: type) -> Callable[[gym.Env], bool]:
+    return lambda env: isinstance(env.unwrapped, kind)
+
+
+def _highway(name: str) -> Preset:
+    """A highway-env preset, imported only when asked about (highway-env is slow to import)."""
+
+    def matches(env: gym.Env) -> bool:
+        from .highway.presets import fits
+
+        return fits(env, name)
+
+    def build(env: gym.Env, style: InterventionStyle):
+        from .highway.presets import build_highway
+
+        return build_highway(env, name, style)
+
+    kind = (
+        "highway-env (DiscreteMetaAction)"
+        if name == "highway-discrete"
+        else "highway-env (ContinuousAction)"
+    )
+    return Preset(kind, matches, build)
+
+
+PRESETS: dict[str, Preset] = {
+    "integrator-obstacles": Preset(
+        "SingleIntegratorObstacles",
+        _is(SingleIntegratorObstacles),
+        _observation_state(integrator_obstacles),
+    ),
+    "integrator-agents": Preset(
+        "MultiAgentIntegrators", _is(MultiAgentIntegrators), _observation_state(integrator_agents)
+    ),
+    "highway-discrete": _highway("highway-discrete"),
 }
 
 
 def preset_for(env: gym.Env) -> str:
     """The preset name for ``env``; ``ValueError`` listing the presets when none fits."""
-    name = next((n for n, (kind, _) in PRESETS.items() if isinstance(env.unwrapped, kind)), None)
+    name = next((n for n, preset in PRESETS.items() if preset.matches(env)), None)
     if name is None:
         raise ValueError(
             f"no preset knows {type(env.unwrapped).__name__}; presets: {sorted(PRESETS)}. "
@@ -155,17 +211,17 @@ def make_preset(
     name = name or preset_for(env)
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
-    kind, build = PRESETS[name]
-    if not isinstance(env.unwrapped, kind):
+    preset = PRESETS[name]
+    if not preset.matches(env):
         raise ValueError(
-            f"preset {name!r} is for {kind.__name__} environments, not "
+            f"preset {name!r} is for {preset.kind} environments, not "
             f"{type(env.unwrapped).__name__}; leave --preset out to choose one automatically"
         )
     if style not in STYLES:
         raise ValueError(f"style must be one of {STYLES}, got {style!r}")
-    return build(env, style), ObservationState()
+    return preset.build(env, style)
 
 
 def has_preset(env: gym.Env) -> bool:
     """Whether some preset knows ``env``."""
-    return any(isinstance(env.unwrapped, kind) for kind, _ in PRESETS.values())
+    return any(preset.matches(env) for preset in PRESETS.values())

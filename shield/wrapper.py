@@ -52,6 +52,9 @@ class ShieldWrapper(gym.Wrapper):
         """Shield ``action``, step the environment with the executed action."""
         decision = self.shield.step(self._state, action)
         executed = self.shield.env_action(decision.executed, self.env.action_space)
+        before_step = getattr(self.adapter, "before_step", None)
+        if before_step is not None:  # e.g. the safety controller's actuator override
+            before_step(self.env, decision)
         observation, reward, terminated, truncated, info = self.env.step(executed)
         if decision.intervened and self.intervention_penalty:
             reward = reward - self.intervention_penalty

@@ -97,12 +97,13 @@ def accelerated_limited_movement(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speed and distance after ``duration`` s at ``accel`` from ``v0 >= 0``: the speed stays
     in ``[0, max(v_cap, v0)]`` (a vehicle already above the cap does not accelerate)."""
-    v0, v_cap, accel, duration = np.broadcast_arrays(
-        *(np.asarray(x, float) for x in (v0, v_cap, accel, duration))
-    )
+    v0 = np.asarray(v0, dtype=float)
     v1 = np.minimum(np.maximum(v_cap, v0), np.maximum(0.0, v0 + accel * duration))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t_accel = np.where(accel != 0, (v1 - v0) / np.where(accel != 0, accel, 1.0), 0.0)
+    if np.ndim(accel) == 0:  # one vehicle's parameters: the common, cheap case
+        t_accel = (v1 - v0) / accel if accel != 0 else np.zeros_like(v1)
+    else:
+        accel = np.asarray(accel, dtype=float)
+        t_accel = np.divide(v1 - v0, accel, out=np.zeros_like(v1 + accel), where=accel != 0)
     distance = v0 * duration + 0.5 * accel * t_accel**2 + (v1 - v0) * (duration - t_accel)
     return v1, distance
 
@@ -139,9 +140,11 @@ def safe_distance_opposite_direction(
     )
 
 
-def _lateral_travel(v: np.ndarray, p: RSSParameters, towards: float) -> np.ndarray:
-    """Signed lateral travel of a vehicle accelerating ``towards`` (+1 right, -1 left) for its
-    response time, plus its braking to lateral rest if it still moves that way then."""
+def lateral_reach(v: ArrayLike, p: RSSParameters, towards: float) -> np.ndarray:
+    """Signed lateral travel (m) of a vehicle at lateral speed ``v`` that accelerates
+    ``towards`` (+1 right, -1 left) for its response time, plus its braking to lateral rest if it
+    still moves that way then."""
+    v = np.asarray(v, dtype=float)
     accel = towards * p.lateral_accel_max
     v1 = v + accel * p.response_time
     travel = v * p.response_time + 0.5 * accel * p.response_time**2
@@ -155,8 +158,8 @@ def safe_lateral_distance(
     """Minimal safe lateral gap (m) between the left and the right vehicle of a pair (lateral
     speeds in m/s, > 0 to the right): each moves towards the other during its response time and
     then brakes laterally; plus the fluctuation margin."""
-    left_travel = _lateral_travel(np.asarray(v_lat_left, float), left, +1.0)
-    right_travel = _lateral_travel(np.asarray(v_lat_right, float), right, -1.0)
+    left_travel = lateral_reach(v_lat_left, left, +1.0)
+    right_travel = lateral_reach(v_lat_right, right, -1.0)
     margin = 0.5 * (left.lateral_fluctuation_margin + right.lateral_fluctuation_margin)
     return np.maximum(left_travel - right_travel + margin, 0.0)
 

@@ -1,0 +1,1 @@
+"""Driving safety on highway-env: the scene adapter, the RSS monitor, the shields' presets."""

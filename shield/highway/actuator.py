@@ -1,0 +1,38 @@
+"""The safety controller's direct line to the ego's actuators (an emergency-braking override).
+
+highway-env's meta-actions set target speeds, and SLOWER cannot go below the lowest one (20 m/s
+by default), so a safety controller acting through the action space alone could not brake to a
+stop. :func:`command_acceleration` makes the ego's longitudinal acceleration the commanded one
+at every simulation step of the next policy period (its steering controller still keeps the
+lane), as an AEB unit overrides a driver. ``None`` hands the pedal back.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+_FLAG = "_barrier_shield_acceleration"
+
+
+def _install(vehicle: Any, sim_dt: float) -> None:
+    """Wrap the vehicle's ``act`` once so that a commanded acceleration replaces its own."""
+    if hasattr(vehicle, _FLAG):
+        return
+    own_act = vehicle.act
+
+    def act(action: Any = None) -> None:
+        own_act(action)
+        commanded = getattr(vehicle, _FLAG)
+        if commanded is not None and not vehicle.crashed:
+            if commanded < 0:  # brake to a stop, not into reverse
+                commanded = max(commanded, -max(vehicle.speed, 0.0) / sim_dt)
+            vehicle.action["acceleration"] = commanded
+
+    setattr(vehicle, _FLAG, None)
+    vehicle.act = act
+
+
+def command_acceleration(vehicle: Any, acceleration: float | None, sim_dt: float) -> None:
+    """Command ``acceleration`` (m/s^2, signed) for the next policy period, or release."""
+    _install(vehicle, sim_dt)
+    setattr(vehicle, _FLAG, None if acceleration is None else float(acceleration))

@@ -1,0 +1,226 @@
+"""The RSS monitor of highway-env's meta-actions: each candidate's outcome, predicted and judged.
+
+For every meta-action the ego's own controller law (highway-env's ``MDPVehicle``: target speed
+by FASTER/SLOWER on its speed grid, target lane by LANE_LEFT/RIGHT, the proportional speed
+controller and the lateral-heading-steering cascade on a kinematic bicycle) is rolled out over
+one policy period at the simulation step, vectorised over the candidates, in the ego lane's
+frame (lanes taken as straight over the period). The other vehicles move in their worst case:
+those ahead brake at ``others.brake_max``, those behind accelerate at ``others.accel_max``.
+
+Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
+
+- ``rss_ahead``: for every vehicle ahead, the RSS situation margin ``max(lon, lat)`` at the end
+  of the period, with the ego responding then (response time one simulation step, braking at
+  ``ego.brake_min``: the safety controller's guaranteed deceleration), and no overlap of the two
+  boxes at any step of the period;
+- ``rss_behind``: the same for the vehicles behind, counted only for candidates that move the
+  ego towards another lane (a vehicle behind in the ego's lane is responsible for its own
+  distance; cutting in front of one is the ego's doing);
+- ``road``: the smallest distance from the ego's sides to the road's edges over the period.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
+
+from .scene import RANGE, Scene
+
+
+def highway_rss_parameters(
+    sim_dt: float, safety_brake: float
+) -> tuple[RSSParameters, RSSParameters, RSSParameters]:
+    """``(ego, ego_as_front, others)`` RSS dynamics calibrated to highway-env's vehicles.
+
+    The ego responds at the next simulation step (``sim_dt`` s) and then the safety controller
+    brakes at ``safety_brake`` m/s^2. Others are highway-env's IDM vehicles, whose acceleration
+    is clipped to +-6 m/s^2 and whose free-road acceleration is at most 3 m/s^2; they react
+    within half a second and brake at least 4 m/s^2 when they must. A vehicle behind must
+    expect the ego to brake as hard as the meta-actions can (8 m/s^2).
+    """
+    ego = RSSParameters(
+        response_time=sim_dt, accel_max=3.5, brake_min=safety_brake,
+        brake_max=max(8.0, safety_brake), brake_min_correct=min(3.0, safety_brake),
+    )  # fmt: skip
+    ego_as_front = RSSParameters(response_time=sim_dt, brake_min=4.0, brake_max=8.0)
+    others = RSSParameters(response_time=0.5, accel_max=3.0, brake_min=4.0, brake_max=6.0)
+    return ego, ego_as_front, others
+
+
+class HighwayRSSMonitor:
+    """Margins of every DiscreteMetaAction candidate (see the module docstring).
+
+    Args:
+        action_names: index -> meta-action name (``env.unwrapped.action_type.actions``).
+        safety_brake: m/s^2, the deceleration the safety controller applies.
+    """
+
+    names = ("rss_ahead", "rss_behind", "road")
+
+    def __init__(self, action_names: Mapping[int, str], safety_brake: float = 6.0) -> None:
+        from highway_env.vehicle.controller import ControlledVehicle
+
+        self.action_names = dict(action_names)
+        self.safety_brake = float(safety_brake)
+        self._law = ControlledVehicle  # gains and limits of highway-env's controller
+        self._parameters: dict[float, tuple] = {}
+
+    def _targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
+        grid = scene.speed_grid
+        speed = scene.ego[2] * np.cos(scene.ego[4]) + scene.ego[3] * np.sin(scene.ego[4])
+        span = grid[-1] - grid[0]
+        index = (
+            0
+            if span == 0
+            else int(
+                np.clip(np.round((speed - grid[0]) / span * (len(grid) - 1)), 0, len(grid) - 1)
+            )
+        )
+        speeds, lanes = [], []
+        for action in actions.tolist():
+            name = self.action_names.get(int(action), "IDLE")
+            target_speed, lane = scene.target_speed, scene.target_lane_offset
+            if name == "FASTER":
+                target_speed = grid[min(index + 1, len(grid) - 1)]
+            elif name == "SLOWER":
+                target_speed = grid[max(index - 1, 0)]
+            elif name == "LANE_LEFT":
+                lane = max(lane - 1, -scene.lanes_left)
+            elif name == "LANE_RIGHT":
+                lane = min(lane + 1, scene.lanes_right)
+            speeds.append(target_speed)
+            lanes.append(lane)
+        return np.array(speeds, dtype=float), np.array(lanes, dtype=float)
+
+    def rollout(
+        self,
+        scene: Scene,
+        actions: np.ndarray,
+        targets: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> np.ndarray:
+        """``(steps + 1, 4, N)``: the ego's ``s, d, speed, heading`` under each of the N
+        candidate actions, at every simulation step of one policy period (step 0: now).
+
+        Plain floats and ``math``: for a handful of candidates and steps this is several times
+        faster than numpy; candidates with the same targets share one rollout."""
+        target_speed, lane = targets if targets is not None else self._targets(scene, actions)
+        steps = max(1, round(scene.policy_dt / scene.sim_dt))
+        ego = scene.ego
+        start = (
+            0.0,
+            float(ego[1]),
+            float(ego[2] * math.cos(ego[4]) + ego[3] * math.sin(ego[4])),
+            float(ego[4]),
+        )
+        out = np.empty((steps + 1, 4, len(actions)))
+        done: dict[tuple[float, float], np.ndarray] = {}
+        for i, key in enumerate(
+            zip(target_speed.tolist(), (lane * scene.lane_width).tolist(), strict=True)
+        ):
+            if key not in done:
+                done[key] = self._rollout_one(
+                    start, key[0], key[1], steps, scene.sim_dt, 0.5 * float(ego[5])
+                )
+            out[:, :, i] = done[key]
+        return out
+
+    def _rollout_one(
+        self, start: tuple, target_speed: float, target_d: float, steps: int, dt: float, half: float
+    ) -> np.ndarray:
+        """One candidate's ``(steps + 1, 4)`` path (highway-env's MDPVehicle law, Euler steps)."""
+        law = self._law
+        kp_lat, kp_heading, kp_a = law.KP_LATERAL, law.KP_HEADING, law.KP_A
+        max_steer, max_speed = law.MAX_STEERING_ANGLE, law.MAX_SPEED
+        s, d, speed, heading = start
+        path = [start]
+        for _ in range(steps):
+            safe = speed if abs(speed) > 1e-2 else (1e-2 if speed >= 0 else -1e-2)
+            command = math.asin(min(1.0, max(-1.0, -kp_lat * (d - target_d) / safe)))
+            reference = min(math.pi / 4, max(-math.pi / 4, command))
+            rate = kp_heading * (((reference - heading) + math.pi) % (2 * math.pi) - math.pi)
+            slip = math.asin(min(1.0, max(-1.0, half / safe * rate)))
+            steering = min(max_steer, max(-max_steer, math.atan(2 * math.tan(slip))))
+            accel = kp_a * (target_speed - speed)
+            if speed > max_speed:
+                accel = min(accel, max_speed - speed)
+            beta = math.atan(0.5 * math.tan(steering))
+            s += speed * math.cos(heading + beta) * dt
+            d += speed * math.sin(heading + beta) * dt
+            heading += speed * math.sin(beta) / half * dt
+            speed += accel * dt
+            path.append((s, d, speed, heading))
+        return np.array(path)
+
+    def _rss(self, sim_dt: float) -> tuple:
+        if sim_dt not in self._parameters:
+            self._parameters[sim_dt] = highway_rss_parameters(sim_dt, self.safety_brake)
+        return self._parameters[sim_dt]
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, 3)``: each candidate's ``rss_ahead``, ``rss_behind`` and ``road`` margins."""
+        scene = Scene.from_state(state)
+        ego_p, ego_front_p, others_p = self._rss(scene.sim_dt)
+        candidates = np.asarray(candidates).reshape(-1)
+        targets = self._targets(scene, candidates)
+        path = self.rollout(scene, candidates, targets)  # (K+1, 4, N)
+        ego_len, ego_width = scene.ego[5], scene.ego[6]
+        left_edge, right_edge = scene.road_edges
+        e_d = path[:, 1]
+        road = np.minimum(e_d - left_edge, right_edge - e_d).min(axis=0) - 0.5 * ego_width
+        margins = np.full((len(candidates), 3), RANGE)
+        margins[:, 2] = road
+        others = scene.others
+        if len(others) == 0:
+            return margins
+        t = np.arange(path.shape[0])[:, None] * scene.sim_dt  # (K+1, 1)
+        o_s, o_d, o_vs, o_vd = others[:, 0], others[:, 1], others[:, 2], others[:, 3]
+        ahead_now = o_s > 0
+        # the others' worst case over the period, (K+1, M): those ahead brake, those behind speed up
+        b, a = others_p.brake_max, others_p.accel_max
+        stop = o_vs / b
+        braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
+        o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
+        o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
+        o_lat = o_d + o_vd * t
+        # overlap of the boxes at any step, (N, M): > 0 never
+        half_len, half_width = 0.5 * (others[:, 5] + ego_len), 0.5 * (others[:, 6] + ego_width)
+        lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
+        lat_gaps = np.abs(o_lat[:, None, :] - e_d[:, :, None]) - half_width
+        overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
+        # RSS at the end of the period, (N, M)
+        e_speed, e_heading = path[-1, 2], path[-1, 3]
+        e_vs = np.maximum(e_speed * np.cos(e_heading), 0.0)[:, None]
+        e_vd = (e_speed * np.sin(e_heading))[:, None]
+        ahead = o_pos[-1] > path[-1, 0][:, None]
+        safe_ahead = stated_braking_distance(e_vs, ego_p, ego_p.brake_min) - o_speed**2 / (2 * b)
+        safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
+            2 * ego_front_p.brake_max
+        )
+        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
+        other_left = o_lat[-1] < e_d[-1][:, None]
+        mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
+        lat_safe = np.where(
+            other_left,
+            lateral_reach(o_vd, others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
+            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(o_vd, others_p, -1.0),
+        )
+        lat = lat_gaps[-1] - np.maximum(lat_safe + mu, 0.0)
+        pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
+        margins[:, 0] = np.where(ahead, pair, RANGE).min(axis=1)
+        lanes = targets[1]
+        changes_lane = np.abs(lanes * scene.lane_width - scene.ego[1]) > 0.5 * scene.lane_width
+        margins[:, 1] = np.where(changes_lane, np.where(ahead, RANGE, pair).min(axis=1), RANGE)
+        return margins
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The margins of one meta-action."""
+        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
+
+    def rows(self, state: np.ndarray) -> None:
+        """Discrete monitors give no rows."""
+        return None
