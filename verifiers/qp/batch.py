@@ -11,8 +11,10 @@ origin onto the polyhedron ``{w : M w <= r}``. For each candidate active set ``S
 linearly independent rows the KKT system gives ``w = -M_S^T lam`` with
 ``lam = -(M_S M_S^T)^{-1} r_S``; the candidate is the optimum when ``lam >= 0`` and every row holds.
 The optimum of a strictly convex QP is unique and always has such an active set, so a state with
-no valid candidate is infeasible. Candidates are tried by increasing size and only for the states
-not yet solved, so a batch of mostly-safe states costs little more than one matrix product.
+no valid candidate is infeasible; that verdict is confirmed by an exact single solve (DAQP), since
+rounding on nearly degenerate pairs can push the right candidate past the tolerance. Candidates
+are tried by increasing size and only for the states not yet solved, so a batch of mostly-safe
+states costs little more than one matrix product.
 
 When the number of candidate sets exceeds ``max_active_sets`` the batch falls back to a loop of
 single exact solves (DAQP).
@@ -176,6 +178,14 @@ class BatchCBFQPFilter:
         if self._candidate_count(G.shape[1]) <= self.max_active_sets:
             u, solved = self._enumerate(xp, u_nom, G, h, finite)
             method = "enumeration"
+            doubtful = xp.nonzero(finite & ~solved)[0]
+            if doubtful.shape[0]:  # confirm every "infeasible" by an exact single solve: near
+                # degenerate pairs (large multipliers) can round past the enumeration's tolerance
+                u_exact, solved_exact = self._loop(
+                    xp, u_nom[doubtful], A[doubtful], b[doubtful], finite[doubtful]
+                )
+                u[doubtful] = xp.where(solved_exact[:, None], u_exact, u[doubtful])
+                solved[doubtful] = solved_exact
         else:
             u, solved = self._loop(xp, u_nom, A, b, finite)
             method = "loop"
