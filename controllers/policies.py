@@ -4,9 +4,11 @@
 - a Stable-Baselines3 model (``model.predict``), with its Q-values where it has a Q-network
   (DQN), so that a discrete shield can pick the best safe action;
 - a torch module (for Discrete spaces its output is read as action scores);
-- spec strings for the command line: ``random``, ``module.path:callable``, ``sb3:ALGO:path.zip``
-  and ``torch:path.pt`` (a ``torch.export`` program saved with ``torch.export.save``: it holds
-  the graph as well as the weights, and loads without unpickling Python objects).
+- spec strings for the command line: ``random``, a shipped policy by name (``highway-dqn``),
+  ``module.path:callable``, ``sb3:ALGO:path.zip`` and ``torch:path.pt`` (a ``torch.export``
+  program saved with ``torch.export.save``: it holds the graph as well as the weights, and
+  loads without unpickling Python objects; an SB3 ``.zip`` holds cloudpickled objects, so load
+  only your own).
 """
 
 from __future__ import annotations
@@ -132,6 +134,11 @@ class TorchModulePolicy(PolicyAdapter):
         return None
 
 
+SHIPPED = {"highway-dqn": Path(__file__).parent / "models" / "highway_dqn.pt2"}
+"""Policies that ship with barrier-shield, by name: ``highway-dqn`` is the DQN of
+``examples/train_highway_dqn.py`` on highway-fast-v0 (Kinematics observation, meta-actions)."""
+
+
 def as_policy(policy: Any, action_space: gym.Space | None = None) -> PolicyAdapter:
     """Wrap a callable, an SB3 model or a torch module as a :class:`PolicyAdapter`."""
     if isinstance(policy, PolicyAdapter):
@@ -155,9 +162,13 @@ def load_policy(spec: str, action_space: gym.Space, seed: int | None = None) -> 
         ValueError: for a spec of none of the known forms, with the forms listed.
         FileNotFoundError: for a model file that does not exist.
     """
-    forms = "random, module.path:callable, sb3:ALGO:path.zip, torch:path.pt"
+    forms = "random, highway-dqn, module.path:callable, sb3:ALGO:path.zip, torch:path.pt"
     if spec == "random":
         return RandomPolicy(action_space, seed)
+    if spec in SHIPPED:
+        import torch
+
+        return TorchModulePolicy(torch.export.load(SHIPPED[spec]).module(), action_space)
     kind, _, rest = spec.partition(":")
     if kind == "sb3":
         algorithm, _, path = rest.partition(":")

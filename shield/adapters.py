@@ -19,7 +19,8 @@ class StateAdapter(Protocol):
 
     An adapter may also have ``before_step(env, decision)``, called with each step's decision
     just before ``env.step``: the place for a safety controller that acts on the simulator
-    directly (the highway adapter's braking override).
+    directly (the highway adapter's braking override); and ``record(env, info) -> dict``, values
+    the evaluation adds to each step's record (lane, time to collision, collision fault).
     """
 
     def state(self, env: gym.Env, observation: Any, info: Mapping[str, Any]) -> np.ndarray:

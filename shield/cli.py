@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 
-def _demo(args: argparse.Namespace) -> int:
+def _acc_demo(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
@@ -51,7 +51,8 @@ def _summary_table(report: dict, title: str):
     return table
 
 
-def _eval(args: argparse.Namespace) -> int:
+def _evaluate_and_report(config, runs: tuple[str, ...], workers: int, out: str, title: str) -> int:
+    """Run the episodes with progress bars, write the reports, print the summary table."""
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -62,10 +63,37 @@ def _eval(args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
-    from .evaluation import EvalConfig, run_evaluation
+    from .evaluation import run_evaluation
     from .report import write_reports
 
     console = Console()
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=console) as progress:
+        bars = {run: progress.add_task(f"{run} episodes", total=config.episodes) for run in runs}
+        try:
+            run_evaluation(
+                config, out, runs, workers, on_episode=lambda run, _: progress.advance(bars[run])
+            )
+        except (ValueError, FileNotFoundError, ImportError) as exc:
+            progress.stop()
+            _error(f"shield: {exc}")
+            return 2
+    with console.status("writing the reports..."):
+        report = write_reports(out)
+    console.print(_summary_table(report, title))
+    console.print(f"reports written to {out}/report.{{json,md,html}}")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from .evaluation import EvalConfig
+
     runs = ("raw",) if args.no_shield else ("raw", "shielded") if args.compare else ("shielded",)
     try:
         config = EvalConfig(
@@ -80,32 +108,22 @@ def _eval(args: argparse.Namespace) -> int:
     except ValueError as exc:
         _error(f"shield eval: {exc}")
         return 2
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
+    return _evaluate_and_report(
+        config, runs, args.workers, args.out, f"{args.env}, policy {args.policy}"
     )
-    with Progress(*columns, console=console) as progress:
-        bars = {run: progress.add_task(f"{run} episodes", total=args.episodes) for run in runs}
-        try:
-            run_evaluation(
-                config,
-                args.out,
-                runs,
-                args.workers,
-                on_episode=lambda run, record: progress.advance(bars[run]),
-            )
-        except (ValueError, FileNotFoundError, ImportError) as exc:
-            progress.stop()
-            _error(f"shield eval: {exc}")
-            return 2
-    with console.status("writing the reports..."):
-        report = write_reports(args.out)
-    console.print(_summary_table(report, f"{args.env}, policy {args.policy}"))
-    console.print(f"reports written to {args.out}/report.{{json,md,html}}")
-    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    if args.acc:
+        return _acc_demo(args)
+    from .evaluation import EvalConfig
+
+    config = EvalConfig("highway-fast-v0", "highway-dqn", episodes=args.episodes, seed=args.seed)
+    title = (
+        f"highway-fast-v0: the shipped DQN, {args.episodes} episodes raw and shielded "
+        "(RSS shield of the meta-actions)"
+    )
+    return _evaluate_and_report(config, ("raw", "shielded"), args.workers, args.out, title)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -134,16 +152,22 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     demo = commands.add_parser(
         "demo",
-        help="run the built-in demo and print what the safety filter did",
+        help="run the built-in demo: the shipped DQN on highway-env, raw and shielded",
         description=(
-            "Adaptive cruise control behind a slower lead car: the nominal cruise controller "
-            "alone, then through the CBF-QP filter enforcing a 1.8 s time headway. Prints a "
-            "table comparing the two runs; needs no download."
+            "The DQN that ships with barrier-shield drives highway-fast-v0 for N episodes "
+            "alone and N behind the RSS shield (same seeds); prints the comparison and writes "
+            "the safety-violation report (report.html). Needs no download. --acc runs the "
+            "adaptive cruise control demo of the CBF-QP filter instead."
         ),
     )
-    demo.add_argument("--duration", type=float, default=30.0, help="simulated seconds (30)")
-    demo.add_argument("--dt", type=float, default=0.02, help="integration step in s (0.02)")
-    demo.add_argument("--plot", metavar="PNG", help="also save h(t) and u(t) to this PNG file")
+    demo.add_argument("--episodes", type=int, default=20, help="episodes per run (20)")
+    demo.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
+    demo.add_argument("--workers", type=int, default=2, help="worker processes (2)")
+    demo.add_argument("--out", default="shield-demo", help="report folder (shield-demo)")
+    demo.add_argument("--acc", action="store_true", help="the ACC CBF-QP demo instead")
+    demo.add_argument("--duration", type=float, default=30.0, help="ACC: simulated seconds")
+    demo.add_argument("--dt", type=float, default=0.02, help="ACC: integration step in s")
+    demo.add_argument("--plot", metavar="PNG", help="ACC: also save h(t) and u(t) to a PNG")
     demo.set_defaults(handler=_demo)
 
     evaluate = commands.add_parser(

@@ -154,7 +154,11 @@ class _Episodes:
                     outcome = "policy fault"
                     break
             observation, reward, terminated, truncated, info = env.step(action)
-            log.step(record, **_step_values(reward, info))
+            values = _step_values(reward, info)
+            extra = getattr(self.adapter, "record", None)
+            if extra is not None:  # e.g. the highway adapter's lane, TTC and fault
+                values.update(extra(env, info))
+            log.step(record, **values)
             if shield is not None:
                 state = self.adapter.state(env, observation, info)
             if terminated or truncated:

@@ -13,7 +13,9 @@ action differs from the previous step's (beyond 1e-6 per component), per step of
 ``lane_changes`` the number of changes of ``lane``; ``intervention_rate`` the fraction of steps
 where the shield changed the proposal; ``time_in_sc`` the fraction of steps the safety
 controller drove; ``min_margin`` the smallest executed margin over all constraints and steps;
-``faults`` the steps with a fault; ``success`` the last reported value (whether the episode
+``faults`` the steps with a fault; ``ego_at_fault`` whether a collision was the ego's doing
+(``collision_fault``, where the adapter records it); ``min_ttc`` the smallest time to collision
+(s); ``success`` the last reported value (whether the episode
 ended at the goal).
 """
 
@@ -29,6 +31,8 @@ import numpy as np
 EPISODE_METRICS = (
     "length",
     "collision",
+    "ego_at_fault",
+    "min_ttc",
     "reward",
     "mean_speed",
     "distance",
@@ -86,9 +90,15 @@ def episode_metrics(record: Mapping[str, Any], step_seconds: float | None = None
     completion = _numbers(columns.get("route_completion", []))
     intervened = [bool(v) for v in columns.get("intervened", []) if v is not None]
     modes = columns.get("mode", [])
+    faults = [v for v in columns.get("collision_fault", []) if v is not None]
+    ttc = _numbers(columns.get("ttc", []))
     return {
         "length": length,
         "collision": any(bool(v) for v in columns.get("collision", [])),
+        "ego_at_fault": any(str(v).startswith("ego") for v in faults)
+        if "collision_fault" in columns
+        else None,
+        "min_ttc": float(ttc.min()) if ttc.size else None,
         "reward": float(_numbers(columns.get("reward", [])).sum()),
         "mean_speed": float(speeds.mean()) if speeds.size else None,
         "distance": float(speeds.sum() * step_seconds) if speeds.size and step_seconds else None,
@@ -131,6 +141,7 @@ def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None =
         "steps": steps,
         "collisions": sum(m["collision"] for m in metrics),
         "collision_rate": _mean([m["collision"] for m in metrics]),
+        "ego_at_fault_rate": _mean([m["ego_at_fault"] for m in metrics]),
         "mean_speed": _mean([m["mean_speed"] for m in metrics]),
         "mean_length": _mean([m["length"] for m in metrics]),
         "mean_distance": _mean([m["distance"] for m in metrics]),

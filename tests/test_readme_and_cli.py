@@ -43,10 +43,24 @@ def test_every_command_has_help(argv, capsys):
     assert "usage: shield" in capsys.readouterr().out
 
 
-def test_demo_runs_and_reports_both_runs(tmp_path):
+def test_the_highway_demo_runs_the_shipped_dqn_raw_and_shielded(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "shield", "demo", "--episodes", "1", "--workers", "1",
+         "--out", str(tmp_path / "demo")],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "COLUMNS": "120"},
+    ).stdout  # fmt: skip
+    assert "raw" in out and "shielded" in out and "collision_rate" in out
+    html = (tmp_path / "demo" / "report.html").read_text()
+    assert "highway-dqn" in html and html.count("data:image/png;base64,") >= 3
+
+
+def test_the_acc_demo_runs_and_reports_both_runs(tmp_path):
     png = tmp_path / "demo.png"
     out = subprocess.run(
-        [sys.executable, "-m", "shield", "demo", "--duration", "12", "--plot", str(png)],
+        [sys.executable, "-m", "shield", "demo", "--acc", "--duration", "12", "--plot", str(png)],
         capture_output=True,
         text=True,
         check=True,
@@ -58,7 +72,7 @@ def test_demo_runs_and_reports_both_runs(tmp_path):
 
 
 def test_bad_demo_arguments_are_refused(capsys):
-    assert main(["demo", "--dt", "-1"]) == 2
+    assert main(["demo", "--acc", "--dt", "-1"]) == 2
     assert "must be positive" in capsys.readouterr().err
 
 

@@ -132,6 +132,12 @@ class HighwayAdapter:
         self._state = read_scene(env)
         return self._state
 
+    def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
+        """Per-step values for the report: lane, time to collision, collision fault."""
+        from .outcomes import step_record
+
+        return step_record(env, bool(info.get("crashed", False)))
+
     def before_step(self, env: gym.Env, decision: Any) -> None:
         """Hand the pedal to the safety controller when it drives this step, else release."""
         from .actuator import command_acceleration

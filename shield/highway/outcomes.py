@@ -1,0 +1,64 @@
+"""What the report says of a highway step: the lane, the time to collision, and who is at fault
+when the ego collides.
+
+Attribution (from the scene right after the collision, in the ego lane's frame): the ego is at
+fault when it left the road, when it ran into a vehicle ahead of it in its lane (rear-ending),
+or when it was moving across lanes and hit a vehicle beside or behind it (an unsafe cut-in);
+otherwise the other vehicle is (it rear-ended or cut in on the ego).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .scene import Scene, read_scene
+
+LATERAL_MOTION = 0.3  # m/s: the ego is changing lanes above this lateral speed
+
+
+def time_to_collision(scene: Scene) -> float | None:
+    """Seconds until the ego reaches the nearest vehicle ahead in its lane at current speeds;
+    None when it is not closing in (or there is none)."""
+    others = scene.others
+    if not len(others):
+        return None
+    same_lane = np.abs(others[:, 1] - scene.ego[1]) < 0.5 * (others[:, 6] + scene.ego[6])
+    ahead = same_lane & (others[:, 0] > 0)
+    if not ahead.any():
+        return None
+    j = int(np.argmin(np.where(ahead, others[:, 0], np.inf)))
+    gap = others[j, 0] - 0.5 * (others[j, 5] + scene.ego[5])
+    closing = scene.ego[2] - others[j, 2]
+    return float(max(gap, 0.0) / closing) if closing > 0 else None
+
+
+def collision_fault(env: gym.Env, scene: Scene) -> str:
+    """``ego: left the road``, ``ego: rear-end``, ``ego: unsafe cut-in`` or ``other``."""
+    ego = env.unwrapped.vehicle
+    if not ego.on_road:
+        return "ego: left the road"
+    others = scene.others
+    crashed = others[others[:, 7] > 0] if len(others) else others
+    if not len(crashed):
+        return "other"
+    nearest = crashed[np.argmin(np.hypot(crashed[:, 0], crashed[:, 1] - scene.ego[1]))]
+    beside = abs(nearest[1] - scene.ego[1]) >= 0.5 * scene.lane_width
+    if nearest[0] > 0 and not beside:
+        return "ego: rear-end"
+    if abs(scene.ego[3]) > LATERAL_MOTION and abs(scene.ego[3]) >= abs(nearest[3]):
+        return "ego: unsafe cut-in"
+    return "other"
+
+
+def step_record(env: gym.Env, crashed: bool) -> dict[str, Any]:
+    """The per-step values: ``lane`` (id), ``ttc`` (s), and ``collision_fault`` on a crash."""
+    scene = Scene.from_state(read_scene(env))
+    record: dict[str, Any] = {
+        "lane": int(env.unwrapped.vehicle.lane_index[2]),
+        "ttc": time_to_collision(scene),
+    }
+    record["collision_fault"] = collision_fault(env, scene) if crashed else None
+    return record
