@@ -97,3 +97,11 @@ class IDMFollower:
         """The meta-action closest in sign to the IDM acceleration."""
         a = self.acceleration(state)
         return self.actions["FASTER" if a > 0.5 else "SLOWER" if a < -0.5 else "IDLE"]
+
+
+def aggressive_driver(observation: object) -> int:
+    """A baseline policy for highway-env's meta-actions: FASTER 70 % of the time, else a random
+    lane change (``numpy.random``, which the evaluation seeds per episode)."""
+    if np.random.random() < 0.7:
+        return 3  # FASTER
+    return int(np.random.choice([0, 2]))  # LANE_LEFT or LANE_RIGHT

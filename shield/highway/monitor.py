@@ -71,24 +71,17 @@ class HighwayRSSMonitor:
 
     def _targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
-        grid = scene.speed_grid
-        speed = scene.ego[2] * np.cos(scene.ego[4]) + scene.ego[3] * np.sin(scene.ego[4])
-        span = grid[-1] - grid[0]
-        index = (
-            0
-            if span == 0
-            else int(
-                np.clip(np.round((speed - grid[0]) / span * (len(grid) - 1)), 0, len(grid) - 1)
-            )
-        )
+        ego = scene.ego.tolist()
+        index = scene.grid_index(ego[2] * math.cos(ego[4]) + ego[3] * math.sin(ego[4]))
+        count = scene.speed_grid[2]
         speeds, lanes = [], []
         for action in actions.tolist():
-            name = self.action_names.get(int(action), "IDLE")
+            name = self.action_names.get(action, "IDLE")
             target_speed, lane = scene.target_speed, scene.target_lane_offset
             if name == "FASTER":
-                target_speed = grid[min(index + 1, len(grid) - 1)]
+                target_speed = scene.grid_speed(min(index + 1, count - 1))
             elif name == "SLOWER":
-                target_speed = grid[max(index - 1, 0)]
+                target_speed = scene.grid_speed(max(index - 1, 0))
             elif name == "LANE_LEFT":
                 lane = max(lane - 1, -scene.lanes_left)
             elif name == "LANE_RIGHT":
@@ -139,6 +132,12 @@ class HighwayRSSMonitor:
         s, d, speed, heading = start
         path = [start]
         for _ in range(steps):
+            if d == target_d and heading == 0.0 and speed <= max_speed:
+                # centred in the target lane along it: the steering cascade gives zero
+                s += speed * dt
+                speed += kp_a * (target_speed - speed) * dt
+                path.append((s, d, speed, heading))
+                continue
             safe = speed if abs(speed) > 1e-2 else (1e-2 if speed >= 0 else -1e-2)
             command = math.asin(min(1.0, max(-1.0, -kp_lat * (d - target_d) / safe)))
             reference = min(math.pi / 4, max(-math.pi / 4, command))

@@ -40,7 +40,7 @@ class Scene:
     lanes_right: int
     target_speed: float
     target_lane_offset: int
-    speed_grid: np.ndarray
+    speed_grid: tuple[float, float, int]
     ego: np.ndarray
     others: np.ndarray
 
@@ -52,13 +52,24 @@ class Scene:
             raise ValueError(
                 f"a highway scene has {HEADER} + {ROW} * (1 + N) values, got {state.size}"
             )
-        h = state[:HEADER]
+        h = state[:HEADER].tolist()
         rows = state[HEADER:].reshape(-1, ROW)
-        grid = np.linspace(h[7], h[8], round(h[9])) if h[9] >= 1 else np.array([h[5]])
         return cls(
-            float(h[0]), float(h[1]), float(h[2]), int(h[3]), int(h[4]), float(h[5]),
-            round(h[6]), grid, rows[0], rows[1:],
+            h[0], h[1], h[2], int(h[3]), int(h[4]), h[5], round(h[6]), (h[7], h[8], round(h[9])),
+            rows[0], rows[1:],
         )  # fmt: skip
+
+    def grid_speed(self, index: int) -> float:
+        """Target speed number ``index`` of the ego's uniform speed grid (m/s)."""
+        low, high, count = self.speed_grid
+        return low if count <= 1 else low + (high - low) * index / (count - 1)
+
+    def grid_index(self, speed: float) -> int:
+        """highway-env's ``speed_to_index``: the nearest grid speed's index (ties to even)."""
+        low, high, count = self.speed_grid
+        if count <= 1 or high == low:
+            return 0
+        return int(min(max(round((speed - low) / (high - low) * (count - 1)), 0), count - 1))
 
     @property
     def road_edges(self) -> tuple[float, float]:

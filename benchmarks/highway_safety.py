@@ -1,0 +1,97 @@
+"""Highway safety campaign: random, aggressive and the shipped DQN, raw and shielded.
+
+Each policy drives ``highway-fast-v0`` for N episodes raw and N shielded (the
+``highway-discrete`` preset; same seeds), at the default traffic and at ``vehicles_density``
+1.5. Prints, per policy and run: episodes, collision rate, ego-at-fault collision rate, mean
+speed, intervention rate, and the shield's decision latency (median and p99 µs, measured in
+the same run; with 20 vehicles on the road), then the shielded/raw speed ratio. Targets: no
+ego-at-fault collision shielded; a shielded collision rate of at most 0.5 % for every policy;
+the shielded DQN at least 90 % of the raw DQN's mean speed; median latency at most 100 µs.
+
+    python benchmarks/highway_safety.py [--episodes 200] [--workers 2] [--out runs/highway]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from shield.evaluation import EvalConfig, run_evaluation
+from shield.report import write_reports
+
+POLICIES = {
+    "random": "random",
+    "aggressive": "controllers.highway:aggressive_driver",
+    "DQN (shipped)": "highway-dqn",
+}
+DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}
+
+
+def percent(value: float | None) -> str:
+    """A rate as a percentage."""
+    return "–" if value is None else f"{100 * value:.2f} %"
+
+
+def number(value: float | None, digits: int = 1) -> str:
+    """A number, or a dash."""
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def main() -> None:
+    """Run every campaign, print one table per traffic setting."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=200, help="episodes per run (200)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (2)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("runs/highway"), help="report folders")
+    args = parser.parse_args()
+    console = Console(width=150)
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+    )
+    reports = {}
+    with Progress(*columns, console=console) as progress:
+        for density, env_kwargs in DENSITIES.items():
+            for name, spec in POLICIES.items():
+                task = progress.add_task(f"{density}: {name}", total=2 * args.episodes)
+                config = EvalConfig(
+                    "highway-fast-v0", spec, args.episodes, args.seed, env_kwargs=env_kwargs
+                )
+                folder = args.out / f"{density.replace(' ', '_')}__{name.split()[0].lower()}"
+                run_evaluation(
+                    config, folder, ("raw", "shielded"), args.workers,
+                    on_episode=lambda run, record, task=task: progress.advance(task),
+                )  # fmt: skip
+                reports[density, name] = write_reports(folder)
+    for density in DENSITIES:
+        table = Table(title=f"highway-fast-v0, {density}: raw against shielded")
+        for column in ("policy", "run", "episodes", "collisions", "ego at fault", "mean speed m/s",
+                       "interventions", "latency median µs", "latency p99 µs"):  # fmt: skip
+            table.add_column(column, justify="left" if column in ("policy", "run") else "right")
+        for name in POLICIES:
+            summary = reports[density, name]["summary"]
+            for run in ("raw", "shielded"):
+                s = summary[run]
+                shielded = run == "shielded"
+                table.add_row(
+                    name, run, str(s["episodes"]), percent(s["collision_rate"]),
+                    percent(s["ego_at_fault_rate"]), number(s["mean_speed"]),
+                    percent(s["intervention_rate"]) if shielded else "–",
+                    number(s["latency_median_us"]) if shielded else "–",
+                    number(s["latency_p99_us"]) if shielded else "–",
+                )  # fmt: skip
+            ratio = summary["shielded"]["mean_speed"] / summary["raw"]["mean_speed"]
+            table.add_row(name, "speed shielded/raw", "", "", "", f"{100 * ratio:.1f} %")
+        console.print(table)
+    console.print(f"{args.episodes} episodes per policy and run; reports in {args.out}/")
+
+
+if __name__ == "__main__":
+    main()
