@@ -17,6 +17,10 @@ Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
   ego towards another lane (a vehicle behind in the ego's lane is responsible for its own
   distance; cutting in front of one is the ego's doing);
 - ``road``: the smallest distance from the ego's sides to the road's edges over the period.
+
+A vehicle heading more than 30 degrees off the ego's lane (crossing traffic at intersections
+and roundabouts) is taken to be in lateral conflict with the ego, conservatively, as
+ad-rss-lib does at intersections: only the longitudinal distance can make that pair safe.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ import numpy as np
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
 from .scene import RANGE, Scene
+
+CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
 def highway_rss_parameters(
@@ -209,6 +215,9 @@ class HighwayRSSMonitor:
             lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(o_vd, others_p, -1.0),
         )
         lat = lat_gaps[-1] - np.maximum(lat_safe + mu, 0.0)
+        # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as
+        # ad-rss-lib does, so only the longitudinal distance can make the pair safe
+        lat = np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)
         pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
         margins[:, 0] = np.where(ahead, pair, RANGE).min(axis=1)
         lanes = targets[1]
