@@ -5,7 +5,9 @@ by FASTER/SLOWER on its speed grid, target lane by LANE_LEFT/RIGHT, the proporti
 controller and the lateral-heading-steering cascade on a kinematic bicycle) is rolled out over
 one policy period at the simulation step, vectorised over the candidates, in the ego lane's
 frame (lanes taken as straight over the period). The other vehicles move in their worst case:
-those ahead brake at ``others.brake_max``, those behind accelerate at ``others.accel_max``.
+those ahead brake at ``others.brake_max``, those behind accelerate at ``others.accel_max``, and
+laterally each may be anywhere between its position and where its lateral speed takes it (a
+lane change may end at any moment).
 
 Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
 
@@ -191,11 +193,20 @@ class HighwayRSSMonitor:
         braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
         o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
         o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
-        o_lat = o_d + o_vd * t
+        # laterally a vehicle may be anywhere between where it is and where its lateral speed
+        # takes it (it may end its lane change at any moment): an interval per step
+        o_lat_low = np.minimum(o_d, o_d + o_vd * t)
+        o_lat_high = np.maximum(o_d, o_d + o_vd * t)
         # overlap of the boxes at any step, (N, M): > 0 never
         half_len, half_width = 0.5 * (others[:, 5] + ego_len), 0.5 * (others[:, 6] + ego_width)
         lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
-        lat_gaps = np.abs(o_lat[:, None, :] - e_d[:, :, None]) - half_width
+        e_lat = e_d[:, :, None]
+        lat_gaps = (
+            np.maximum(
+                np.maximum(o_lat_low[:, None, :] - e_lat, e_lat - o_lat_high[:, None, :]), 0.0
+            )
+            - half_width
+        )
         overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
         # RSS at the end of the period, (N, M)
         e_speed, e_heading = path[-1, 2], path[-1, 3]
@@ -207,7 +218,7 @@ class HighwayRSSMonitor:
             2 * ego_front_p.brake_max
         )
         lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
-        other_left = o_lat[-1] < e_d[-1][:, None]
+        other_left = 0.5 * (o_lat_low[-1] + o_lat_high[-1]) < e_d[-1][:, None]
         mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
         lat_safe = np.where(
             other_left,
