@@ -230,10 +230,12 @@ class HighwayRSSMonitor:
         # ad-rss-lib does, so only the longitudinal distance can make the pair safe
         lat = np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)
         pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
-        margins[:, 0] = np.where(ahead, pair, RANGE).min(axis=1)
+        # constraints by where the vehicles are now: one ahead cannot be passed in its lane
+        # without the overlap check seeing it (the RSS formula above is chosen by the end order)
+        margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
         lanes = targets[1]
         changes_lane = np.abs(lanes * scene.lane_width - scene.ego[1]) > 0.5 * scene.lane_width
-        margins[:, 1] = np.where(changes_lane, np.where(ahead, RANGE, pair).min(axis=1), RANGE)
+        margins[:, 1] = np.where(changes_lane, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
         return margins
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
