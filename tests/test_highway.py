@@ -171,3 +171,15 @@ def test_aggressive_driving_collides_raw_and_never_shielded():
             if terminated or truncated:
                 break
     assert raw >= 1 and shielded == 0
+
+
+@pytest.mark.parametrize(("ahead", "speed"), [(12.0, 10.0), (20.0, 0.0), (9.0, 20.0)])
+def test_a_slow_car_the_ego_would_drive_through_within_the_step_makes_staying_unsafe(ahead, speed):
+    # the car ahead ends up "behind" the ego's prediction: it must still count as ahead
+    env = scenario(1, 25.0, [(1, ahead, speed)])
+    margins = HighwayRSSMonitor(env.unwrapped.action_type.actions).candidate_margins(
+        read_scene(env), np.arange(5)
+    )
+    assert (margins[[IDLE, FASTER], 0] < 0).all()
+    crashed, _ = run(scenario(1, 25.0, [(1, ahead, speed)]), FASTER, shielded=True, steps=3)
+    assert not crashed
