@@ -1,7 +1,8 @@
-"""Build the optional compiled CBF-QP kernel; everything else is configured in pyproject.toml.
+"""Build the optional compiled kernels; everything else is configured in pyproject.toml.
 
-The extension is optional: where no C compiler is available the install still succeeds and the
-filter uses DAQP for every call (``verifiers.qp.kernel_available()`` says which).
+Both extensions are optional: where no C compiler is available the install still succeeds, the
+CBF-QP filter uses DAQP for every call (``verifiers.qp.kernel_available()`` says which) and the
+highway RSS monitor its numpy path.
 """
 
 from setuptools import Extension, setup
@@ -13,6 +14,12 @@ setup(
             sources=["verifiers/qp/_smallqp.c"],
             extra_compile_args=["-O2"],
             optional=True,
-        )
+        ),
+        Extension(
+            "shield.highway._rss_margins",
+            sources=["shield/highway/_rss_margins.c"],
+            extra_compile_args=["-O2"],
+            optional=True,
+        ),
     ]
 )

@@ -76,6 +76,10 @@ class DiscreteShield(ShieldBase):
         )
         self.action_space = action_space
         self.n_candidates = n
+        self._discrete_range = (
+            (start, start + n) if isinstance(action_space, gym.spaces.Discrete) else None
+        )
+        self._batched = [getattr(monitor, "candidate_margins", None) for monitor in self.monitors]
         self._check_emergency_action()
 
     def index_of(self, action: np.ndarray) -> int:
@@ -87,6 +91,10 @@ class DiscreteShield(ShieldBase):
 
     def validate_action(self, action: object) -> np.ndarray:
         """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space."""
+        if self._discrete_range is not None and isinstance(action, (int, np.integer)):
+            low, high = self._discrete_range  # the common case, without numpy's conversions
+            if low <= action < high:
+                return np.array(action, dtype=np.int64)
         array = np.asarray(action)
         if array.dtype.kind not in "iub" and not (
             array.dtype.kind == "f"
@@ -107,36 +115,35 @@ class DiscreteShield(ShieldBase):
     def candidate_margins(self, state: np.ndarray) -> np.ndarray:
         """``(N, k)``: every candidate's margins at ``state``, monitors in order."""
         blocks = []
-        for monitor in self.monitors:
-            batched = getattr(monitor, "candidate_margins", None)
+        for monitor, batched in zip(self.monitors, self._batched, strict=True):
             if batched is not None:
                 block = np.asarray(batched(state, self.candidates), dtype=float)
             else:
                 block = np.array([monitor.margins(state, c) for c in self.candidates], dtype=float)
             blocks.append(block.reshape(self.n_candidates, len(monitor.names)))
-        return np.hstack(blocks)
+        return blocks[0] if len(blocks) == 1 else np.hstack(blocks)
 
     def _choose(
         self, matrix: np.ndarray, safe: np.ndarray, proposal: int, preferences: np.ndarray | None
     ) -> int:
         """The safe candidate the policy prefers most (see the module docstring)."""
-        lowest = np.where(safe, np.nan_to_num(matrix.min(axis=1), nan=-np.inf), -np.inf)
+        lowest = matrix.min(axis=1).tolist()  # safe rows hold no NaN (NaN >= 0 is False)
+        indices = np.flatnonzero(safe).tolist()
         if preferences is not None:
             scores = np.asarray(preferences, dtype=float).reshape(-1)
             if scores.shape != (self.n_candidates,):
                 raise ValueError(
                     f"preferences have shape {scores.shape}, expected ({self.n_candidates},)"
                 )
-            order = np.lexsort((-lowest, -np.where(safe, scores, -np.inf)))
-        else:
-            flat = self.candidates.reshape(self.n_candidates, -1)
-            changed = (flat != flat[proposal]).sum(axis=1)
-            if isinstance(self.action_space, gym.spaces.Discrete):
-                change = np.zeros(self.n_candidates)  # Discrete actions have no order
-            else:
-                change = np.abs(flat - flat[proposal]).sum(axis=1)
-            order = np.lexsort((-lowest, change, changed))
-        return int(next(i for i in order if safe[i]))
+            score = np.nan_to_num(scores, nan=-np.inf).tolist()
+            return max(indices, key=lambda i: (score[i], lowest[i]))
+        if isinstance(self.action_space, gym.spaces.Discrete):
+            # Discrete actions have no order: every other action changes one component
+            return max(indices, key=lambda i: (i == proposal, lowest[i]))
+        flat = self.candidates.reshape(self.n_candidates, -1)
+        changed = (flat != flat[proposal]).sum(axis=1).tolist()
+        change = np.abs(flat - flat[proposal]).sum(axis=1).tolist()
+        return max(indices, key=lambda i: (-changed[i], -change[i], lowest[i]))
 
     def assess(
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None = None

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
@@ -196,6 +197,14 @@ def _outcome(info: dict, terminated: bool) -> str:
 _WORKER: dict[tuple[str, bool], _Episodes] = {}
 
 
+def _one_thread_per_worker() -> None:
+    """Pool initializer: the workers are the parallelism, so each computes on one thread (torch
+    and BLAS would otherwise start a thread per core in every worker and spin against each
+    other); a thread count the user set in the environment is kept."""
+    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(variable, "1")
+
+
 def _run_in_worker(config: EvalConfig, run: str, index: int) -> dict:
     key = (json.dumps(config.as_dict(), sort_keys=True), run == "shielded")
     if key not in _WORKER:
@@ -247,7 +256,9 @@ def run_evaluation(
                 collect(run, _run_in_worker(config, run, index))
         else:
             context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            with ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_one_thread_per_worker
+            ) as pool:
                 futures = {pool.submit(_run_in_worker, config, *task): task for task in tasks}
                 try:
                     for future in as_completed(futures):

@@ -36,6 +36,14 @@ from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated
 
 from .scene import RANGE, Scene
 
+try:
+    from ._rss_margins import candidate_margins as _compiled_margins
+except ImportError:  # built without a C compiler: the numpy path serves every call
+    _compiled_margins = None
+
+KERNEL_MAX_STEPS = 255  # simulation steps per policy step the compiled kernel holds
+KERNEL_MAX_CANDIDATES = 64  # candidates per call the compiled kernel holds
+ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4}
 CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
@@ -65,17 +73,23 @@ class HighwayRSSMonitor:
     Args:
         action_names: index -> meta-action name (``env.unwrapped.action_type.actions``).
         safety_brake: m/s^2, the deceleration the safety controller applies.
+        compiled: use the compiled kernel (``_rss_margins``, built at install where a C
+            compiler exists; the same computation as the numpy path, which serves otherwise).
     """
 
     names = ("rss_ahead", "rss_behind", "road")
 
-    def __init__(self, action_names: Mapping[int, str], safety_brake: float = 6.0) -> None:
+    def __init__(
+        self, action_names: Mapping[int, str], safety_brake: float = 6.0, compiled: bool = True
+    ) -> None:
         from highway_env.vehicle.controller import ControlledVehicle
 
         self.action_names = dict(action_names)
         self.safety_brake = float(safety_brake)
         self._law = ControlledVehicle  # gains and limits of highway-env's controller
         self._parameters: dict[float, tuple] = {}
+        self._kernel = _compiled_margins if compiled else None
+        self._kind_cache: dict[bytes, np.ndarray] = {}
 
     def _targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
@@ -164,16 +178,53 @@ class HighwayRSSMonitor:
         return np.array(path)
 
     def _rss(self, sim_dt: float) -> tuple:
+        """``(ego, ego_as_front, others, kernel parameter vector)`` for this simulation step."""
         if sim_dt not in self._parameters:
-            self._parameters[sim_dt] = highway_rss_parameters(sim_dt, self.safety_brake)
+            ego, front, others = highway_rss_parameters(sim_dt, self.safety_brake)
+            law = self._law
+            vector = np.array([
+                law.KP_LATERAL, law.KP_HEADING, law.KP_A, law.MAX_STEERING_ANGLE, law.MAX_SPEED,
+                ego.response_time, ego.accel_max, ego.max_speed_on_acceleration, ego.brake_min,
+                ego.lateral_accel_max, ego.lateral_brake_min, front.brake_max,
+                others.response_time, others.accel_max, others.max_speed_on_acceleration,
+                others.brake_min, others.brake_max, others.lateral_accel_max,
+                others.lateral_brake_min,
+                0.5 * (ego.lateral_fluctuation_margin + others.lateral_fluctuation_margin),
+                RANGE, CROSSING_HEADING,
+            ], dtype=float)  # fmt: skip
+            self._parameters[sim_dt] = (ego, front, others, vector)
         return self._parameters[sim_dt]
+
+    def _kinds(self, candidates: np.ndarray) -> np.ndarray:
+        """The candidates' :data:`ACTION_KINDS` numbers, as the compiled kernel takes them."""
+        key = candidates.tobytes()
+        if key not in self._kind_cache:
+            names = [self.action_names.get(int(a), "IDLE") for a in candidates.tolist()]
+            self._kind_cache[key] = np.array([ACTION_KINDS.get(n, 0) for n in names], float)
+        return self._kind_cache[key]
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 3)``: each candidate's ``rss_ahead``, ``rss_behind`` and ``road`` margins."""
-        scene = Scene.from_state(state)
-        ego_p, ego_front_p, others_p = self._rss(scene.sim_dt)
         candidates = np.asarray(candidates).reshape(-1)
-        targets = self._targets(scene, candidates)
+        state = np.ascontiguousarray(state, dtype=float)
+        header = state[:2].tolist()
+        if (
+            self._kernel is None
+            or len(candidates) > KERNEL_MAX_CANDIDATES
+            or not (header[0] > 0 and round(header[1] / header[0]) <= KERNEL_MAX_STEPS)
+        ):
+            scene = Scene.from_state(state)
+            return self._margins_python(scene, candidates, self._targets(scene, candidates))
+        margins = np.empty((len(candidates), 3))
+        self._kernel(state, self._kinds(candidates), self._rss(header[0])[3], margins)
+        return margins
+
+    def _margins_python(
+        self, scene: Scene, candidates: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
+        """The margins in numpy: the reference the compiled kernel is tested against, and the
+        fallback where it was not built."""
+        ego_p, ego_front_p, others_p, _ = self._rss(scene.sim_dt)
         path = self.rollout(scene, candidates, targets)  # (K+1, 4, N)
         ego_len, ego_width = scene.ego[5], scene.ego[6]
         left_edge, right_edge = scene.road_edges

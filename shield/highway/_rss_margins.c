@@ -1,0 +1,270 @@
+/*
+ * The highway RSS monitor's margins, compiled: the same computation as
+ * shield.highway.monitor.HighwayRSSMonitor.margins_python (which documents it and which the
+ * tests check this against), for N candidate actions and M other vehicles in one call, with no
+ * allocation.
+ *
+ * Per candidate: the ego's path over one policy period under highway-env's MDPVehicle law
+ * (proportional speed control, lateral -> heading -> steering cascade, kinematic bicycle, Euler
+ * steps of the simulation), then per other vehicle its worst-case motion (ahead: brakes; behind:
+ * accelerates; laterally an interval), the overlap of the boxes at every step and the RSS
+ * situation margin max(lon, lat) at the end. Output rows: rss_ahead, rss_behind, road (metres,
+ * > 0 safe, capped at the scene's range).
+ *
+ * Frame: the ego lane's, s forwards, d > 0 to the right, the ego's centre at s = 0.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+
+#define HEADER 10
+#define ROW 8
+#define MAX_STEPS 256
+#define MAX_CANDIDATES 64
+
+/* The parameter vector, in this order (see monitor.py's _kernel_parameters). */
+enum {
+    P_KP_LATERAL, P_KP_HEADING, P_KP_A, P_MAX_STEERING, P_MAX_SPEED,
+    P_EGO_RESPONSE, P_EGO_ACCEL, P_EGO_SPEED_CAP, P_EGO_BRAKE_MIN,
+    P_EGO_LAT_ACCEL, P_EGO_LAT_BRAKE, P_EGO_AS_FRONT_BRAKE_MAX,
+    P_OTHER_RESPONSE, P_OTHER_ACCEL, P_OTHER_SPEED_CAP, P_OTHER_BRAKE_MIN, P_OTHER_BRAKE_MAX,
+    P_OTHER_LAT_ACCEL, P_OTHER_LAT_BRAKE,
+    P_MU, P_RANGE, P_CROSSING_HEADING,
+    P_COUNT
+};
+
+static double clip(double x, double low, double high) { return x < low ? low : (x > high ? high : x); }
+
+/* verifiers.rss.stated_braking_distance: respond (accelerate, capped) then brake to a stop. */
+static double stated_braking(double v, double response, double accel, double cap, double brake) {
+    double top = cap > v ? cap : v;
+    double reached = v + accel * response;
+    double v1 = reached > 0.0 ? reached : 0.0;
+    if (v1 > top) v1 = top;
+    double t_accel = accel != 0.0 ? (v1 - v) / accel : 0.0;
+    double during = v * response + 0.5 * accel * t_accel * t_accel + (v1 - v) * (response - t_accel);
+    return during + v1 * v1 / (2.0 * brake);
+}
+
+/* verifiers.rss.lateral_reach: signed lateral travel accelerating `towards` (+1 right). */
+static double lateral_reach(double v, double response, double accel_max, double brake_min,
+                            double towards) {
+    double accel = towards * accel_max;
+    double v1 = v + accel * response;
+    double travel = v * response + 0.5 * accel * response * response;
+    return travel + (towards * v1 >= 0.0 ? towards * v1 * v1 / (2.0 * brake_min) : 0.0);
+}
+
+/* One candidate's path: s, d, speed, heading at steps 0..steps. */
+static void rollout(const double *p, const double *ego, double target_speed, double target_d,
+                    int steps, double dt, double *s, double *d, double *speed, double *heading) {
+    double half = 0.5 * ego[5];
+    s[0] = 0.0;
+    d[0] = ego[1];
+    speed[0] = ego[2] * cos(ego[4]) + ego[3] * sin(ego[4]);
+    heading[0] = ego[4];
+    for (int k = 0; k < steps; ++k) {
+        double v = speed[k], h = heading[k];
+        double safe = fabs(v) > 1e-2 ? v : (v >= 0.0 ? 1e-2 : -1e-2);
+        double command = asin(clip(-p[P_KP_LATERAL] * (d[k] - target_d) / safe, -1.0, 1.0));
+        double reference = clip(command, -M_PI / 4, M_PI / 4);
+        double wrapped = fmod(reference - h + M_PI, 2 * M_PI);
+        if (wrapped < 0.0) wrapped += 2 * M_PI;
+        double rate = p[P_KP_HEADING] * (wrapped - M_PI);
+        double slip = asin(clip(half / safe * rate, -1.0, 1.0));
+        double steering = clip(atan(2 * tan(slip)), -p[P_MAX_STEERING], p[P_MAX_STEERING]);
+        double accel = p[P_KP_A] * (target_speed - v);
+        if (v > p[P_MAX_SPEED] && accel > p[P_MAX_SPEED] - v) accel = p[P_MAX_SPEED] - v;
+        double beta = atan(0.5 * tan(steering));
+        s[k + 1] = s[k] + v * cos(h + beta) * dt;
+        d[k + 1] = d[k] + v * sin(h + beta) * dt;
+        heading[k + 1] = h + v * sin(beta) / half * dt;
+        speed[k + 1] = v + accel * dt;
+    }
+}
+
+/* Meta-action kinds, as monitor.py's ACTION_KINDS numbers them. */
+enum { KIND_IDLE, KIND_FASTER, KIND_SLOWER, KIND_LANE_LEFT, KIND_LANE_RIGHT };
+
+/* highway-env's speed_to_index / index_to_speed on the header's uniform grid. */
+static double grid_speed(const double *header, int index) {
+    int count = (int)nearbyint(header[9]);
+    double low = header[7], high = header[8];
+    return count <= 1 ? low : low + (high - low) * index / (count - 1);
+}
+
+static int grid_index(const double *header, double speed) {
+    int count = (int)nearbyint(header[9]);
+    double low = header[7], high = header[8];
+    if (count <= 1 || high == low) return 0;
+    double index = nearbyint((speed - low) / (high - low) * (count - 1)); /* ties to even */
+    return (int)clip(index, 0.0, count - 1);
+}
+
+/* Each candidate's target speed (m/s) and target lateral position (m), as _targets. */
+static void targets(const double *state, const double *kinds, int n, double *speed, double *d) {
+    const double *ego = state + HEADER;
+    int index = grid_index(state, ego[2] * cos(ego[4]) + ego[3] * sin(ego[4]));
+    int count = (int)nearbyint(state[9]);
+    int lanes_left = (int)state[3], lanes_right = (int)state[4];
+    for (int i = 0; i < n; ++i) {
+        int kind = (int)kinds[i];
+        int lane = (int)nearbyint(state[6]);
+        speed[i] = state[5];
+        if (kind == KIND_FASTER)
+            speed[i] = grid_speed(state, index + 1 < count - 1 ? index + 1 : count - 1);
+        else if (kind == KIND_SLOWER)
+            speed[i] = grid_speed(state, index - 1 > 0 ? index - 1 : 0);
+        else if (kind == KIND_LANE_LEFT)
+            lane = lane - 1 > -lanes_left ? lane - 1 : -lanes_left;
+        else if (kind == KIND_LANE_RIGHT)
+            lane = lane + 1 < lanes_right ? lane + 1 : lanes_right;
+        d[i] = lane * state[2];
+    }
+}
+
+static void candidate_margins(const double *state, int m, const double *kinds, int n,
+                              const double *p, double *out) {
+    double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
+    targets(state, kinds, n, target_speed, target_d);
+    const double dt = state[0], lane_width = state[2], range = p[P_RANGE];
+    const double left_edge = -(state[3] * lane_width + 0.5 * lane_width);
+    const double right_edge = state[4] * lane_width + 0.5 * lane_width;
+    const double *ego = state + HEADER;
+    int steps = (int)nearbyint(state[1] / dt); /* ties to even, as Python's round */
+    if (steps < 1) steps = 1;
+    const double horizon = steps * dt;
+    const double b = p[P_OTHER_BRAKE_MAX], a = p[P_OTHER_ACCEL];
+    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    for (int i = 0; i < n; ++i) {
+        rollout(p, ego, target_speed[i], target_d[i], steps, dt, s, d, speed, heading);
+        double road = INFINITY;
+        for (int k = 0; k <= steps; ++k) {
+            double edge = d[k] - left_edge < right_edge - d[k] ? d[k] - left_edge : right_edge - d[k];
+            if (edge < road) road = edge;
+        }
+        double ahead_margin = range, behind_margin = range;
+        int changes_lane = fabs(target_d[i] - ego[1]) > 0.5 * lane_width;
+        double e_vs = speed[steps] * cos(heading[steps]);
+        if (e_vs < 0.0) e_vs = 0.0;
+        double e_vd = speed[steps] * sin(heading[steps]);
+        for (int j = 0; j < m; ++j) {
+            const double *o = ego + ROW * (j + 1);
+            int ahead_now = o[0] > 0.0;
+            if (!ahead_now && !changes_lane) continue;
+            double half_len = 0.5 * (o[5] + ego[5]), half_width = 0.5 * (o[6] + ego[6]);
+            double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
+            double lon_gap = 0.0, lat_gap = 0.0;
+            for (int k = 0; k <= steps; ++k) {
+                double t = k * dt;
+                if (ahead_now)
+                    pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
+                else
+                    pos = o[0] + o[2] * t + 0.5 * a * t * t;
+                double moved = o[1] + o[3] * t;
+                low = o[1] < moved ? o[1] : moved;
+                high = o[1] > moved ? o[1] : moved;
+                lon_gap = fabs(pos - s[k]) - half_len;
+                double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
+                lat_gap = (outside > 0.0 ? outside : 0.0) - half_width;
+                double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
+                if (apart < overlap) overlap = apart;
+            }
+            double o_speed = ahead_now ? (o[2] - b * horizon > 0.0 ? o[2] - b * horizon : 0.0)
+                                       : o[2] + a * horizon;
+            double safe_lon;
+            if (pos > s[steps])
+                safe_lon = stated_braking(e_vs, p[P_EGO_RESPONSE], p[P_EGO_ACCEL],
+                                          p[P_EGO_SPEED_CAP], p[P_EGO_BRAKE_MIN]) -
+                           o_speed * o_speed / (2 * b);
+            else
+                safe_lon = stated_braking(o_speed, p[P_OTHER_RESPONSE], p[P_OTHER_ACCEL],
+                                          p[P_OTHER_SPEED_CAP], p[P_OTHER_BRAKE_MIN]) -
+                           e_vs * e_vs / (2 * p[P_EGO_AS_FRONT_BRAKE_MAX]);
+            double lon = lon_gap - (safe_lon > 0.0 ? safe_lon : 0.0);
+            double lat;
+            if (fabs(o[4]) > p[P_CROSSING_HEADING]) {
+                lat = -range; /* crossing traffic: in lateral conflict */
+            } else {
+                double safe_lat;
+                if (0.5 * (low + high) < d[steps])
+                    safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                             p[P_OTHER_LAT_BRAKE], +1.0) -
+                               lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
+                                             p[P_EGO_LAT_BRAKE], -1.0);
+                else
+                    safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
+                                             p[P_EGO_LAT_BRAKE], +1.0) -
+                               lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                             p[P_OTHER_LAT_BRAKE], -1.0);
+                safe_lat += p[P_MU];
+                lat = lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
+            }
+            double pair = lon > lat ? lon : lat;
+            if (overlap < pair) pair = overlap;
+            if (ahead_now) {
+                if (pair < ahead_margin) ahead_margin = pair;
+            } else if (pair < behind_margin) {
+                behind_margin = pair;
+            }
+        }
+        out[3 * i] = ahead_margin;
+        out[3 * i + 1] = behind_margin;
+        out[3 * i + 2] = road - 0.5 * ego[6];
+    }
+}
+
+static const char candidate_margins_doc[] =
+    "candidate_margins(state, kinds, parameters, out) -> None\n\n"
+    "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
+    "state is the flat highway scene, kinds the candidates' meta-action kinds (N float64,\n"
+    "monitor.ACTION_KINDS), parameters the kernel's parameter vector.";
+
+static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer state, kinds, params, out;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*", &state, &kinds, &params, &out)) return NULL;
+    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
+    const char *error = NULL;
+    if (size < HEADER + ROW || (size - HEADER) % ROW)
+        error = "a highway scene has HEADER + ROW * (1 + M) float64 values";
+    else if (out.len != 3 * kinds.len || n > MAX_CANDIDATES)
+        error = "kinds needs N <= 64 values, out 3 * N";
+    else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
+        error = "the parameter vector has the wrong length";
+    else if (!(((const double *)state.buf)[0] > 0.0))
+        error = "the scene's simulation step must be > 0";
+    else if (nearbyint(((const double *)state.buf)[1] / ((const double *)state.buf)[0]) >
+             MAX_STEPS - 1)
+        error = "more than 255 simulation steps per policy step: use the numpy path";
+    if (error == NULL) {
+        int m = (int)((size - HEADER) / ROW) - 1;
+        Py_BEGIN_ALLOW_THREADS
+        candidate_margins(state.buf, m, kinds.buf, (int)n, params.buf, out.buf);
+        Py_END_ALLOW_THREADS
+    }
+    PyBuffer_Release(&state);
+    PyBuffer_Release(&kinds);
+    PyBuffer_Release(&params);
+    PyBuffer_Release(&out);
+    if (error != NULL) {
+        PyErr_SetString(PyExc_ValueError, error);
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    .m_base = PyModuleDef_HEAD_INIT,
+    .m_name = "_rss_margins",
+    .m_doc = "The highway RSS monitor's candidate margins, compiled.",
+    .m_size = -1,
+    .m_methods = methods,
+};
+
+PyMODINIT_FUNC PyInit__rss_margins(void) { return PyModule_Create(&module); }

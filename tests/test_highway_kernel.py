@@ -1,0 +1,98 @@
+"""The compiled highway RSS kernel computes what the numpy monitor computes, on generated scenes
+(every layout the adapter can write: any lane, speed, heading, vehicles ahead, behind, beside
+and crossing) and on scenes read from the simulator."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from shield.highway import monitor as monitor_module
+from shield.highway.monitor import HighwayRSSMonitor
+from shield.highway.scene import HEADER, ROW
+
+pytestmark = pytest.mark.skipif(
+    monitor_module._compiled_margins is None,
+    reason="the compiled kernel was not built (no C compiler at install)",
+)
+
+NAMES = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
+finite = dict(allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def scenes(draw) -> np.ndarray:
+    """A flat scene: header, the ego's row, up to 20 others."""
+    sim_dt = draw(st.sampled_from([1 / 15, 1 / 5, 0.1]))
+    header = [
+        sim_dt,
+        draw(st.sampled_from([1.0, 0.5])),
+        draw(st.floats(3.0, 5.0)),
+        draw(st.integers(0, 3)),
+        draw(st.integers(0, 3)),
+        draw(st.floats(0.0, 40.0)),
+        draw(st.integers(-1, 1)),
+        20.0,
+        30.0,
+        3,
+    ]
+    heading = draw(st.floats(-0.4, 0.4))
+    speed = draw(st.floats(0.0, 40.0))
+    ego = [0.0, draw(st.floats(-3.0, 3.0)), speed * np.cos(heading), speed * np.sin(heading)]
+    rows = [[*ego, heading, 5.0, 2.0, 0.0]]
+    for _ in range(draw(st.integers(0, 20))):
+        rows.append([
+            draw(st.floats(-120.0, 120.0, **finite)), draw(st.floats(-14.0, 14.0, **finite)),
+            draw(st.floats(-10.0, 40.0, **finite)), draw(st.floats(-4.0, 4.0, **finite)),
+            draw(st.floats(-np.pi, np.pi)), draw(st.floats(3.0, 12.0)),
+            draw(st.floats(1.5, 3.0)), 0.0,
+        ])  # fmt: skip
+    return np.array(header + [value for row in rows for value in row])
+
+
+@given(scenes(), st.sampled_from([4.0, 6.0, 8.0]))
+def test_the_kernel_gives_the_numpy_margins_on_generated_scenes(state, safety_brake):
+    compiled = HighwayRSSMonitor(NAMES, safety_brake)
+    reference = HighwayRSSMonitor(NAMES, safety_brake, compiled=False)
+    candidates = np.arange(5)
+    np.testing.assert_allclose(
+        compiled.candidate_margins(state, candidates),
+        reference.candidate_margins(state, candidates),
+        rtol=1e-9,
+        atol=1e-9,
+    )
+
+
+@pytest.mark.parametrize("env_id", ["highway-fast-v0", "merge-v0", "roundabout-v0"])
+def test_the_kernel_gives_the_numpy_margins_along_an_episode(env_id):
+    from shield.highway.scene import read_scene
+
+    env = gym.make(env_id)
+    env.reset(seed=5)
+    names = env.unwrapped.action_type.actions
+    compiled, reference = HighwayRSSMonitor(names), HighwayRSSMonitor(names, compiled=False)
+    rng = np.random.default_rng(5)
+    candidates = np.arange(len(names))
+    for _ in range(12):
+        state = read_scene(env)
+        np.testing.assert_allclose(
+            compiled.candidate_margins(state, candidates),
+            reference.candidate_margins(state, candidates),
+            rtol=1e-9,
+            atol=1e-9,
+        )
+        *_, terminated, truncated, _ = env.step(int(rng.integers(len(names))))
+        if terminated or truncated:
+            break
+
+
+def test_the_kernel_refuses_a_scene_of_the_wrong_length():
+    monitor = HighwayRSSMonitor(NAMES)
+    state = np.zeros(HEADER + ROW + 3)
+    state[:2] = 0.2, 1.0  # a valid step, so that the kernel sees it
+    with pytest.raises(ValueError, match="highway scene"):
+        monitor.candidate_margins(state, np.arange(5))
