@@ -1,11 +1,13 @@
 """Safety controllers for highway-env's ego vehicle, usable alone as baselines or as a shield's SC.
 
-They read the flat scene of :mod:`shield.highway.scene` and give two things: a meta-action
-for the env's DiscreteMetaAction space, and a commanded longitudinal acceleration (m/s^2,
-signed) that the highway adapter applies to the ego's actuators while the safety controller
-drives. The override is needed because the meta-actions cannot brake below the lowest target
-speed (20 m/s by default): SLOWER there has no authority. Both keep the ego's target lane
-(they never change lanes; the ego's own steering controller keeps it in lane).
+They read the flat scene of :mod:`shield.highway.scene`. For the DiscreteMetaAction space,
+:class:`RSSBrake` and :class:`IDMFollower` give two things: a meta-action, and a commanded
+longitudinal acceleration (m/s^2, signed) that the highway adapter applies to the ego's
+actuators while the safety controller drives. The override is needed because the meta-actions
+cannot brake below the lowest target speed (20 m/s by default): SLOWER there has no authority.
+Both keep the ego's target lane (they never change lanes; the ego's own steering controller
+keeps it in lane). For ContinuousAction, :class:`LaneKeepingBrake` gives the normalised action
+itself (the NMPC of :mod:`controllers.nmpc` is the optimising alternative).
 """
 
 from __future__ import annotations
@@ -105,3 +107,66 @@ def aggressive_driver(observation: object) -> int:
     if np.random.random() < 0.7:
         return 3  # FASTER
     return int(np.random.choice([0, 2]))  # LANE_LEFT or LANE_RIGHT
+
+
+class LaneKeepingBrake:
+    """The safety controller for ContinuousAction: brake at ``deceleration`` m/s^2 to a stop
+    (no further than the speed allows within the policy period, so never into reverse) and steer
+    so that the heading turns back towards the centre of the ego's lane over the period.
+
+    The action is held for the whole policy period ``T``, so the steering is chosen for the
+    period, not for an instant: the heading reference is the one that closes the lateral offset
+    in ``2 T`` (at most 0.2 rad), and the wheel angle is the one whose yaw rate reaches it at
+    the end of the period.
+
+    Args:
+        acceleration_range, steering_range: the env's maps of ``[-1, 1]`` (m/s^2, rad).
+        deceleration: m/s^2, positive, at most ``-acceleration_range[0]``.
+    """
+
+    def __init__(
+        self,
+        acceleration_range: tuple[float, float] = (-5.0, 5.0),
+        steering_range: tuple[float, float] = (-np.pi / 4, np.pi / 4),
+        deceleration: float = 5.0,
+    ) -> None:
+        if not 0 < deceleration <= -acceleration_range[0]:
+            raise ValueError(
+                f"deceleration must be in (0, {-acceleration_range[0]}] m/s^2, got {deceleration}"
+            )
+        self.acceleration_range = tuple(float(v) for v in acceleration_range)
+        self.steering_range = tuple(float(v) for v in steering_range)
+        self.deceleration = float(deceleration)
+        #: the constant last resort (braking at ``deceleration``, wheels straight), normalised
+        self.emergency_action = np.array([
+            _normalise(-self.deceleration, self.acceleration_range),
+            _normalise(0.0, self.steering_range),
+        ])  # fmt: skip
+
+    def physical(self, state: np.ndarray) -> tuple[float, float]:
+        """``(acceleration m/s^2, steering rad)`` of the action."""
+        scene = _scene(state)
+        ego = scene.ego
+        speed = float(np.hypot(ego[2], ego[3]))
+        period = max(1, round(scene.policy_dt / scene.sim_dt)) * scene.sim_dt
+        acceleration = -min(self.deceleration, speed / period)
+        if speed < 0.1:
+            return acceleration, 0.0
+        reference = float(np.clip(np.arctan(-ego[1] / (2 * period * speed)), -0.2, 0.2))
+        half_length = 0.5 * ego[5]
+        mean_speed = max(speed + 0.5 * acceleration * period, 0.1)
+        slip = np.arcsin(np.clip((reference - ego[4]) * half_length / (mean_speed * period), -1, 1))
+        steering = float(np.arctan(2 * np.tan(slip)))
+        return acceleration, float(np.clip(steering, *self.steering_range))
+
+    def __call__(self, state: np.ndarray) -> np.ndarray:
+        """The normalised action ``(u_a, u_s)`` in ``[-1, 1]^2``."""
+        acceleration, steering = self.physical(state)
+        return np.array([_normalise(acceleration, self.acceleration_range),
+                         _normalise(steering, self.steering_range)])  # fmt: skip
+
+
+def _normalise(value: float, bounds: tuple[float, float]) -> float:
+    """The inverse of highway-env's map of ``[-1, 1]`` onto ``bounds``, clipped."""
+    low, high = bounds
+    return float(np.clip(2 * (value - low) / (high - low) - 1, -1.0, 1.0))

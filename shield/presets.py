@@ -190,6 +190,7 @@ PRESETS: dict[str, Preset] = {
         "MultiAgentIntegrators", _is(MultiAgentIntegrators), _observation_state(integrator_agents)
     ),
     "highway-discrete": _highway("highway-discrete"),
+    "highway-continuous": _highway("highway-continuous"),
 }
 
 

@@ -47,6 +47,26 @@ ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT
 CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
+def steering_command(
+    offset: float,
+    heading: float,
+    speed: float,
+    half_length: float,
+    kp_lateral: float,
+    kp_heading: float,
+    max_steering: float,
+) -> float:
+    """highway-env's lane-tracking steering (rad, > 0 turns right): the lateral offset from the
+    target (m, > 0 right of it) -> heading reference -> yaw rate -> slip -> front-wheel angle
+    (``ControlledVehicle.steering_control`` in the lane's frame, lanes taken as straight)."""
+    safe = speed if abs(speed) > 1e-2 else (1e-2 if speed >= 0 else -1e-2)
+    command = math.asin(min(1.0, max(-1.0, -kp_lateral * offset / safe)))
+    reference = min(math.pi / 4, max(-math.pi / 4, command))
+    rate = kp_heading * (((reference - heading) + math.pi) % (2 * math.pi) - math.pi)
+    slip = math.asin(min(1.0, max(-1.0, half_length / safe * rate)))
+    return min(max_steering, max(-max_steering, math.atan(2 * math.tan(slip))))
+
+
 def highway_rss_parameters(
     sim_dt: float, safety_brake: float
 ) -> tuple[RSSParameters, RSSParameters, RSSParameters]:
@@ -160,12 +180,9 @@ class HighwayRSSMonitor:
                 speed += kp_a * (target_speed - speed) * dt
                 path.append((s, d, speed, heading))
                 continue
-            safe = speed if abs(speed) > 1e-2 else (1e-2 if speed >= 0 else -1e-2)
-            command = math.asin(min(1.0, max(-1.0, -kp_lat * (d - target_d) / safe)))
-            reference = min(math.pi / 4, max(-math.pi / 4, command))
-            rate = kp_heading * (((reference - heading) + math.pi) % (2 * math.pi) - math.pi)
-            slip = math.asin(min(1.0, max(-1.0, half / safe * rate)))
-            steering = min(max_steer, max(-max_steer, math.atan(2 * math.tan(slip))))
+            steering = steering_command(
+                d - target_d, heading, speed, half, kp_lat, kp_heading, max_steer
+            )
             accel = kp_a * (target_speed - speed)
             if speed > max_speed:
                 accel = min(accel, max_speed - speed)

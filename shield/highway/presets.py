@@ -12,16 +12,20 @@ at least 0.5 m.
 from __future__ import annotations
 
 import gymnasium as gym
+import numpy as np
 
-from controllers.highway import RSSBrake
+from controllers.highway import LaneKeepingBrake, RSSBrake
+from controllers.nmpc import HighwayNMPC
 
-from ..core import InterventionStyle
+from ..core import InterventionStyle, Shield
 from ..discrete import DiscreteShield
 from ..meta_controller import MetaController, SwitchingConfig
+from .continuous import HighwayContinuousMonitor
 from .monitor import HighwayRSSMonitor
 from .scene import HighwayAdapter
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
+CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)
 
 
 def _action_type(env: gym.Env):
@@ -35,16 +39,25 @@ def _action_type(env: gym.Env):
 
 def fits(env: gym.Env, name: str) -> bool:
     """Whether preset ``name`` fits ``env`` (by its action type)."""
-    from highway_env.envs.common.action import DiscreteMetaAction
+    from highway_env.envs.common.action import ContinuousAction, DiscreteMetaAction
 
     action_type = _action_type(env)
     if name == "highway-discrete":
         return isinstance(action_type, DiscreteMetaAction)
+    if name == "highway-continuous":
+        return (
+            type(action_type) is ContinuousAction
+            and action_type.lateral
+            and action_type.longitudinal
+            and not action_type.dynamical
+        )
     return False
 
 
 def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     """The shield and adapter of a highway preset."""
+    if name == "highway-continuous":
+        return _build_continuous(env, style)
     names = env.unwrapped.action_type.actions
     controller = RSSBrake(names, SAFETY_BRAKE)
     shield = DiscreteShield(
@@ -56,3 +69,22 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
         emergency_action=controller.action,
     )
     return shield, HighwayAdapter(controller)
+
+
+def _build_continuous(env: gym.Env, style: InterventionStyle):
+    """``highway-continuous``: the CBF-QP over the continuous RSS monitor, the NMPC SC."""
+    action_type = env.unwrapped.action_type
+    accel, steer = tuple(action_type.acceleration_range), tuple(action_type.steering_range)
+    brake = min(CONTINUOUS_BRAKE, -accel[0])
+    fallback = LaneKeepingBrake(accel, steer, brake)
+    controller = HighwayNMPC(accel, steer, brake, fallback=fallback)
+    shield = Shield(
+        [HighwayContinuousMonitor(accel, steer, brake)],
+        controller,
+        -np.ones(2),
+        np.ones(2),
+        style=style,
+        switching=MetaController(SwitchingConfig(0.0, 0.05, 2)),
+        emergency_action=fallback.emergency_action,
+    )
+    return shield, HighwayAdapter()

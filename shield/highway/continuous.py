@@ -1,0 +1,286 @@
+"""The RSS monitor of highway-env's ContinuousAction: linear rows on acceleration and steering.
+
+The action ``u = (u_a, u_s)`` in ``[-1, 1]^2`` maps affinely to the acceleration (m/s^2) and the
+front-wheel angle (rad, > 0 turns right) of highway-env's kinematic bicycle, and is held for one
+policy period ``T`` (``K`` simulation steps). The others move in their worst case as in
+:mod:`shield.highway.monitor` (ahead: brake at ``others.brake_max``; behind: accelerate at
+``others.accel_max``; laterally anywhere their lateral speed takes them). Each other vehicle is
+handled by the RSS danger-threshold rule, by the direction in which the pair is safe now:
+
+- **in lateral conflict** (its lateral interval over the period overlaps the ego's band, or it is
+  crossing traffic) and ahead: a **longitudinal** row. At the end of the period the gap must
+  exceed the RSS safe distance with the ego responding then (one simulation step) and braking
+  at ``safety_brake``; the gap is concave in time over the period, so it also stays positive.
+  The ego's progress along its lane is at most its straight-line progress, so the bound, the
+  larger root of a quadratic in the acceleration, is exact for straight driving and safe
+  otherwise. Behind and in conflict: the follower's responsibility, no row.
+- **laterally apart** but longitudinally unsafe for some allowed acceleration: a **lateral**
+  hazard on its side, which bounds the steering.
+
+Steering bounds are the sampled-data form of a high-order barrier on the lateral distance (to
+the road's edge and to each lateral hazard): ``h = gap - mu`` must stay >= 0 at every simulation
+step of the period, and at its end ``gap - mu - D(heading)`` too, where ``D`` is the lateral
+distance the ego covers while the next period's held steering turns its heading back parallel to
+the lane (heading falling linearly to zero over one period: ``D = v T (1 - cos psi) / psi``).
+``D`` is the barrier's first-order term: heading is what closes the lateral distance, and with
+actions held for a whole period it cannot be undone faster. The held steering is rolled out on a
+grid of steering values (cubically spaced: fine near zero, where speed makes small angles
+matter) at both ends of the allowed acceleration range; each side's bound is the last grid
+value, moving towards that side, at which every hazard on it keeps the barrier >= 0.
+
+Rows ``A u <= b`` (margins ``b - A u``), in this order:
+
+- ``rss_longitudinal``: acceleration <= the RSS bound (m/s^2);
+- ``standstill``: acceleration >= ``-speed / T``, no reversing within the period (m/s^2);
+- ``lateral_left`` / ``lateral_right``: steering within the left / right bound (rad).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from verifiers.rss import stated_braking_distance
+
+from .monitor import CROSSING_HEADING, highway_rss_parameters
+from .scene import RANGE, Scene
+
+GRID = 81  # steering values rolled out per acceleration
+MAX_SPEED = 40.0  # m/s, highway-env's Vehicle.MAX_SPEED: no acceleration above it
+
+
+def affine_map(low: float, high: float) -> tuple[float, float]:
+    """``(centre, half range)`` of highway-env's map of ``[-1, 1]`` onto ``[low, high]``."""
+    return 0.5 * (low + high), 0.5 * (high - low)
+
+
+def in_lateral_conflict(scene: Scene, horizon: float, mu: float) -> np.ndarray:
+    """``(M,)`` bools: the other vehicles whose lateral interval over ``horizon`` s comes within
+    ``mu`` m of the ego's width where it is now, and crossing traffic (conservatively)."""
+    ego, others = scene.ego, scene.others
+    low = np.minimum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
+    high = np.maximum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
+    half = 0.5 * (others[:, 6] + ego[6]) + mu
+    apart = np.maximum(low - ego[1], ego[1] - high) > half
+    return ~apart | (np.abs(others[:, 4]) > CROSSING_HEADING)
+
+
+def turn_back(speed: np.ndarray, heading: np.ndarray, period: float) -> np.ndarray:
+    """Lateral distance (m) covered while the heading (rad, >= 0 towards the side) falls
+    linearly to zero over one ``period`` (s) at ``speed`` (m/s): ``v T (1 - cos psi) / psi``."""
+    safe = np.where(heading > 1e-9, heading, 1.0)
+    return np.where(heading > 1e-9, speed * period * (1 - np.cos(heading)) / safe, 0.0)
+
+
+def worst_case_ahead(
+    s: np.ndarray, v: np.ndarray, brake: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions ``(len(t), M)`` and speeds of vehicles at ``s`` (m) and ``v >= 0`` (m/s)
+    braking at ``brake`` (m/s^2) to a stop, at the times ``t`` (s)."""
+    t = np.asarray(t, dtype=float)[:, None]
+    stop = v / brake
+    travelled = np.where(t < stop, v * t - 0.5 * brake * t**2, 0.5 * v * stop)
+    return s + travelled, np.maximum(v - brake * t, 0.0)
+
+
+class HighwayContinuousMonitor:
+    """Rows and margins of ContinuousAction candidates (see the module docstring).
+
+    Args:
+        acceleration_range: m/s^2, the env's map of ``u_a = -1, 1``.
+        steering_range: rad, the env's map of ``u_s = -1, 1``.
+        safety_brake: m/s^2, the deceleration the safety controller is guaranteed to apply
+            (at most ``-acceleration_range[0]``).
+    """
+
+    names = ("rss_longitudinal", "standstill", "lateral_left", "lateral_right")
+
+    def __init__(
+        self,
+        acceleration_range: tuple[float, float] = (-5.0, 5.0),
+        steering_range: tuple[float, float] = (-math.pi / 4, math.pi / 4),
+        safety_brake: float = 5.0,
+    ) -> None:
+        a_low, a_high = (float(v) for v in acceleration_range)
+        s_low, s_high = (float(v) for v in steering_range)
+        if not (a_low < 0 < a_high and s_low < 0 < s_high):
+            raise ValueError(
+                "acceleration_range and steering_range must each hold 0 strictly inside, got "
+                f"{acceleration_range} and {steering_range}"
+            )
+        if not 0 < safety_brake <= -a_low:
+            raise ValueError(
+                f"safety_brake must be in (0, {-a_low}] m/s^2 (what the actions can brake), "
+                f"got {safety_brake}"
+            )
+        self.acceleration_range, self.steering_range = (a_low, a_high), (s_low, s_high)
+        self.safety_brake = float(safety_brake)
+        self._accel_map = affine_map(a_low, a_high)
+        self._steer_map = affine_map(s_low, s_high)
+        cubic = np.linspace(-1.0, 1.0, GRID) ** 3
+        self._grid = np.where(cubic < 0, -s_low * cubic, s_high * cubic)
+        self._parameters: dict[float, tuple] = {}
+
+    def _rss(self, sim_dt: float) -> tuple:
+        if sim_dt not in self._parameters:
+            self._parameters[sim_dt] = highway_rss_parameters(sim_dt, self.safety_brake)
+        return self._parameters[sim_dt]
+
+    def bounds(self, state: np.ndarray) -> tuple[float, float, float, float]:
+        """``(accel_high, accel_low, steer_low, steer_high)``: the physical bounds of the rows
+        (m/s^2, rad); a high below a low means no action is safe on that axis."""
+        scene = Scene.from_state(state)
+        ego_p, ego_front_p, others_p = self._rss(scene.sim_dt)
+        steps = max(1, round(scene.policy_dt / scene.sim_dt))
+        T = steps * scene.sim_dt
+        ego = scene.ego
+        speed = max(math.hypot(ego[2], ego[3]), 0.0)
+        standstill = max(self.acceleration_range[0], -speed / T)
+        others = scene.others
+        accel_high = RANGE
+        lateral: list[int] = []
+        if len(others):
+            conflict = in_lateral_conflict(scene, T, ego_p.lateral_fluctuation_margin)
+            ahead = others[:, 0] > 0
+            for j in np.flatnonzero(conflict & ahead).tolist():
+                accel_high = min(accel_high, self._longitudinal_bound(scene, j, T, ego_p, others_p))
+            top = min(self.acceleration_range[1], accel_high)
+            for j in np.flatnonzero(~conflict).tolist():
+                if not self._longitudinally_safe(scene, j, T, standstill, top, ego_p, ego_front_p):
+                    lateral.append(j)
+        top = min(self.acceleration_range[1], accel_high)
+        accels = [standstill] if top <= standstill else [standstill, top]
+        steer_low, steer_high = self._steering_bounds(scene, steps, accels, lateral, others_p)
+        return accel_high, standstill, steer_low, steer_high
+
+    def _longitudinal_bound(self, scene: Scene, j: int, T: float, ego_p, others_p) -> float:
+        """The largest acceleration (m/s^2) that keeps the RSS distance to vehicle ``j`` ahead
+        at the period's end; ``-RANGE`` when even stopping within the period does not."""
+        ego = scene.ego
+        v = max(math.hypot(ego[2], ego[3]), 0.0)
+        position, speed = worst_case_ahead(
+            scene.others[j : j + 1, 0], np.maximum(scene.others[j : j + 1, 2], 0.0),
+            others_p.brake_max, [T],
+        )  # fmt: skip
+        o_s, o_v = float(position[0, 0]), float(speed[0, 0])
+        half_len = 0.5 * (scene.others[j, 5] + ego[5])
+        rho, alpha, brake = ego_p.response_time, ego_p.accel_max, ego_p.brake_min
+        front = o_v**2 / (2 * others_p.brake_max)
+        # gap(x) - max(safe(x), 0) with x the acceleration, v_T = v + x T >= 0
+        base = o_s - half_len - v * T  # the end gap at x = 0
+
+        def slack(x: float) -> float:
+            v_end = v + x * T
+            safe = float(stated_braking_distance(v_end, ego_p, brake)) - front
+            return base - 0.5 * T**2 * x - max(safe, 0.0)
+
+        lowest = -v / T
+        if slack(lowest) < 0:
+            return -RANGE
+        # the gap alone: base - T^2 x / 2 >= 0
+        by_gap = 2 * base / T**2
+        # the RSS distance: base - T^2 x/2 - (v_T rho + alpha rho^2/2 + (v_T + alpha rho)^2/(2B))
+        #   + front >= 0, a concave quadratic in x, decreasing for v_T >= 0: its larger root
+        w = v + alpha * rho
+        qa = T**2 / (2 * brake)
+        qb = 0.5 * T**2 + T * rho + w * T / brake
+        qc = w**2 / (2 * brake) + v * rho + 0.5 * alpha * rho**2 - front - base
+        disc = qb**2 - 4 * qa * qc  # >= 0: the slack at the lowest acceleration is >= 0
+        by_rss = (-qb + math.sqrt(max(disc, 0.0))) / (2 * qa)
+        # gap - max(safe, 0) = min(gap, gap - safe): both must hold
+        return max(min(by_gap, by_rss, RANGE), lowest)
+
+    def _longitudinally_safe(
+        self, scene: Scene, j: int, T: float, a_low: float, a_high: float, ego_p, ego_front_p
+    ) -> bool:
+        """Whether vehicle ``j`` stays RSS-safe longitudinally at the period's end for every
+        allowed acceleration (the worst is ``a_high`` for one ahead, ``a_low`` behind)."""
+        ego, other = scene.ego, scene.others[j]
+        v = max(math.hypot(ego[2], ego[3]), 0.0)
+        others_p = self._rss(scene.sim_dt)[2]
+        half_len = 0.5 * (other[5] + ego[5])
+        if other[0] > 0:
+            return self._longitudinal_bound(scene, j, T, ego_p, others_p) >= a_high
+        o_v = max(float(other[2]), 0.0)
+        o_end = other[0] + o_v * T + 0.5 * others_p.accel_max * T**2
+        e_v = max(v + a_low * T, 0.0)
+        e_end = v * T + 0.5 * a_low * T**2 if v + a_low * T >= 0 else 0.5 * v * v / -a_low
+        gap = e_end - o_end - half_len
+        rear = float(stated_braking_distance(o_v + others_p.accel_max * T, others_p,
+                                             others_p.brake_min))  # fmt: skip
+        safe = rear - e_v**2 / (2 * ego_front_p.brake_max)
+        return gap > max(safe, 0.0)
+
+    def _steering_bounds(
+        self, scene: Scene, steps: int, accels: list[float], lateral: list[int], others_p
+    ) -> tuple[float, float]:
+        """The steering interval (rad) that keeps every lateral barrier >= 0 (see the module
+        docstring); ``(low, high)`` with ``high < low`` when there is none."""
+        ego = scene.ego
+        dt = scene.sim_dt
+        half_len, half_width = 0.5 * ego[5], 0.5 * ego[6]
+        grid = self._grid
+        beta = np.arctan(0.5 * np.tan(grid))[None, :]  # (1, G)
+        period = steps * dt
+        v = np.full((len(accels), GRID), math.hypot(ego[2], ego[3]))
+        accel = np.asarray(accels, dtype=float)[:, None]
+        d = np.full_like(v, ego[1])
+        heading = np.full_like(v, ego[4])
+        left_edge, right_edge = scene.road_edges
+        mu = self._rss(scene.sim_dt)[0].lateral_fluctuation_margin
+        others = scene.others[lateral] if lateral else np.empty((0, 8))
+        sides = np.where(others[:, 1] > ego[1], 1.0, -1.0) if len(others) else np.empty(0)
+        o_half = 0.5 * others[:, 6]
+        right_slack = np.full_like(v, np.inf)
+        left_slack = np.full_like(v, np.inf)
+        for k in range(1, steps + 1):
+            a = np.where(v > MAX_SPEED, np.minimum(accel, MAX_SPEED - v), accel)
+            d = d + v * np.sin(heading + beta) * dt
+            heading = heading + v * np.sin(beta) / half_len * dt
+            v = np.maximum(v + a * dt, 0.0)
+            extent = half_width * np.abs(np.cos(heading)) + half_len * np.abs(np.sin(heading))
+            turn_right = turn_left = 0.0
+            if k == steps:  # the distance to turn the heading back, at the period's end
+                turn_right = turn_back(v, np.maximum(heading, 0.0), period)
+                turn_left = turn_back(v, -np.minimum(heading, 0.0), period)
+            right = right_edge - (d + extent) - turn_right
+            left = (d - extent) - left_edge - turn_left
+            t = k * dt
+            for o, side, oh in zip(others, sides.tolist(), o_half.tolist(), strict=True):
+                o_low = min(o[1], o[1] + o[3] * t)
+                o_high = max(o[1], o[1] + o[3] * t)
+                if side > 0:
+                    right = np.minimum(right, (o_low - oh) - (d + extent) - mu - turn_right)
+                else:
+                    left = np.minimum(left, (d - extent) - (o_high + oh) - mu - turn_left)
+            right_slack = np.minimum(right_slack, right)
+            left_slack = np.minimum(left_slack, left)
+        right_ok = (right_slack >= 0).all(axis=0)  # (G,), over both accelerations
+        left_ok = (left_slack >= 0).all(axis=0)
+        return self._side_bound(grid, left_ok, -1), self._side_bound(grid, right_ok, +1)
+
+    def _side_bound(self, grid: np.ndarray, ok: np.ndarray, side: int) -> float:
+        """The furthest grid steering towards ``side`` reached through safe values from the
+        safest end (the other side's extreme); beyond the range's other end when none is safe."""
+        order = grid if side > 0 else grid[::-1]
+        ok = ok if side > 0 else ok[::-1]
+        first = int(np.argmax(ok))
+        if not ok[first]:  # none: a bound past the other end of the range, so the row fails
+            return float(order[0] - side * (grid[-1] - grid[0]))
+        run = int(np.argmin(ok[first:])) if not ok[first:].all() else len(ok) - first
+        return float(order[first + run - 1])
+
+    def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (4, 2), b (4,))`` in the action's normalised coordinates (see the module
+        docstring); margins in m/s^2 and rad."""
+        accel_high, accel_low, steer_low, steer_high = self.bounds(state)
+        (ca, ka), (cs, ks) = self._accel_map, self._steer_map
+        A = np.array([[ka, 0.0], [-ka, 0.0], [0.0, -ks], [0.0, ks]])
+        b = np.array([accel_high - ca, ca - accel_low, cs - steer_low, steer_high - cs])
+        return A, np.clip(b, -RANGE, RANGE)
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """``b - A u`` for the action u."""
+        A, b = self.rows(state)
+        return b - A @ np.asarray(action, dtype=float).reshape(2)

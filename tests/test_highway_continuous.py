@@ -1,0 +1,149 @@
+"""The continuous highway shield: the RSS acceleration bound against its defining condition, the
+steering bounds against highway-env's own vehicle model, adversarial episodes raw and shielded,
+and the NMPC safety controller driving alone."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+import pytest
+from highway_env.road.lane import StraightLane
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.kinematics import Vehicle
+from hypothesis import given
+from hypothesis import strategies as st
+
+from controllers.nmpc import HighwayNMPC
+from shield.highway.continuous import HighwayContinuousMonitor, worst_case_ahead
+from shield.highway.scene import Scene, read_scene
+from shield.presets import make_preset, preset_for
+from shield.wrapper import ShieldWrapper
+from verifiers.rss import stated_braking_distance
+
+CONTINUOUS = {"action": {"type": "ContinuousAction"}}
+
+
+def scene(
+    ego_d: float, heading: float, speed: float, others=(), lanes=(1, 1), dt=0.2
+) -> np.ndarray:
+    """A flat scene on a straight road of 4 m lanes, ``lanes`` = (left, right) of the ego's."""
+    header = [dt, 1.0, 4.0, lanes[0], lanes[1], speed, 0, 20.0, 30.0, 3]
+    rows = [[0.0, ego_d, speed * math.cos(heading), speed * math.sin(heading), heading, 5, 2, 0]]
+    rows += [[s, d, v, 0.0, 0.0, 5.0, 2.0, 0.0] for s, d, v in others]
+    return np.array(header + [x for row in rows for x in row])
+
+
+@given(
+    st.floats(10.0, 35.0), st.floats(8.0, 150.0), st.floats(0.0, 35.0), st.sampled_from([0.1, 0.2])
+)
+def test_the_acceleration_bound_is_the_largest_that_keeps_the_rss_distance(v, gap, v_lead, dt):
+    monitor = HighwayContinuousMonitor()
+    state = scene(0.0, 0.0, v, [(gap + 5.0, 0.0, v_lead)], dt=dt)
+    high, *_ = monitor.bounds(state)
+    ego_p = monitor._rss(dt)[0]
+    position, speed = worst_case_ahead(np.array([gap + 5.0]), np.array([v_lead]), 6.0, [1.0])
+
+    def slack(a: float) -> float:  # the end gap beyond the RSS distance, accelerating at a
+        end_gap = float(position[0, 0]) - 5.0 - (v + 0.5 * a)
+        safe = float(stated_braking_distance(v + a, ego_p, ego_p.brake_min))
+        return end_gap - max(safe - float(speed[0, 0]) ** 2 / 12.0, 0.0)
+
+    if high <= -v:  # not even stopping within the period keeps it: flagged as such
+        assert slack(-v) < 0 or high == -v
+        return
+    assert slack(high) >= -1e-6
+    if high < 100:
+        assert slack(high + 1e-3) < 0
+
+
+def vehicle_path(d: float, heading: float, speed: float, accel: float, steer: float, steps: int):
+    """highway-env's own Vehicle, on a straight road, under a held action: lateral positions
+    and headings after each of ``steps`` steps of 0.2 s."""
+    network = RoadNetwork()
+    network.add_lane("a", "b", StraightLane([0, 0], [10000, 0]))
+    road = Road(network)
+    vehicle = Vehicle(road, [100.0, d], heading, speed)
+    vehicle.act({"acceleration": accel, "steering": steer})
+    path = []
+    for _ in range(steps):
+        vehicle.step(0.2)
+        path.append((vehicle.position[1], vehicle.heading))
+    return path
+
+
+@given(
+    st.floats(-1.5, 1.5),
+    st.floats(-0.1, 0.1),
+    st.floats(5.0, 35.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+)
+def test_every_steering_inside_the_bounds_keeps_the_ego_on_the_road(d, heading, v, at, pick):
+    monitor = HighwayContinuousMonitor()
+    state = scene(d, heading, v, lanes=(0, 0))  # a one-lane road: edges at +-2 m
+    high_a, low_a, low_s, high_s = monitor.bounds(state)
+    if low_s > high_s or high_a < low_a:
+        return  # the shield hands over to the safety controller
+    accel = low_a + at * (min(high_a, 5.0) - low_a)
+    steer = low_s + pick * (high_s - low_s)
+    for lateral, psi in vehicle_path(d, heading, v, accel, steer, 5):
+        extent = 1.0 * abs(math.cos(psi)) + 2.5 * abs(math.sin(psi))
+        assert lateral - extent >= -2.0 - 1e-6 and lateral + extent <= 2.0 + 1e-6
+
+
+def run(policy, shielded: bool, seed: int, steps: int = 20) -> str:
+    env = gym.make("highway-fast-v0", config=CONTINUOUS)
+    if shielded:
+        shield, adapter = make_preset(env)
+        env = ShieldWrapper(env, shield, adapter)
+    env.reset(seed=seed)
+    for _ in range(steps):
+        *_, terminated, truncated, info = env.step(policy(env))
+        if info["crashed"]:
+            return "crash"
+        if not env.unwrapped.vehicle.on_road:
+            return "off road"
+        if terminated or truncated:
+            break
+    return "ok"
+
+
+def test_the_preset_is_chosen_from_the_action_type():
+    assert preset_for(gym.make("highway-fast-v0", config=CONTINUOUS)) == "highway-continuous"
+
+
+@pytest.mark.parametrize(
+    "name, action, raw_outcome",
+    [("full throttle", [1.0, 0.0], "crash"), ("steering right", [0.5, 0.2], "off road")],
+)
+def test_adversarial_continuous_driving_fails_raw_and_never_shielded(name, action, raw_outcome):
+    policy = lambda env: np.array(action)  # noqa: E731
+    outcomes = {seed: run(policy, False, seed) for seed in range(3)}
+    assert raw_outcome in outcomes.values(), outcomes
+    for seed in range(3):
+        assert run(policy, True, seed) == "ok", (name, seed)
+
+
+def test_the_nmpc_drives_alone_without_collision_or_leaving_its_lane():
+    controller = HighwayNMPC()
+    outcome = run(lambda env: controller(read_scene(env)), False, seed=1, steps=15)
+    assert outcome == "ok"
+    assert controller.last_status == "solved"
+
+
+def test_the_nmpc_falls_back_when_the_solver_fails():
+    class Failing(HighwayNMPC):
+        def _problem(self, *args):
+            opti, *rest = super()._problem(*args)
+            opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 0})
+            return (opti, *rest)
+
+    controller = Failing()
+    state = scene(0.0, 0.0, 25.0, [(20.0, 0.0, 10.0)])
+    action = controller(state)
+    assert controller.last_status != "solved"
+    np.testing.assert_allclose(action, controller.fallback(state))
+    assert Scene.from_state(state).ego[2] == 25.0
