@@ -183,3 +183,30 @@ def test_a_slow_car_the_ego_would_drive_through_within_the_step_makes_staying_un
     assert (margins[[IDLE, FASTER], 0] < 0).all()
     crashed, _ = run(scenario(1, 25.0, [(1, ahead, speed)]), FASTER, shielded=True, steps=3)
     assert not crashed
+
+
+def crash_scene(ego_lateral_speed: float, other: list[float]) -> Scene:
+    """A scene of the ego (4 m lanes, one either side) and one crashed vehicle
+    ``[s, d, v_s, v_d]``."""
+    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3]
+    ego = [0.0, 0.0, 25.0, ego_lateral_speed, 0.0, 5.0, 2.0, 1.0]
+    return Scene.from_state(np.array(header + ego + [*other, 0.0, 5.0, 2.0, 1.0]))
+
+
+@pytest.mark.parametrize(
+    "ego_lateral, other, on_road, fault",
+    [
+        (0.0, [4.9, 0.0, 20.0, 0.0], True, "ego: rear-end"),
+        (0.0, [4.5, 1.2, 20.0, -2.0], True, "other: cut-in"),  # it moved into the ego's lane
+        (-1.5, [0.5, -2.5, 25.0, 0.0], True, "ego: unsafe cut-in"),  # the ego moved into it
+        (0.0, [-4.9, 0.0, 30.0, 0.0], True, "other"),  # it rear-ended the ego
+        (-2.0, [4.5, -1.5, 20.0, -0.5], True, "ego: rear-end"),  # the ego overtook into it
+        (0.0, [30.0, 0.0, 20.0, 0.0], False, "ego: left the road"),
+    ],
+)
+def test_collisions_are_attributed_as_rss_assigns_responsibility(
+    ego_lateral, other, on_road, fault
+):
+    from shield.highway.outcomes import collision_fault
+
+    assert collision_fault(crash_scene(ego_lateral, other), on_road) == fault

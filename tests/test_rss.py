@@ -30,6 +30,9 @@ def numbers(low: float, high: float) -> st.SearchStrategy[float]:
 
 
 speeds = numbers(0.0, 40.0)
+# ad-physics compares distances to within 1e-3 m (Distance.cPrecisionValue): a safe distance
+# just below zero does not count as below zero there, and is returned unclipped
+AD_PHYSICS_PRECISION = 1e-3
 lateral_speeds = numbers(-2.0, 2.0)
 parameters = st.builds(
     lambda rho, a, bc, extra1, extra2, la, lb, mu, cap: RSSParameters(
@@ -221,6 +224,8 @@ def test_every_formula_matches_the_ad_rss_reference_implementation(v1, v2, lat1,
         ),
     ]
     for ours, reference in cases:
+        if float(ours) == 0.0 and -AD_PHYSICS_PRECISION < reference < 0.0:
+            continue  # ad-rss clips at zero with ad-physics' comparison, blind below 1e-3
         assert abs(float(ours) - reference) <= 1e-6 * max(1.0, abs(reference))
 
 

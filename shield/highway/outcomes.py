@@ -1,10 +1,12 @@
 """What the report says of a highway step: the lane, the time to collision, and who is at fault
 when the ego collides.
 
-Attribution (from the scene right after the collision, in the ego lane's frame): the ego is at
-fault when it left the road, when it ran into a vehicle ahead of it in its lane (rear-ending),
-or when it was moving across lanes and hit a vehicle beside or behind it (an unsafe cut-in);
-otherwise the other vehicle is (it rear-ended or cut in on the ego).
+Attribution (from the scene right after the collision, in the ego lane's frame), as RSS assigns
+responsibility: a vehicle that moved across lanes into the other, faster than the other moved
+laterally, cut in and is at fault; otherwise the ego is at fault when it left the road, when it
+ran into a vehicle ahead of it in its lane (rear-ending), or when it was moving across lanes
+and hit a vehicle beside or behind it (an unsafe cut-in); else the other vehicle is (it
+rear-ended the ego).
 """
 
 from __future__ import annotations
@@ -35,20 +37,24 @@ def time_to_collision(scene: Scene) -> float | None:
     return float(max(gap, 0.0) / closing) if closing > 0 else None
 
 
-def collision_fault(env: gym.Env, scene: Scene) -> str:
-    """``ego: left the road``, ``ego: rear-end``, ``ego: unsafe cut-in`` or ``other``."""
-    ego = env.unwrapped.vehicle
-    if not ego.on_road:
+def collision_fault(scene: Scene, on_road: bool = True) -> str:
+    """``ego: left the road``, ``ego: rear-end``, ``ego: unsafe cut-in``, ``other: cut-in``
+    (the other vehicle moved across lanes into the ego, faster than the ego moved) or
+    ``other`` (it ran into the ego)."""
+    if not on_road:
         return "ego: left the road"
     others = scene.others
     crashed = others[others[:, 7] > 0] if len(others) else others
     if not len(crashed):
         return "other"
     nearest = crashed[np.argmin(np.hypot(crashed[:, 0], crashed[:, 1] - scene.ego[1]))]
+    ego_lateral, other_lateral = abs(scene.ego[3]), abs(nearest[3])
+    if other_lateral > LATERAL_MOTION and other_lateral > ego_lateral:
+        return "other: cut-in"
     beside = abs(nearest[1] - scene.ego[1]) >= 0.5 * scene.lane_width
     if nearest[0] > 0 and not beside:
         return "ego: rear-end"
-    if abs(scene.ego[3]) > LATERAL_MOTION and abs(scene.ego[3]) >= abs(nearest[3]):
+    if ego_lateral > LATERAL_MOTION:
         return "ego: unsafe cut-in"
     return "other"
 
@@ -60,5 +66,6 @@ def step_record(env: gym.Env, crashed: bool) -> dict[str, Any]:
         "lane": int(env.unwrapped.vehicle.lane_index[2]),
         "ttc": time_to_collision(scene),
     }
-    record["collision_fault"] = collision_fault(env, scene) if crashed else None
+    on_road = bool(env.unwrapped.vehicle.on_road)
+    record["collision_fault"] = collision_fault(scene, on_road) if crashed else None
     return record

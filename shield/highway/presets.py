@@ -20,8 +20,15 @@ from controllers.nmpc import HighwayNMPC
 from ..core import InterventionStyle, Shield
 from ..discrete import DiscreteShield
 from ..meta_controller import MetaController, SwitchingConfig
+from ..multi_agent import MultiAgentShield
 from .continuous import HighwayContinuousMonitor
 from .monitor import HighwayRSSMonitor
+from .multi_agent import (
+    AgentController,
+    AgentMonitor,
+    MultiAgentHighwayAdapter,
+    commit_lane_change,
+)
 from .scene import HighwayAdapter
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
@@ -39,10 +46,16 @@ def _action_type(env: gym.Env):
 
 def fits(env: gym.Env, name: str) -> bool:
     """Whether preset ``name`` fits ``env`` (by its action type)."""
-    from highway_env.envs.common.action import ContinuousAction, DiscreteMetaAction
+    from highway_env.envs.common.action import (
+        ContinuousAction,
+        DiscreteMetaAction,
+        MultiAgentAction,
+    )
 
     action_type = _action_type(env)
     if name == "highway-discrete":
+        if isinstance(action_type, MultiAgentAction):
+            return all(isinstance(t, DiscreteMetaAction) for t in action_type.agents_action_types)
         return isinstance(action_type, DiscreteMetaAction)
     if name == "highway-continuous":
         return (
@@ -58,17 +71,41 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     """The shield and adapter of a highway preset."""
     if name == "highway-continuous":
         return _build_continuous(env, style)
-    names = env.unwrapped.action_type.actions
-    controller = RSSBrake(names, SAFETY_BRAKE)
-    shield = DiscreteShield(
-        [HighwayRSSMonitor(names, SAFETY_BRAKE)],
+    action_type = env.unwrapped.action_type
+    if hasattr(action_type, "agents_action_types"):
+        return _build_multi_agent(env, style)
+    controller = RSSBrake(action_type.actions, SAFETY_BRAKE)
+    shield = _discrete_shield(
+        HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), controller, env.action_space, style
+    )
+    return shield, HighwayAdapter(controller)
+
+
+def _discrete_shield(monitor, controller, space: gym.Space, style: InterventionStyle):
+    """One vehicle's RSS shield of the meta-actions (switching back after two calm steps with
+    every margin >= 0.5 m)."""
+    return DiscreteShield(
+        [monitor],
         controller,
-        env.action_space,
+        space,
         style=style,
         switching=MetaController(SwitchingConfig(0.0, 0.5, 2)),
         emergency_action=controller.action,
     )
-    return shield, HighwayAdapter(controller)
+
+
+def _build_multi_agent(env: gym.Env, style: InterventionStyle):
+    """``highway-discrete`` for several AVs: one shield per AV, decided in order, with the
+    earlier AVs' lane changes committed (:mod:`shield.highway.multi_agent`)."""
+    types = env.unwrapped.action_type.agents_action_types
+    controllers, shields = [], []
+    for i, (action_type, space) in enumerate(zip(types, env.action_space.spaces, strict=True)):
+        controller = AgentController(RSSBrake(action_type.actions, SAFETY_BRAKE), i)
+        monitor = AgentMonitor(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), i)
+        controllers.append(controller)
+        shields.append(_discrete_shield(monitor, controller, space, style))
+    commit = commit_lane_change(types[0].actions)
+    return MultiAgentShield(shields, commit), MultiAgentHighwayAdapter(controllers)
 
 
 def _build_continuous(env: gym.Env, style: InterventionStyle):

@@ -18,6 +18,7 @@ the ego's DiscreteMetaAction target speeds (uniform, as highway-env assumes).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -90,8 +91,11 @@ def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
     ]  # fmt: skip
 
 
-def read_scene(env: gym.Env, vehicle: Any = None) -> np.ndarray:
-    """The flat scene around ``vehicle`` (default: the env's first controlled vehicle)."""
+def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> np.ndarray:
+    """The flat scene around ``vehicle`` (default: the env's first controlled vehicle).
+
+    The vehicles in ``first`` (other than ``vehicle``) take the rows right after the ego's, in
+    their order, whatever their distance; the rest follow within :data:`RANGE`."""
     base = env.unwrapped
     ego = vehicle if vehicle is not None else base.vehicle
     road = base.road
@@ -116,8 +120,10 @@ def read_scene(env: gym.Env, vehicle: Any = None) -> np.ndarray:
         len(grid),
     ]
     rows = [_vehicle_row(lane, ego, ego_s)]
+    placed = [v for v in first if v is not ego]
+    rows.extend(_vehicle_row(lane, v, ego_s) for v in placed)
     for other in road.vehicles:
-        if other is ego:
+        if other is ego or any(other is v for v in placed):
             continue
         row = _vehicle_row(lane, other, ego_s)
         if abs(row[0]) <= RANGE:

@@ -1,0 +1,146 @@
+"""Several controlled vehicles (AVs) on highway-env: ``controlled_vehicles > 1`` with a
+MultiAgentAction of DiscreteMetaAction, the action a Tuple with one meta-action per AV.
+
+Every AV has its own RSS shield (:class:`~shield.highway.monitor.HighwayRSSMonitor` on its own
+scene) inside a :class:`~shield.multi_agent.MultiAgentShield`, decided in AV order. The joint
+state holds every AV's scene (:func:`read_joint_scene`); in AV ``j``'s scene the other AVs take
+the rows right after its own, in AV order. The commit model (:func:`commit_lane_change`) tells
+the later AVs what an earlier one was cleared to do: when AV ``i`` is cleared to change lanes,
+its row in every later AV's scene gets the lateral speed that takes it to its target lane's
+centre within the step, so the later AVs' monitors see it anywhere between its lane and its
+target lane over the step, and no two AVs are cleared into the same gap.
+
+Layout of the joint state: ``[n, len_0, ..., len_{n-1}, scene_0, ..., scene_{n-1}]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from .actuator import command_acceleration
+from .monitor import HighwayRSSMonitor
+from .outcomes import step_record
+from .scene import HEADER, ROW, Scene, read_scene
+
+LANE_OFFSETS = {"LANE_LEFT": -1, "LANE_RIGHT": +1}
+
+
+def read_joint_scene(env: gym.Env) -> np.ndarray:
+    """Every controlled vehicle's scene, in the joint layout (see the module docstring)."""
+    avs = list(env.unwrapped.controlled_vehicles)
+    scenes = [read_scene(env, av, first=avs) for av in avs]
+    return np.concatenate([[len(avs)], [len(s) for s in scenes], *scenes]).astype(float)
+
+
+def agent_scene(joint: np.ndarray, agent: int) -> np.ndarray:
+    """AV ``agent``'s scene (a view of the joint state); ``ValueError`` on a bad layout."""
+    joint = np.asarray(joint, dtype=float)
+    n = int(joint[0]) if joint.size else 0
+    if not (n >= 1 and joint.size > n and 0 <= agent < n):
+        raise ValueError(f"not a joint highway scene with an agent {agent}")
+    lengths = joint[1 : 1 + n].astype(int)
+    start = 1 + n + int(lengths[:agent].sum())
+    if start + lengths[agent] > joint.size:
+        raise ValueError("the joint highway scene is shorter than its lengths say")
+    return joint[start : start + lengths[agent]]
+
+
+class AgentMonitor:
+    """One AV's view of the joint state: ``monitor`` on AV ``agent``'s scene."""
+
+    def __init__(self, monitor: HighwayRSSMonitor, agent: int) -> None:
+        self.monitor, self.agent = monitor, agent
+        self.names = monitor.names
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """The AV's candidates' margins (see :class:`HighwayRSSMonitor`)."""
+        return self.monitor.candidate_margins(agent_scene(state, self.agent), candidates)
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """One candidate's margins."""
+        return self.monitor.margins(agent_scene(state, self.agent), action)
+
+    def rows(self, state: np.ndarray) -> None:
+        """Discrete monitors give no rows."""
+        return None
+
+
+class AgentController:
+    """A highway safety controller (``__call__`` and ``acceleration`` on one scene) on AV
+    ``agent``'s scene of the joint state."""
+
+    def __init__(self, controller: Any, agent: int) -> None:
+        self.controller, self.agent = controller, agent
+        self.action = controller.action  # its constant meta-action, the emergency action
+
+    def __call__(self, state: np.ndarray) -> Any:
+        """The controller's meta-action for the AV."""
+        return self.controller(agent_scene(state, self.agent))
+
+    def acceleration(self, state: np.ndarray) -> float:
+        """The controller's commanded acceleration for the AV (m/s^2)."""
+        return self.controller.acceleration(agent_scene(state, self.agent))
+
+
+def commit_lane_change(
+    action_names: Mapping[int, str],
+) -> Any:
+    """The commit model ``(joint, i, executed) -> joint`` (see the module docstring)."""
+
+    def commit(joint: np.ndarray, i: int, executed: np.ndarray) -> np.ndarray:
+        joint = np.array(joint, dtype=float)
+        own = Scene.from_state(agent_scene(joint, i))
+        offset = own.target_lane_offset
+        name = action_names.get(int(executed), "IDLE")
+        if name in LANE_OFFSETS:
+            offset = min(max(offset + LANE_OFFSETS[name], -own.lanes_left), own.lanes_right)
+        steps = max(1, round(own.policy_dt / own.sim_dt))
+        period = steps * own.sim_dt
+        lane_centre = -float(own.ego[1])  # the AV's lane centre, relative to the AV (m)
+        n = int(joint[0])
+        for j in range(i + 1, n):
+            scene = agent_scene(joint, j)  # a view: written in place
+            row = HEADER + ROW * (1 + i)  # AV i's row in AV j's scene
+            target = scene[row + 1] + lane_centre + offset * own.lane_width
+            if abs(target - scene[row + 1]) > 0.1:
+                scene[row + 3] = (target - scene[row + 1]) / period
+        return joint
+
+    return commit
+
+
+class MultiAgentHighwayAdapter:
+    """The state adapter for several AVs: the joint scene; each AV's pedal to its safety
+    controller on the steps where it drives (as :class:`~shield.highway.scene.HighwayAdapter`
+    does for one)."""
+
+    def __init__(self, controllers: list[AgentController]) -> None:
+        self.controllers = controllers
+        self._state: np.ndarray | None = None
+
+    def state(self, env: gym.Env, observation: Any, info: Any) -> np.ndarray:
+        """The joint scene."""
+        self._state = read_joint_scene(env)
+        return self._state
+
+    def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
+        """The first AV's per-step values, and how many AVs have crashed."""
+        record = step_record(env, bool(info.get("crashed", False)))
+        record["avs_crashed"] = sum(bool(v.crashed) for v in env.unwrapped.controlled_vehicles)
+        return record
+
+    def before_step(self, env: gym.Env, decision: Any) -> None:
+        """Hand each AV's pedal to its safety controller when it drives this step."""
+        base = env.unwrapped
+        sim_dt = 1.0 / base.config["simulation_frequency"]
+        for av, agent, controller in zip(
+            base.controlled_vehicles, decision.agents, self.controllers, strict=True
+        ):
+            commanded = None
+            if agent.mode.value == "SC" and self._state is not None:
+                commanded = controller.acceleration(self._state)
+            command_acceleration(av, commanded, sim_dt)

@@ -1,0 +1,94 @@
+"""Several AVs on highway-env: each shielded, decided in order, and never two cleared into the
+same gap in one step."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+
+from shield.highway.multi_agent import agent_scene, read_joint_scene
+from shield.highway.scene import Scene, read_scene
+from shield.multi_agent import MultiAgentShield
+from shield.presets import make_preset, preset_for
+from shield.wrapper import ShieldWrapper
+
+LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = range(5)
+MULTI = {
+    "controlled_vehicles": 2,
+    "action": {"type": "MultiAgentAction", "action_config": {"type": "DiscreteMetaAction"}},
+    "observation": {"type": "MultiAgentObservation", "observation_config": {"type": "Kinematics"}},
+}
+
+
+def two_avs_either_side_of_a_free_lane(seed: int = 0) -> gym.Env:
+    """AV 0 in lane 0 and AV 1 in lane 2, side by side at 25 m/s, lane 1 free between them,
+    no other traffic."""
+    env = gym.make("highway-fast-v0", config=MULTI)
+    env.reset(seed=seed)
+    base = env.unwrapped
+    road = base.road
+    for av, lane_id in zip(base.controlled_vehicles, (0, 2), strict=True):
+        lane = road.network.get_lane(("0", "1", lane_id))
+        av.position = lane.position(200.0, 0.0)
+        av.heading, av.speed, av.target_speed = 0.0, 25.0, 25.0
+        av.lane_index = av.target_lane_index = ("0", "1", lane_id)
+        av.lane = lane
+    road.vehicles = list(base.controlled_vehicles)
+    return env
+
+
+def drive(env: gym.Env, joint_action, shielded: bool, steps: int = 4) -> tuple[bool, list]:
+    """Whether any AV crashed, and the shield's decisions."""
+    decisions = []
+    if shielded:
+        shield, adapter = make_preset(env)
+        assert isinstance(shield, MultiAgentShield)
+        env = ShieldWrapper(env, shield, adapter)
+        env._state = adapter.state(env, None, {})
+        shield.reset()
+    for _ in range(steps):
+        *_, info = env.step(joint_action)
+        if shielded:
+            decisions.append(info["shield"])
+        if any(v.crashed for v in env.unwrapped.controlled_vehicles):
+            return True, decisions
+    return False, decisions
+
+
+def test_the_joint_scene_holds_every_avs_own_scene_with_the_other_avs_first():
+    env = gym.make("highway-fast-v0", config=MULTI)
+    env.reset(seed=3)
+    joint = read_joint_scene(env)
+    avs = env.unwrapped.controlled_vehicles
+    for i, av in enumerate(avs):
+        np.testing.assert_allclose(agent_scene(joint, i), read_scene(env, av, first=avs))
+    other = Scene.from_state(agent_scene(joint, 1)).others[0]  # AV 0, seen from AV 1
+    ego0 = Scene.from_state(agent_scene(joint, 0)).ego
+    assert other[2] == ego0[2]  # same speed along the (straight) lanes
+
+
+def test_two_avs_are_never_cleared_into_the_same_gap():
+    assert preset_for(gym.make("highway-fast-v0", config=MULTI)) == "highway-discrete"
+    towards_each_other = (LANE_RIGHT, LANE_LEFT)
+    crashed, _ = drive(two_avs_either_side_of_a_free_lane(), towards_each_other, shielded=False)
+    assert crashed
+    crashed, decisions = drive(two_avs_either_side_of_a_free_lane(), towards_each_other, True)
+    assert not crashed
+    first = decisions[0]
+    assert first.agents[0].executed.tolist() == LANE_RIGHT  # the first AV goes
+    assert first.agents[1].executed.tolist() != LANE_LEFT  # the second may not follow
+
+
+def test_every_av_is_shielded_against_traffic():
+    env = gym.make("highway-fast-v0", config={**MULTI, "vehicles_count": 30})
+    rng = np.random.default_rng(0)
+    crashed_raw = crashed_shielded = 0
+    for seed in range(3):
+        env_raw = gym.make("highway-fast-v0", config={**MULTI, "vehicles_count": 30})
+        env_raw.reset(seed=seed)
+        crashed_raw += drive(env_raw, (FASTER, FASTER), shielded=False, steps=15)[0]
+        env.reset(seed=seed)
+        crashed_shielded += drive(env, (FASTER, int(rng.integers(5))), shielded=True, steps=15)[0]
+    assert crashed_raw > 0
+    assert crashed_shielded == 0
