@@ -252,6 +252,9 @@ def _worst_episode(records: Sequence[dict]) -> dict:
     return min(records, key=lowest)
 
 
+TTC_SHOWN = 10.0  # s, the time-to-collision plot's cap
+
+
 def report_figures(
     report: Mapping[str, Any], runs: Mapping[str, list[dict]]
 ) -> list[tuple[str, bytes]]:
@@ -273,6 +276,21 @@ def report_figures(
     fig.suptitle(f"Margins over time, episode {worst['episode']} (the closest call)")
     fig.tight_layout()
     figures.append(("margins over time with interventions marked", figure_png(fig)))
+
+    if any("ttc" in r["columns"] for run in names for r in runs[run]):
+        fig, ax = plt.subplots(figsize=(7, 3.2))
+        for run in names:
+            record = next((r for r in runs[run] if r["episode"] == worst["episode"]), None)
+            if record is not None and "ttc" in record["columns"]:
+                ttc = [TTC_SHOWN if v is None else min(float(v), TTC_SHOWN)
+                       for v in record["columns"]["ttc"]]  # fmt: skip
+                ax.plot(range(len(ttc)), ttc, "o-", ms=3, label=run)
+        ax.set(xlabel="step", ylabel="s", ylim=(0, TTC_SHOWN * 1.05),
+               title=f"Time to collision, episode {worst['episode']} (capped at "
+                     f"{TTC_SHOWN:g} s; not closing in counts as the cap)")  # fmt: skip
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        figures.append(("time to collision over time", figure_png(fig)))
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 3.4))
     for run in names:

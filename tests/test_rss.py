@@ -24,15 +24,20 @@ from verifiers.rss import (
 EGO, OTHER = RSSConfig().ego, RSSConfig().others
 
 
+# ad-physics compares physical values to within 1e-3 (Distance.cPrecisionValue): around zero
+# its branches (clip at zero, a vehicle at rest, no acceleration) go either way for values
+# that small, so inputs are exactly zero or at least 1e-2 from it, and results within 1e-3 of
+# zero on both sides count as equal
+AD_PHYSICS_PRECISION = 1e-3
+
+
 def numbers(low: float, high: float) -> st.SearchStrategy[float]:
-    """Floats rounded to 1e-6 (ad-rss refuses subnormal numbers as out of its limits)."""
-    return st.floats(low, high).map(lambda x: round(x, 6))
+    """Floats rounded to 1e-6 (ad-rss refuses subnormal numbers as out of its limits), and
+    exactly zero within 1e-2 of it (see AD_PHYSICS_PRECISION)."""
+    return st.floats(low, high).map(lambda x: 0.0 if abs(x) < 1e-2 else round(x, 6))
 
 
 speeds = numbers(0.0, 40.0)
-# ad-physics compares distances to within 1e-3 m (Distance.cPrecisionValue): a safe distance
-# just below zero does not count as below zero there, and is returned unclipped
-AD_PHYSICS_PRECISION = 1e-3
 lateral_speeds = numbers(-2.0, 2.0)
 parameters = st.builds(
     lambda rho, a, bc, extra1, extra2, la, lb, mu, cap: RSSParameters(
@@ -224,8 +229,8 @@ def test_every_formula_matches_the_ad_rss_reference_implementation(v1, v2, lat1,
         ),
     ]
     for ours, reference in cases:
-        if float(ours) == 0.0 and -AD_PHYSICS_PRECISION < reference < 0.0:
-            continue  # ad-rss clips at zero with ad-physics' comparison, blind below 1e-3
+        if abs(float(ours)) < AD_PHYSICS_PRECISION and abs(reference) < AD_PHYSICS_PRECISION:
+            continue  # both zero to ad-physics, which cannot tell values within 1e-3 apart
         assert abs(float(ours) - reference) <= 1e-6 * max(1.0, abs(reference))
 
 

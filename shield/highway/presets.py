@@ -121,7 +121,7 @@ def _build_continuous(env: gym.Env, style: InterventionStyle):
         -np.ones(2),
         np.ones(2),
         style=style,
-        switching=MetaController(SwitchingConfig(0.0, 0.05, 2)),
+        switching=MetaController(SwitchingConfig(0.0, 0.0, 2)),
         emergency_action=fallback.emergency_action,
     )
     return shield, HighwayAdapter()

@@ -3,7 +3,8 @@
 The observation hides vehicles behind the ego and saturates at long range, so the scene is read
 from the simulator itself. Coordinates are those of the ego's current lane: ``s`` along it (m,
 forwards), ``d`` across it (m, **> 0 to the right**, towards higher lane ids, the side the
-ego's ``LANE_RIGHT`` moves to), the ego's centre at ``s = 0``. Headings are relative to the lane.
+ego's ``LANE_RIGHT`` moves to), the ego's centre at ``s = 0``. Headings are relative to the lane,
+in ``[-pi, pi)``.
 
 Layout (:class:`Scene` reads it back): a header of :data:`HEADER` values, then one row of
 :data:`ROW` values for the ego and one per other vehicle within :data:`RANGE` m:
@@ -83,7 +84,7 @@ class Scene:
 
 def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
     s, d = lane.local_coordinates(vehicle.position)
-    heading = float(vehicle.heading - lane.heading_at(s))
+    heading = float((vehicle.heading - lane.heading_at(s) + np.pi) % (2 * np.pi) - np.pi)
     speed = float(vehicle.speed)
     return [
         float(s) - ego_s, float(d), speed * np.cos(heading), speed * np.sin(heading), heading,
