@@ -12,7 +12,7 @@ itself (the NMPC of :mod:`controllers.nmpc` is the optimising alternative).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -34,15 +34,27 @@ def _scene(state: np.ndarray):
 
 class RSSBrake:
     """The RSS proper response, longitudinally: brake at ``deceleration`` m/s^2 (between the
-    RSS ``brake_min`` and ``brake_max``) to a stop, in lane."""
+    RSS ``brake_min`` and ``brake_max``) to a stop, in lane.
 
-    def __init__(self, action_names: Mapping[int, str], deceleration: float = 6.0) -> None:
+    ``maneuver_margins`` (``state -> margins``, e.g. the highway monitor's
+    ``braking_margins``) tells the shield the margins of the braking itself, which the SLOWER
+    meta-action it sends does not have (SLOWER alone cannot brake below the lowest target
+    speed)."""
+
+    def __init__(
+        self,
+        action_names: Mapping[int, str],
+        deceleration: float = 6.0,
+        maneuver_margins: Callable[[np.ndarray], np.ndarray] | None = None,
+    ) -> None:
         if not deceleration > 0:
             raise ValueError(
                 f"deceleration must be a positive magnitude (m/s^2), got {deceleration}"
             )
         self.deceleration = float(deceleration)
         self.action = _index(action_names, "SLOWER")
+        if maneuver_margins is not None:
+            self.maneuver_margins = maneuver_margins
 
     def __call__(self, state: np.ndarray) -> int:
         """The meta-action (SLOWER)."""

@@ -210,6 +210,26 @@ class ShieldBase:
         self._held = action
         return action, ""
 
+    def _safety_margins(
+        self,
+        state: np.ndarray,
+        executed: np.ndarray,
+        assessment: Assessment | None,
+        unknown: dict[str, float],
+    ) -> dict[str, float]:
+        """The margins of what drives while the SC acts: its maneuver's, when it reaches past
+        the action space and says what they are (``maneuver_margins(state)``, in the shield's
+        constraint order), else its action's; ``unknown`` when neither can be computed."""
+        maneuver = getattr(self.safety_controller, "maneuver_margins", None)
+        if maneuver is not None:
+            try:
+                return self._named_or_nan(np.asarray(maneuver(state), dtype=float).reshape(-1))
+            except Exception:  # the record only: the SC's action already stands
+                return self._named_or_nan(None)
+        return (
+            unknown if assessment is None else self._named_or_nan(assessment.margins_of(executed))
+        )
+
     def _assess_guarded(
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None
     ) -> tuple[Assessment | None, str]:
@@ -287,9 +307,7 @@ class ShieldBase:
             executed, executed_named = candidate, candidate_named
         else:
             executed, sc_fault = self.safety_action(state)
-            executed_named = (
-                proposed_named if assessment is None else named(assessment.margins_of(executed))
-            )
+            executed_named = self._safety_margins(state, executed, assessment, proposed_named)
             if sc_fault:
                 fault = f"{fault}; {sc_fault}" if fault else sc_fault
             reason = reason or fault or "no safe correction"

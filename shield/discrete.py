@@ -124,20 +124,21 @@ class DiscreteShield(ShieldBase):
         return blocks[0] if len(blocks) == 1 else np.hstack(blocks)
 
     def _choose(
-        self, matrix: np.ndarray, safe: np.ndarray, proposal: int, preferences: np.ndarray | None
+        self, rows: list[list[float]], safe: list[bool], proposal: int, preferences: Any
     ) -> int:
-        """The safe candidate the policy prefers most (see the module docstring)."""
-        lowest = matrix.min(axis=1).tolist()  # safe rows hold no NaN (NaN >= 0 is False)
-        indices = np.flatnonzero(safe).tolist()
+        """The safe candidate the policy prefers most (see the module docstring); ``rows`` is
+        the margin matrix as lists (plain Python: a handful of candidates is faster so)."""
+        indices = [i for i, ok in enumerate(safe) if ok]
+        lowest = [min(row) for row in rows]  # safe rows hold no NaN (NaN >= 0 is False)
         if preferences is not None:
             scores = np.asarray(preferences, dtype=float).reshape(-1)
             if scores.shape != (self.n_candidates,):
                 raise ValueError(
                     f"preferences have shape {scores.shape}, expected ({self.n_candidates},)"
                 )
-            score = np.nan_to_num(scores, nan=-np.inf).tolist()
+            score = [v if v == v else -math.inf for v in scores.tolist()]  # NaN: least
             return max(indices, key=lambda i: (score[i], lowest[i]))
-        if isinstance(self.action_space, gym.spaces.Discrete):
+        if self._discrete_range is not None:
             # Discrete actions have no order: every other action changes one component
             return max(indices, key=lambda i: (i == proposal, lowest[i]))
         flat = self.candidates.reshape(self.n_candidates, -1)
@@ -155,11 +156,12 @@ class DiscreteShield(ShieldBase):
             matrix[proposal], None, None, "not_run", "", lambda a: matrix[self.index_of(a)]
         )
         if self.style in ("filter", "hybrid"):
-            safe = (matrix >= 0).all(axis=1)
+            rows = matrix.tolist()
+            safe = [all(v >= 0 for v in row) for row in rows]  # NaN >= 0 is False
             if safe[proposal]:
                 chosen = proposal
-            elif safe.any():
-                chosen = self._choose(matrix, safe, proposal, preferences)
+            elif any(safe):
+                chosen = self._choose(rows, safe, proposal, preferences)
             else:
                 assessment.solver_status = "infeasible"
                 return assessment

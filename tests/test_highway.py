@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
-from shield.highway.monitor import HighwayRSSMonitor
+from shield.highway.actuator import command_acceleration
+from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
 from shield.highway.scene import Scene, read_scene
 from shield.meta_controller import Mode
 from shield.presets import make_preset
@@ -100,8 +101,9 @@ def test_the_predicted_outcome_of_every_meta_action_is_the_simulators(seed):
         probe.step(int(np.random.default_rng(seed).integers(5)))
     monitor = HighwayRSSMonitor(probe.unwrapped.action_type.actions)
     state = read_scene(probe)
-    predicted = monitor.rollout(Scene.from_state(state), np.arange(5))[-1]  # (4, 5)
-    for action in range(5):
+    candidates = np.array([*range(5), BRAKE_CANDIDATE])  # the meta-actions, the SC's braking
+    predicted = monitor.rollout(Scene.from_state(state), candidates)[-1]  # (4, 6)
+    for column, action in enumerate(candidates.tolist()):
         env = gym.make("highway-fast-v0")
         env.reset(seed=seed)
         for _ in range(2):
@@ -109,10 +111,13 @@ def test_the_predicted_outcome_of_every_meta_action_is_the_simulators(seed):
         ego = env.unwrapped.vehicle
         lane = env.unwrapped.road.network.get_lane(ego.lane_index)
         s0 = lane.local_coordinates(ego.position)[0]
+        if action == BRAKE_CANDIDATE:  # SLOWER with the override, as the SC drives
+            command_acceleration(ego, -monitor.safety_brake, 1 / 5)
+            action = SLOWER
         env.step(action)
         s1, d1 = lane.local_coordinates(ego.position)
         actual = [s1 - s0, d1, ego.speed, ego.heading - lane.heading_at(s1)]
-        np.testing.assert_allclose(predicted[:, action], actual, atol=1e-6)
+        np.testing.assert_allclose(predicted[:, column], actual, atol=1e-6)
 
 
 def test_slower_at_the_20_ms_floor_behind_a_slower_car_rear_ends_unless_the_sc_brakes():
@@ -125,6 +130,11 @@ def test_slower_at_the_20_ms_floor_behind_a_slower_car_rear_ends_unless_the_sc_b
     assert not crashed
     assert any(d.mode is Mode.SC for d in decisions)  # the RSS brake took over
     assert env.unwrapped.vehicle.speed < 10.0  # far below the meta-actions' 20 m/s floor
+    # while the SC drives, the record holds the braking's margins, not SLOWER's: every one
+    # of them is safe, where SLOWER alone would run into the wall
+    braking = [d for d in decisions if d.mode is Mode.SC]
+    assert all(min(d.executed_margins.values()) >= 0 for d in braking)
+    assert any(d.margins["rss_ahead"] < 0 for d in braking)  # the proposal, SLOWER
 
 
 def test_an_unchecked_lane_change_into_a_7_m_gap_collides_and_the_shield_refuses_it():

@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from shield.highway import monitor as monitor_module
-from shield.highway.monitor import HighwayRSSMonitor
+from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
 from shield.highway.scene import HEADER, ROW
 
 pytestmark = pytest.mark.skipif(
@@ -58,7 +58,7 @@ def scenes(draw) -> np.ndarray:
 def test_the_kernel_gives_the_numpy_margins_on_generated_scenes(state, safety_brake):
     compiled = HighwayRSSMonitor(NAMES, safety_brake)
     reference = HighwayRSSMonitor(NAMES, safety_brake, compiled=False)
-    candidates = np.arange(5)
+    candidates = np.array([*range(5), BRAKE_CANDIDATE])
     np.testing.assert_allclose(
         compiled.candidate_margins(state, candidates),
         reference.candidate_margins(state, candidates),

@@ -29,7 +29,7 @@ enum {
     P_EGO_LAT_ACCEL, P_EGO_LAT_BRAKE, P_EGO_AS_FRONT_BRAKE_MAX,
     P_OTHER_RESPONSE, P_OTHER_ACCEL, P_OTHER_SPEED_CAP, P_OTHER_BRAKE_MIN, P_OTHER_BRAKE_MAX,
     P_OTHER_LAT_ACCEL, P_OTHER_LAT_BRAKE,
-    P_MU, P_RANGE, P_CROSSING_HEADING,
+    P_MU, P_RANGE, P_CROSSING_HEADING, P_SAFETY_BRAKE,
     P_COUNT
 };
 
@@ -55,9 +55,11 @@ static double lateral_reach(double v, double response, double accel_max, double 
     return travel + (towards * v1 >= 0.0 ? towards * v1 * v1 / (2.0 * brake_min) : 0.0);
 }
 
-/* One candidate's path: s, d, speed, heading at steps 0..steps. */
+/* One candidate's path: s, d, speed, heading at steps 0..steps. With `braking`, the safety
+ * controller's override replaces the speed controller: -P_SAFETY_BRAKE, to a stop. */
 static void rollout(const double *p, const double *ego, double target_speed, double target_d,
-                    int steps, double dt, double *s, double *d, double *speed, double *heading) {
+                    int braking, int steps, double dt, double *s, double *d, double *speed,
+                    double *heading) {
     double half = 0.5 * ego[5];
     s[0] = 0.0;
     d[0] = ego[1];
@@ -75,6 +77,10 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
         double steering = clip(atan(2 * tan(slip)), -p[P_MAX_STEERING], p[P_MAX_STEERING]);
         double accel = p[P_KP_A] * (target_speed - v);
         if (v > p[P_MAX_SPEED] && accel > p[P_MAX_SPEED] - v) accel = p[P_MAX_SPEED] - v;
+        if (braking) {
+            double stop = -(v > 0.0 ? v : 0.0) / dt; /* brake to a stop, not into reverse */
+            accel = -p[P_SAFETY_BRAKE] > stop ? -p[P_SAFETY_BRAKE] : stop;
+        }
         double beta = atan(0.5 * tan(steering));
         s[k + 1] = s[k] + v * cos(h + beta) * dt;
         d[k + 1] = d[k] + v * sin(h + beta) * dt;
@@ -84,7 +90,7 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
 }
 
 /* Meta-action kinds, as monitor.py's ACTION_KINDS numbers them. */
-enum { KIND_IDLE, KIND_FASTER, KIND_SLOWER, KIND_LANE_LEFT, KIND_LANE_RIGHT };
+enum { KIND_IDLE, KIND_FASTER, KIND_SLOWER, KIND_LANE_LEFT, KIND_LANE_RIGHT, KIND_BRAKE };
 
 /* highway-env's speed_to_index / index_to_speed on the header's uniform grid. */
 static double grid_speed(const double *header, int index) {
@@ -137,7 +143,8 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
     const double b = p[P_OTHER_BRAKE_MAX], a = p[P_OTHER_ACCEL];
     double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
     for (int i = 0; i < n; ++i) {
-        rollout(p, ego, target_speed[i], target_d[i], steps, dt, s, d, speed, heading);
+        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
+                d, speed, heading);
         double road = INFINITY;
         for (int k = 0; k <= steps; ++k) {
             double edge = d[k] - left_edge < right_edge - d[k] ? d[k] - left_edge : right_edge - d[k];

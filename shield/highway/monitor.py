@@ -43,7 +43,8 @@ except ImportError:  # built without a C compiler: the numpy path serves every c
 
 KERNEL_MAX_STEPS = 255  # simulation steps per policy step the compiled kernel holds
 KERNEL_MAX_CANDIDATES = 64  # candidates per call the compiled kernel holds
-ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4}
+ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4, "BRAKE": 5}
+BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
 CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
@@ -111,6 +112,15 @@ class HighwayRSSMonitor:
         self._kernel = _compiled_margins if compiled else None
         self._kind_cache: dict[bytes, np.ndarray] = {}
 
+    def _name(self, action: int) -> str:
+        """The meta-action's name; ``BRAKE`` for :data:`BRAKE_CANDIDATE`; unknown ones idle."""
+        return "BRAKE" if action == BRAKE_CANDIDATE else self.action_names.get(action, "IDLE")
+
+    def braking_margins(self, state: np.ndarray) -> np.ndarray:
+        """The margins of the safety controller's braking override (``safety_brake`` m/s^2 to
+        a stop, in the target lane), which is what drives while the SC acts."""
+        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
+
     def _targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
         ego = scene.ego.tolist()
@@ -118,7 +128,7 @@ class HighwayRSSMonitor:
         count = scene.speed_grid[2]
         speeds, lanes = [], []
         for action in actions.tolist():
-            name = self.action_names.get(action, "IDLE")
+            name = self._name(action)
             target_speed, lane = scene.target_speed, scene.target_lane_offset
             if name == "FASTER":
                 target_speed = scene.grid_speed(min(index + 1, count - 1))
@@ -153,28 +163,39 @@ class HighwayRSSMonitor:
             float(ego[4]),
         )
         out = np.empty((steps + 1, 4, len(actions)))
-        done: dict[tuple[float, float], np.ndarray] = {}
+        done: dict[tuple[float, float, bool], np.ndarray] = {}
+        braking = [self._name(a) == "BRAKE" for a in np.asarray(actions).tolist()]
         for i, key in enumerate(
-            zip(target_speed.tolist(), (lane * scene.lane_width).tolist(), strict=True)
+            zip(target_speed.tolist(), (lane * scene.lane_width).tolist(), braking, strict=True)
         ):
             if key not in done:
+                brake = self.safety_brake if key[2] else None
                 done[key] = self._rollout_one(
-                    start, key[0], key[1], steps, scene.sim_dt, 0.5 * float(ego[5])
+                    start, key[0], key[1], steps, scene.sim_dt, 0.5 * float(ego[5]), brake
                 )
             out[:, :, i] = done[key]
         return out
 
     def _rollout_one(
-        self, start: tuple, target_speed: float, target_d: float, steps: int, dt: float, half: float
+        self,
+        start: tuple,
+        target_speed: float,
+        target_d: float,
+        steps: int,
+        dt: float,
+        half: float,
+        brake: float | None = None,
     ) -> np.ndarray:
-        """One candidate's ``(steps + 1, 4)`` path (highway-env's MDPVehicle law, Euler steps)."""
+        """One candidate's ``(steps + 1, 4)`` path (highway-env's MDPVehicle law, Euler steps);
+        with ``brake`` (m/s^2), the safety controller's override brakes to a stop instead of
+        the speed controller."""
         law = self._law
         kp_lat, kp_heading, kp_a = law.KP_LATERAL, law.KP_HEADING, law.KP_A
         max_steer, max_speed = law.MAX_STEERING_ANGLE, law.MAX_SPEED
         s, d, speed, heading = start
         path = [start]
         for _ in range(steps):
-            if d == target_d and heading == 0.0 and speed <= max_speed:
+            if d == target_d and heading == 0.0 and speed <= max_speed and brake is None:
                 # centred in the target lane along it: the steering cascade gives zero
                 s += speed * dt
                 speed += kp_a * (target_speed - speed) * dt
@@ -186,6 +207,8 @@ class HighwayRSSMonitor:
             accel = kp_a * (target_speed - speed)
             if speed > max_speed:
                 accel = min(accel, max_speed - speed)
+            if brake is not None:  # the override, to a stop and not into reverse
+                accel = max(-brake, -max(speed, 0.0) / dt)
             beta = math.atan(0.5 * math.tan(steering))
             s += speed * math.cos(heading + beta) * dt
             d += speed * math.sin(heading + beta) * dt
@@ -207,7 +230,7 @@ class HighwayRSSMonitor:
                 others.brake_min, others.brake_max, others.lateral_accel_max,
                 others.lateral_brake_min,
                 0.5 * (ego.lateral_fluctuation_margin + others.lateral_fluctuation_margin),
-                RANGE, CROSSING_HEADING,
+                RANGE, CROSSING_HEADING, self.safety_brake,
             ], dtype=float)  # fmt: skip
             self._parameters[sim_dt] = (ego, front, others, vector)
         return self._parameters[sim_dt]
@@ -216,7 +239,7 @@ class HighwayRSSMonitor:
         """The candidates' :data:`ACTION_KINDS` numbers, as the compiled kernel takes them."""
         key = candidates.tobytes()
         if key not in self._kind_cache:
-            names = [self.action_names.get(int(a), "IDLE") for a in candidates.tolist()]
+            names = [self._name(a) for a in candidates.tolist()]
             self._kind_cache[key] = np.array([ACTION_KINDS.get(n, 0) for n in names], float)
         return self._kind_cache[key]
 

@@ -76,6 +76,10 @@ class AgentController:
     def __init__(self, controller: Any, agent: int) -> None:
         self.controller, self.agent = controller, agent
         self.action = controller.action  # its constant meta-action, the emergency action
+        if hasattr(controller, "maneuver_margins"):
+            self.maneuver_margins = lambda state: controller.maneuver_margins(
+                agent_scene(state, agent)
+            )
 
     def __call__(self, state: np.ndarray) -> Any:
         """The controller's meta-action for the AV."""

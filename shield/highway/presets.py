@@ -74,10 +74,9 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     action_type = env.unwrapped.action_type
     if hasattr(action_type, "agents_action_types"):
         return _build_multi_agent(env, style)
-    controller = RSSBrake(action_type.actions, SAFETY_BRAKE)
-    shield = _discrete_shield(
-        HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), controller, env.action_space, style
-    )
+    monitor = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
+    controller = RSSBrake(action_type.actions, SAFETY_BRAKE, monitor.braking_margins)
+    shield = _discrete_shield(monitor, controller, env.action_space, style)
     return shield, HighwayAdapter(controller)
 
 
@@ -100,8 +99,11 @@ def _build_multi_agent(env: gym.Env, style: InterventionStyle):
     types = env.unwrapped.action_type.agents_action_types
     controllers, shields = [], []
     for i, (action_type, space) in enumerate(zip(types, env.action_space.spaces, strict=True)):
-        controller = AgentController(RSSBrake(action_type.actions, SAFETY_BRAKE), i)
-        monitor = AgentMonitor(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), i)
+        own = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
+        controller = AgentController(
+            RSSBrake(action_type.actions, SAFETY_BRAKE, own.braking_margins), i
+        )
+        monitor = AgentMonitor(own, i)
         controllers.append(controller)
         shields.append(_discrete_shield(monitor, controller, space, style))
     commit = commit_lane_change(types[0].actions)
