@@ -8,8 +8,10 @@ lane (it changes no lanes) and clear of the vehicles beside it, and behind every
 in lateral conflict braking at its worst (``others_brake``); at the horizon, a gap still larger
 than the ego's braking distance at ``deceleration`` beyond the leader's (the RSS distance with
 the ego responding at once); the heading within 0.1 rad of the lane's from the first period's
-end on. The safety constraints are soft, at a high price. Only the first period's action is
-applied; the next call solves again, warm-started.
+end on. The safety constraints are soft, at a high price, so that from a state where they
+cannot all hold the controller still does the least unsafe thing; ``last_status`` then says by
+how much they fall short. Only the first period's action is applied; the next call solves
+again, warm-started.
 
 When IPOPT does not converge, ``fallback`` acts (a
 :class:`~controllers.highway.LaneKeepingBrake` by default) and ``last_status`` says why.
@@ -22,11 +24,12 @@ import math
 import numpy as np
 
 from shield.highway.continuous import in_lateral_conflict, worst_case_ahead
-from shield.highway.scene import Scene
+from shield.highway.scene import Scene, half_extents
 
 from .highway import LaneKeepingBrake
 
 FREE_ROAD = 1e3  # m ahead: no leader
+SLACK_TOLERANCE = 1e-4  # m (rad for the heading): below this the constraints count as held
 MAX_HEADING = 0.1  # rad off the lane from the first period's end: no swerving (which would
 # also shed forward progress by zig-zagging, a cheat the optimiser finds when it must brake)
 
@@ -100,12 +103,13 @@ class HighwayNMPC:
             cost += X[1, k + 1] ** 2 + 20 * X[2, k + 1] ** 2 + 0.05 * (X[3, k + 1] - v_ref) ** 2
         # the safety constraints are soft (slacks at a high price), so that from a state where
         # they cannot all hold the controller still does the least unsafe thing
-        slack = opti.variable(4, N + 1)
+        slack = opti.variable(5, N + 1)
         extent = width / 2 + length / 2 * ca.sqrt(X[2, :] ** 2 + 1e-6)  # >= the box's half span
         opti.subject_to(X[3, :] >= 0)
         opti.subject_to(X[1, :] - extent + slack[0, :] >= edges[0, :])
         opti.subject_to(X[1, :] + extent - slack[1, :] <= edges[1, :])
-        opti.subject_to(opti.bounded(-MAX_HEADING, X[2, steps:], MAX_HEADING))
+        opti.subject_to(X[2, steps:] - slack[4, steps:] <= MAX_HEADING)
+        opti.subject_to(X[2, steps:] + slack[4, steps:] >= -MAX_HEADING)
         opti.subject_to(X[0, :] - slack[2, :] <= limit.T)
         brake_end = X[3, N] ** 2 / (2 * self.deceleration)
         opti.subject_to(
@@ -120,15 +124,16 @@ class HighwayNMPC:
             {"print_time": False, "error_on_fail": False},
             {"print_level": 0, "sb": "yes", "max_iter": 100, "tol": 1e-6},
         )
-        problem = (opti, U, X, x0, limit, lead_end, edges, v_ref)
+        problem = (opti, U, X, x0, limit, lead_end, edges, v_ref, slack)
         self._problems[key] = problem
         return problem
 
     def _corridor(self, scene: Scene, times: np.ndarray, speed: float) -> np.ndarray:
         """``(2, N+1)``: per step, the lateral interval (m) the ego's box must keep to: its own
         lane (the safety controller changes no lanes: the RSS proper response brakes in lane),
-        narrowed by the vehicles beside the ego then (not in lateral conflict, within 2 m
-        longitudinally at constant speeds), with the RSS fluctuation margin of 0.1 m."""
+        narrowed by the vehicles beside the ego then (boxes within 2 m longitudinally at
+        constant speeds, spans taken with their headings), with the RSS fluctuation margin of
+        0.1 m."""
         left, right = scene.road_edges
         half_lane = 0.5 * scene.lane_width
         corridor = np.array([np.full(len(times), max(left, -half_lane)),
@@ -136,15 +141,17 @@ class HighwayNMPC:
         others, ego = scene.others, scene.ego
         if not len(others):
             return corridor
-        beside = ~in_lateral_conflict(scene, float(times[-1]), 0.1)
-        for o in others[beside]:
-            near = np.abs(o[0] + o[2] * times - speed * times) < 0.5 * (o[5] + ego[5]) + 2.0
+        along, across = half_extents(others[:, 5], others[:, 6], others[:, 4])
+        ego_along = half_extents(ego[5], ego[6], ego[4])[0]
+        for o, o_along, o_across in zip(others, along.tolist(), across.tolist(), strict=True):
+            gap = o[0] + (o[2] - speed) * times
+            near = np.abs(gap) < o_along + ego_along + 2.0
             lateral = o[1] + o[3] * times
             if o[1] < ego[1]:
-                corridor[0] = np.where(near, np.maximum(corridor[0], lateral + 0.5 * o[6] + 0.1),
+                corridor[0] = np.where(near, np.maximum(corridor[0], lateral + o_across + 0.1),
                                        corridor[0])  # fmt: skip
             else:
-                corridor[1] = np.where(near, np.minimum(corridor[1], lateral - 0.5 * o[6] - 0.1),
+                corridor[1] = np.where(near, np.minimum(corridor[1], lateral - o_across - 0.1),
                                        corridor[1])  # fmt: skip
         return corridor
 
@@ -159,7 +166,7 @@ class HighwayNMPC:
         steps = max(1, round(scene.policy_dt / scene.sim_dt))
         dt = scene.sim_dt
         ego = scene.ego
-        opti, U, X, x0, limit, lead_end, edges, v_ref = self._problem(
+        opti, U, X, x0, limit, lead_end, edges, v_ref, slack = self._problem(
             steps, dt, float(ego[5]), float(ego[6])
         )
         N = self.periods * steps
@@ -194,7 +201,11 @@ class HighwayNMPC:
             self.last_status = self.last_status or str(opti.stats().get("return_status"))
             self._warm = None
             return np.asarray(self.fallback(state), dtype=float)
-        self.last_status = "solved"
+        excess = float(np.max(solution.value(slack)))
+        self.last_status = (
+            "solved" if excess <= SLACK_TOLERANCE
+            else f"solved, the safety constraints short by up to {excess:.3g}"
+        )  # fmt: skip
         controls = np.asarray(solution.value(U), dtype=float).reshape(2, self.periods)
         self._warm = np.hstack([controls[:, 1:], controls[:, -1:]])
         return np.clip(controls[:, 0], -1.0, 1.0)

@@ -8,7 +8,12 @@ every 50 steps, exploration over the first 70 %). The trained Q-network is saved
 Kinematics observation ``(5, 5)`` float32, output the five action values (LANE_LEFT, IDLE,
 LANE_RIGHT, FASTER, SLOWER). Then a short evaluation prints the collision rate and mean speed.
 
-    python examples/train_highway_dqn.py [--steps 20000] [--seed 0] [--out PATH]
+With ``--shielded PENALTY`` the DQN learns behind the ``highway-discrete`` shield (safe
+exploration: :class:`~shield.wrapper.ShieldWrapper`), each step where the shield changed its
+action costing ``PENALTY`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to
+propose what the shield lets through; it is still exported and evaluated alone.
+
+    python examples/train_highway_dqn.py [--steps 20000] [--seed 0] [--shielded 0.3] [--out PATH]
 """
 
 from __future__ import annotations
@@ -76,9 +81,22 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument(
+        "--shielded",
+        type=float,
+        default=None,
+        metavar="PENALTY",
+        help="train behind the shield, with this reward penalty per intervention",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     env = gym.make("highway-fast-v0")
+    if args.shielded is not None:
+        from shield.presets import make_preset
+        from shield.wrapper import ShieldWrapper
+
+        shield, adapter = make_preset(env)
+        env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.shielded)
     model = DQN(
         "MlpPolicy",
         env,

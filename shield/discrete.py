@@ -136,7 +136,7 @@ class DiscreteShield(ShieldBase):
                 raise ValueError(
                     f"preferences have shape {scores.shape}, expected ({self.n_candidates},)"
                 )
-            score = [v if v == v else -math.inf for v in scores.tolist()]  # NaN: least
+            score = [(1, v) if v == v else (0, 0.0) for v in scores.tolist()]  # NaN: least
             return max(indices, key=lambda i: (score[i], lowest[i]))
         if self._discrete_range is not None:
             # Discrete actions have no order: every other action changes one component

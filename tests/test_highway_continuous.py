@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from controllers.nmpc import HighwayNMPC
 from shield.highway.continuous import HighwayContinuousMonitor, worst_case_ahead
-from shield.highway.scene import Scene, read_scene
+from shield.highway.scene import Scene, half_extents, read_scene
 from shield.presets import make_preset, preset_for
 from shield.wrapper import ShieldWrapper
 from verifiers.rss import stated_braking_distance
@@ -60,8 +60,8 @@ def test_the_acceleration_bound_is_the_largest_that_keeps_the_rss_distance(v, ga
 
 
 def vehicle_path(d: float, heading: float, speed: float, accel: float, steer: float, steps: int):
-    """highway-env's own Vehicle, on a straight road, under a held action: lateral positions
-    and headings after each of ``steps`` steps of 0.2 s."""
+    """highway-env's own Vehicle, on a straight road, under a held action: ``(s, d, heading)``
+    after each of ``steps`` steps of 0.2 s (``s`` from its start)."""
     network = RoadNetwork()
     network.add_lane("a", "b", StraightLane([0, 0], [10000, 0]))
     road = Road(network)
@@ -70,7 +70,7 @@ def vehicle_path(d: float, heading: float, speed: float, accel: float, steer: fl
     path = []
     for _ in range(steps):
         vehicle.step(0.2)
-        path.append((vehicle.position[1], vehicle.heading))
+        path.append((vehicle.position[0] - 100.0, vehicle.position[1], vehicle.heading))
     return path
 
 
@@ -89,7 +89,7 @@ def test_every_steering_inside_the_bounds_keeps_the_ego_on_the_road(d, heading, 
         return  # the shield hands over to the safety controller
     accel = low_a + at * (min(high_a, 5.0) - low_a)
     steer = low_s + pick * (high_s - low_s)
-    for lateral, psi in vehicle_path(d, heading, v, accel, steer, 5):
+    for _, lateral, psi in vehicle_path(d, heading, v, accel, steer, 5):
         extent = 1.0 * abs(math.cos(psi)) + 2.5 * abs(math.sin(psi))
         assert lateral - extent >= -2.0 - 1e-6 and lateral + extent <= 2.0 + 1e-6
 
@@ -147,3 +147,39 @@ def test_the_nmpc_falls_back_when_the_solver_fails():
     assert controller.last_status != "solved"
     np.testing.assert_allclose(action, controller.fallback(state))
     assert Scene.from_state(state).ego[2] == 25.0
+
+
+@given(
+    st.floats(-8.0, 8.0),
+    st.floats(0.2, 3.0),
+    st.floats(-1.5, 0.0),
+    st.floats(-0.3, 0.3),
+    st.floats(15.0, 35.0),
+    st.floats(15.0, 35.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+)
+def test_no_action_inside_the_bounds_runs_into_a_vehicle_beside(
+    s_other, gap, v_lateral, heading, v_other, v, at, pick
+):
+    """A vehicle in the next lane on the right, drifting towards the ego or not, turned by up
+    to 0.3 rad: over the step, at every instant the two boxes overlap along the lane they are
+    apart across it (the other moving at constant velocity, the extreme of its envelope)."""
+    monitor = HighwayContinuousMonitor()
+    ego_across = 1.0
+    o_along, o_across = half_extents(5.0, 2.0, heading)
+    d_other = ego_across + gap + o_across
+    header = [0.2, 1.0, 4.0, 1, 1, v, 0, 20.0, 30.0, 3]
+    rows = [[0.0, 0.0, v, 0.0, 0.0, 5.0, 2.0, 0.0]]
+    rows += [[s_other, d_other, v_other, v_lateral, heading, 5.0, 2.0, 0.0]]
+    state = np.array(header + [x for row in rows for x in row])
+    high_a, low_a, low_s, high_s = monitor.bounds(state)
+    if low_s > high_s or high_a < low_a:
+        return  # the shield hands over to the safety controller
+    accel = low_a + at * (min(high_a, 5.0) - low_a)
+    steer = low_s + pick * (high_s - low_s)
+    for k, (s, d, psi) in enumerate(vehicle_path(0.0, 0.0, v, accel, steer, 5), start=1):
+        t = 0.2 * k
+        e_along, e_across = half_extents(5.0, 2.0, psi)
+        if abs(s_other + v_other * t - s) < e_along + o_along:
+            assert (d_other + v_lateral * t) - d >= e_across + o_across - 1e-6

@@ -96,3 +96,15 @@ def test_the_kernel_refuses_a_scene_of_the_wrong_length():
     state[:2] = 0.2, 1.0  # a valid step, so that the kernel sees it
     with pytest.raises(ValueError, match="highway scene"):
         monitor.candidate_margins(state, np.arange(5))
+
+
+@pytest.mark.parametrize("where", [HEADER + 1, HEADER + 2, 2, HEADER + ROW])
+def test_both_paths_refuse_a_scene_with_nan(where):
+    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3]
+    ego = [0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
+    other = [30.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0]
+    state = np.array([*header, *ego, *other])
+    state[where] = np.nan  # the ego's d, its speed, the lane width, the other's s
+    for monitor in (HighwayRSSMonitor(NAMES), HighwayRSSMonitor(NAMES, compiled=False)):
+        with pytest.raises(ValueError, match="NaN"):
+            monitor.candidate_margins(state, np.arange(5))

@@ -35,6 +35,12 @@ enum {
 
 static double clip(double x, double low, double high) { return x < low ? low : (x > high ? high : x); }
 
+static int all_finite(const double *x, Py_ssize_t n) {
+    for (Py_ssize_t i = 0; i < n; ++i)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
 /* verifiers.rss.stated_braking_distance: respond (accelerate, capped) then brake to a stop. */
 static double stated_braking(double v, double response, double accel, double cap, double brake) {
     double top = cap > v ? cap : v;
@@ -217,7 +223,7 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
         }
         out[3 * i] = ahead_margin;
         out[3 * i + 1] = behind_margin;
-        out[3 * i + 2] = road - 0.5 * ego[6];
+        out[3 * i + 2] = road - 0.5 * ego[6] < range ? road - 0.5 * ego[6] : range;
     }
 }
 
@@ -239,6 +245,8 @@ static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args)
         error = "kinds needs N <= 64 values, out 3 * N";
     else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
         error = "the parameter vector has the wrong length";
+    else if (!all_finite(state.buf, size))
+        error = "the highway scene holds NaN or inf";
     else if (!(((const double *)state.buf)[0] > 0.0))
         error = "the scene's simulation step must be > 0";
     else if (nearbyint(((const double *)state.buf)[1] / ((const double *)state.buf)[0]) >

@@ -14,8 +14,10 @@ handled by the RSS danger-threshold rule, by the direction in which the pair is 
   The ego's progress along its lane is at most its straight-line progress, so the bound, the
   larger root of a quadratic in the acceleration, is exact for straight driving and safe
   otherwise. Behind and in conflict: the follower's responsibility, no row.
-- **laterally apart** but longitudinally unsafe for some allowed acceleration: a **lateral**
-  hazard on its side, which bounds the steering.
+- **laterally apart now** (each box's span across the lane taken with its heading) and either
+  alongside over the period or longitudinally unsafe for some allowed acceleration: a
+  **lateral** hazard on its side, which bounds the steering (one in lateral conflict ahead
+  gets both).
 
 Steering bounds are the sampled-data form of a high-order barrier on the lateral distance (to
 the road's edge and to each lateral hazard): ``h = gap - mu`` must stay >= 0 at every simulation
@@ -44,7 +46,7 @@ import numpy as np
 from verifiers.rss import stated_braking_distance
 
 from .monitor import CROSSING_HEADING, highway_rss_parameters
-from .scene import RANGE, Scene
+from .scene import RANGE, Scene, half_extents
 
 GRID = 81  # steering values rolled out per acceleration
 MAX_SPEED = 40.0  # m/s, highway-env's Vehicle.MAX_SPEED: no acceleration above it
@@ -57,11 +59,16 @@ def affine_map(low: float, high: float) -> tuple[float, float]:
 
 def in_lateral_conflict(scene: Scene, horizon: float, mu: float) -> np.ndarray:
     """``(M,)`` bools: the other vehicles whose lateral interval over ``horizon`` s comes within
-    ``mu`` m of the ego's width where it is now, and crossing traffic (conservatively)."""
+    ``mu`` m of the ego's box where it is now (each box's span across the lane, turned by its
+    heading), and crossing traffic (conservatively)."""
     ego, others = scene.ego, scene.others
     low = np.minimum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
     high = np.maximum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
-    half = 0.5 * (others[:, 6] + ego[6]) + mu
+    half = (
+        half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
+        + half_extents(ego[5], ego[6], ego[4])[1]
+        + mu
+    )
     apart = np.maximum(low - ego[1], ego[1] - high) > half
     return ~apart | (np.abs(others[:, 4]) > CROSSING_HEADING)
 
@@ -146,13 +153,31 @@ class HighwayContinuousMonitor:
             for j in np.flatnonzero(conflict & ahead).tolist():
                 accel_high = min(accel_high, self._longitudinal_bound(scene, j, T, ego_p, others_p))
             top = min(self.acceleration_range[1], accel_high)
-            for j in np.flatnonzero(~conflict).tolist():
-                if not self._longitudinally_safe(scene, j, T, standstill, top, ego_p, ego_front_p):
+            # apart across the lane now, and alongside over the period or not safe along it
+            # whatever the acceleration: a lateral hazard (steering must keep it apart)
+            along, across = half_extents(others[:, 5], others[:, 6], others[:, 4])
+            ego_along, ego_across = half_extents(ego[5], ego[6], ego[4])
+            mu = ego_p.lateral_fluctuation_margin
+            apart = np.abs(others[:, 1] - ego[1]) > across + ego_across + mu
+            reach = along + ego_along + np.abs(others[:, 2] - speed) * T + 1.0
+            alongside = np.abs(others[:, 0]) < reach
+            for j in np.flatnonzero(apart).tolist():
+                if alongside[j] or not self._longitudinally_safe(
+                    scene, j, T, standstill, top, ego_p, ego_front_p
+                ):
                     lateral.append(j)
         top = min(self.acceleration_range[1], accel_high)
         accels = [standstill] if top <= standstill else [standstill, top]
         steer_low, steer_high = self._steering_bounds(scene, steps, accels, lateral, others_p)
         return accel_high, standstill, steer_low, steer_high
+
+    @staticmethod
+    def _along(scene: Scene, j: int) -> float:
+        """Half the two boxes' spans along the lane (m), each turned by its heading."""
+        other, ego = scene.others[j], scene.ego
+        return float(
+            half_extents(other[5], other[6], other[4])[0] + half_extents(ego[5], ego[6], ego[4])[0]
+        )
 
     def _longitudinal_bound(self, scene: Scene, j: int, T: float, ego_p, others_p) -> float:
         """The largest acceleration (m/s^2) that keeps the RSS distance to vehicle ``j`` ahead
@@ -164,7 +189,7 @@ class HighwayContinuousMonitor:
             others_p.brake_max, [T],
         )  # fmt: skip
         o_s, o_v = float(position[0, 0]), float(speed[0, 0])
-        half_len = 0.5 * (scene.others[j, 5] + ego[5])
+        half_len = self._along(scene, j)
         rho, alpha, brake = ego_p.response_time, ego_p.accel_max, ego_p.brake_min
         front = o_v**2 / (2 * others_p.brake_max)
         # gap(x) - max(safe(x), 0) with x the acceleration, v_T = v + x T >= 0
@@ -199,7 +224,7 @@ class HighwayContinuousMonitor:
         ego, other = scene.ego, scene.others[j]
         v = max(math.hypot(ego[2], ego[3]), 0.0)
         others_p = self._rss(scene.sim_dt)[2]
-        half_len = 0.5 * (other[5] + ego[5])
+        half_len = self._along(scene, j)
         if other[0] > 0:
             return self._longitudinal_bound(scene, j, T, ego_p, others_p) >= a_high
         o_v = max(float(other[2]), 0.0)
@@ -231,7 +256,7 @@ class HighwayContinuousMonitor:
         mu = self._rss(scene.sim_dt)[0].lateral_fluctuation_margin
         others = scene.others[lateral] if lateral else np.empty((0, 8))
         sides = np.where(others[:, 1] > ego[1], 1.0, -1.0) if len(others) else np.empty(0)
-        o_half = 0.5 * others[:, 6]
+        o_half = half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
         right_slack = np.full_like(v, np.inf)
         left_slack = np.full_like(v, np.inf)
         for k in range(1, steps + 1):

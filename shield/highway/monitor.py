@@ -271,7 +271,7 @@ class HighwayRSSMonitor:
         e_d = path[:, 1]
         road = np.minimum(e_d - left_edge, right_edge - e_d).min(axis=0) - 0.5 * ego_width
         margins = np.full((len(candidates), 3), RANGE)
-        margins[:, 2] = road
+        margins[:, 2] = np.minimum(road, RANGE)
         others = scene.others
         if len(others) == 0:
             return margins

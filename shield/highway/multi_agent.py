@@ -5,28 +5,26 @@ Every AV has its own RSS shield (:class:`~shield.highway.monitor.HighwayRSSMonit
 scene) inside a :class:`~shield.multi_agent.MultiAgentShield`, decided in AV order. The joint
 state holds every AV's scene (:func:`read_joint_scene`); in AV ``j``'s scene the other AVs take
 the rows right after its own, in AV order. The commit model (:func:`commit_lane_change`) tells
-the later AVs what an earlier one was cleared to do: when AV ``i`` is cleared to change lanes,
-its row in every later AV's scene gets the lateral speed that takes it to its target lane's
-centre within the step, so the later AVs' monitors see it anywhere between its lane and its
-target lane over the step, and no two AVs are cleared into the same gap.
+the later AVs what an earlier one was cleared to do: AV ``i``'s executed meta-action is rolled
+out with its own controller law, and its row in every later AV's scene is adjusted so that the
+later AVs' monitors, which draw the others' worst-case envelopes, see it wherever that path
+takes it (a lane change: anywhere between its lane and its target lane over the step); so no two
+AVs are cleared into the same gap.
 
 Layout of the joint state: ``[n, len_0, ..., len_{n-1}, scene_0, ..., scene_{n-1}]``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from .actuator import command_acceleration
-from .monitor import HighwayRSSMonitor
+from .monitor import HighwayRSSMonitor, highway_rss_parameters
 from .outcomes import step_record
 from .scene import HEADER, ROW, Scene, read_scene
-
-LANE_OFFSETS = {"LANE_LEFT": -1, "LANE_RIGHT": +1}
 
 
 def read_joint_scene(env: gym.Env) -> np.ndarray:
@@ -90,28 +88,37 @@ class AgentController:
         return self.controller.acceleration(agent_scene(state, self.agent))
 
 
-def commit_lane_change(
-    action_names: Mapping[int, str],
-) -> Any:
-    """The commit model ``(joint, i, executed) -> joint`` (see the module docstring)."""
+def commit_rollout(monitor: HighwayRSSMonitor) -> Any:
+    """The commit model ``(joint, i, executed) -> joint`` (see the module docstring): AV ``i``'s
+    executed meta-action is rolled out with ``monitor`` (its own controller law), and its row in
+    every later AV's scene is set so that the worst-case envelope the later AV's monitor draws
+    around it holds that path. Across the lane: a lateral speed whose sweep reaches the path at
+    every step. Along it: a speed low enough (for an AV ahead, braking at the others' worst) or
+    high enough (behind, speeding up at their worst) that the envelope still contains the path.
+    """
 
     def commit(joint: np.ndarray, i: int, executed: np.ndarray) -> np.ndarray:
         joint = np.array(joint, dtype=float)
         own = Scene.from_state(agent_scene(joint, i))
-        offset = own.target_lane_offset
-        name = action_names.get(int(executed), "IDLE")
-        if name in LANE_OFFSETS:
-            offset = min(max(offset + LANE_OFFSETS[name], -own.lanes_left), own.lanes_right)
-        steps = max(1, round(own.policy_dt / own.sim_dt))
-        period = steps * own.sim_dt
-        lane_centre = -float(own.ego[1])  # the AV's lane centre, relative to the AV (m)
-        n = int(joint[0])
-        for j in range(i + 1, n):
+        path = monitor.rollout(own, np.array([int(executed)]))[:, :, 0]  # (K+1, 4)
+        t = np.arange(1, path.shape[0]) * own.sim_dt
+        moved_s, moved_d = path[1:, 0] - path[0, 0], path[1:, 1] - path[0, 1]
+        rss = highway_rss_parameters(own.sim_dt, monitor.safety_brake)[2]  # the others'
+
+        # the sweep [d, d + v_d t] must reach the path: the steepest slope, on the side it goes
+        slopes = moved_d / t
+        lateral = float(slopes.max() if moved_d[-1] >= 0 else slopes.min())
+        slowest = float(np.min((moved_s + 0.5 * rss.brake_max * t**2) / t))
+        fastest = float(np.max((moved_s - 0.5 * rss.accel_max * t**2) / t))
+        for j in range(i + 1, int(joint[0])):
             scene = agent_scene(joint, j)  # a view: written in place
             row = HEADER + ROW * (1 + i)  # AV i's row in AV j's scene
-            target = scene[row + 1] + lane_centre + offset * own.lane_width
-            if abs(target - scene[row + 1]) > 0.1:
-                scene[row + 3] = (target - scene[row + 1]) / period
+            if abs(lateral) > abs(scene[row + 3]):
+                scene[row + 3] = lateral
+            if scene[row] > 0:  # ahead of AV j: the braking envelope must stay behind the path
+                scene[row + 2] = min(scene[row + 2], slowest)
+            else:  # behind: the speeding-up envelope must stay ahead of it
+                scene[row + 2] = max(scene[row + 2], fastest)
         return joint
 
     return commit

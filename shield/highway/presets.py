@@ -27,7 +27,7 @@ from .multi_agent import (
     AgentController,
     AgentMonitor,
     MultiAgentHighwayAdapter,
-    commit_lane_change,
+    commit_rollout,
 )
 from .scene import HighwayAdapter
 
@@ -106,7 +106,7 @@ def _build_multi_agent(env: gym.Env, style: InterventionStyle):
         monitor = AgentMonitor(own, i)
         controllers.append(controller)
         shields.append(_discrete_shield(monitor, controller, space, style))
-    commit = commit_lane_change(types[0].actions)
+    commit = commit_rollout(HighwayRSSMonitor(types[0].actions, SAFETY_BRAKE))
     return MultiAgentShield(shields, commit), MultiAgentHighwayAdapter(controllers)
 
 

@@ -48,12 +48,15 @@ class Scene:
 
     @classmethod
     def from_state(cls, state: np.ndarray) -> Scene:
-        """Decode a flat scene; ``ValueError`` when its length does not fit the layout."""
+        """Decode a flat scene; ``ValueError`` when its length does not fit the layout or it
+        holds NaN or inf."""
         state = np.asarray(state, dtype=float)
         if state.size < HEADER + ROW or (state.size - HEADER) % ROW:
             raise ValueError(
                 f"a highway scene has {HEADER} + {ROW} * (1 + N) values, got {state.size}"
             )
+        if not np.isfinite(state).all():
+            raise ValueError("the highway scene holds NaN or inf")
         h = state[:HEADER].tolist()
         rows = state[HEADER:].reshape(-1, ROW)
         return cls(
@@ -80,6 +83,13 @@ class Scene:
         return -(
             self.lanes_left * self.lane_width + half
         ), self.lanes_right * self.lane_width + half
+
+
+def half_extents(length: np.ndarray, width: np.ndarray, heading: np.ndarray) -> tuple:
+    """``(along, across)``: half the span (m) of boxes of ``length`` x ``width`` turned by
+    ``heading`` (rad) off the lane, along and across it."""
+    cos, sin = np.abs(np.cos(heading)), np.abs(np.sin(heading))
+    return 0.5 * (length * cos + width * sin), 0.5 * (width * cos + length * sin)
 
 
 def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
