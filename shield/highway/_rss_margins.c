@@ -21,6 +21,7 @@
 #define ROW 8
 #define MAX_STEPS 256
 #define MAX_CANDIDATES 64
+#define CACHED 256 /* other vehicles whose box spans are computed once per call */
 
 /* The parameter vector, in this order (see monitor.py's _kernel_parameters). */
 enum {
@@ -59,6 +60,13 @@ static double lateral_reach(double v, double response, double accel_max, double 
     double v1 = v + accel * response;
     double travel = v * response + 0.5 * accel * response * response;
     return travel + (towards * v1 >= 0.0 ? towards * v1 * v1 / (2.0 * brake_min) : 0.0);
+}
+
+/* Half the span (m) of a scene row's box along and across the lane, turned by its heading. */
+static void half_extents(const double *row, double *along, double *across) {
+    double c = fabs(cos(row[4])), s = fabs(sin(row[4]));
+    *along = 0.5 * (row[5] * c + row[6] * s);
+    *across = 0.5 * (row[6] * c + row[5] * s);
 }
 
 /* One candidate's path: s, d, speed, heading at steps 0..steps. With `braking`, the safety
@@ -148,6 +156,9 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
     const double horizon = steps * dt;
     const double b = p[P_OTHER_BRAKE_MAX], a = p[P_OTHER_ACCEL];
     double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    double along[CACHED], across[CACHED];
+    for (int j = 0; j < m && j < CACHED; ++j)
+        half_extents(ego + ROW * (j + 1), &along[j], &across[j]);
     for (int i = 0; i < n; ++i) {
         rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
                 d, speed, heading);
@@ -158,6 +169,11 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
         }
         double ahead_margin = range, behind_margin = range;
         int changes_lane = fabs(target_d[i] - ego[1]) > 0.5 * lane_width;
+        double e_along[MAX_STEPS], e_across[MAX_STEPS];
+        for (int k = 0; k <= steps; ++k) {
+            double row[ROW] = {0.0, 0.0, 0.0, 0.0, heading[k], ego[5], ego[6], 0.0};
+            half_extents(row, &e_along[k], &e_across[k]);
+        }
         double e_vs = speed[steps] * cos(heading[steps]);
         if (e_vs < 0.0) e_vs = 0.0;
         double e_vd = speed[steps] * sin(heading[steps]);
@@ -165,7 +181,12 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
             const double *o = ego + ROW * (j + 1);
             int ahead_now = o[0] > 0.0;
             if (!ahead_now && !changes_lane) continue;
-            double half_len = 0.5 * (o[5] + ego[5]), half_width = 0.5 * (o[6] + ego[6]);
+            double o_along, o_across;
+            if (j < CACHED) {
+                o_along = along[j], o_across = across[j];
+            } else {
+                half_extents(o, &o_along, &o_across);
+            }
             double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
             double lon_gap = 0.0, lat_gap = 0.0;
             for (int k = 0; k <= steps; ++k) {
@@ -177,9 +198,9 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
                 double moved = o[1] + o[3] * t;
                 low = o[1] < moved ? o[1] : moved;
                 high = o[1] > moved ? o[1] : moved;
-                lon_gap = fabs(pos - s[k]) - half_len;
+                lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
                 double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
-                lat_gap = (outside > 0.0 ? outside : 0.0) - half_width;
+                lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
                 double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
                 if (apart < overlap) overlap = apart;
             }

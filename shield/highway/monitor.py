@@ -14,7 +14,8 @@ Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
 - ``rss_ahead``: for every vehicle ahead, the RSS situation margin ``max(lon, lat)`` at the end
   of the period, with the ego responding then (response time one simulation step, braking at
   ``ego.brake_min``: the safety controller's guaranteed deceleration), and no overlap of the two
-  boxes at any step of the period;
+  boxes at any step of the period (each box's spans along and across the lane taken with its
+  heading);
 - ``rss_behind``: the same for the vehicles behind, counted only for candidates that move the
   ego towards another lane (a vehicle behind in the ego's lane is responsible for its own
   distance; cutting in front of one is the ego's doing);
@@ -34,7 +35,7 @@ import numpy as np
 
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
-from .scene import RANGE, Scene
+from .scene import RANGE, Scene, half_extents
 
 try:
     from ._rss_margins import candidate_margins as _compiled_margins
@@ -288,8 +289,12 @@ class HighwayRSSMonitor:
         # takes it (it may end its lane change at any moment): an interval per step
         o_lat_low = np.minimum(o_d, o_d + o_vd * t)
         o_lat_high = np.maximum(o_d, o_d + o_vd * t)
-        # overlap of the boxes at any step, (N, M): > 0 never
-        half_len, half_width = 0.5 * (others[:, 5] + ego_len), 0.5 * (others[:, 6] + ego_width)
+        # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
+        # across the lane are taken with its heading (the ego's at every step)
+        o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
+        e_along, e_across = half_extents(ego_len, ego_width, path[:, 3])  # (K+1, N)
+        half_len = e_along[:, :, None] + o_along  # (K+1, N, M)
+        half_width = e_across[:, :, None] + o_across
         lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
         e_lat = e_d[:, :, None]
         lat_gaps = (
