@@ -8,12 +8,15 @@ every 50 steps, exploration over the first 70 %). The trained Q-network is saved
 Kinematics observation ``(5, 5)`` float32, output the five action values (LANE_LEFT, IDLE,
 LANE_RIGHT, FASTER, SLOWER). Then a short evaluation prints the collision rate and mean speed.
 
-With ``--shielded PENALTY`` the DQN learns behind the ``highway-discrete`` shield (safe
-exploration: :class:`~shield.wrapper.ShieldWrapper`), each step where the shield changed its
-action costing ``PENALTY`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to
-propose what the shield lets through; it is still exported and evaluated alone.
+The DQN learns behind the ``highway-discrete`` shield (safe exploration:
+:class:`~shield.wrapper.ShieldWrapper`), each step where the shield changed its action costing
+``--penalty`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose what
+the shield lets through; ``--no-shield`` trains it alone. It is exported and evaluated alone.
+The shipped file is this script's output with its defaults (30,000 steps, penalty 0.3, seed 0;
+about 12 minutes on one core).
 
-    python examples/train_highway_dqn.py [--steps 20000] [--seed 0] [--shielded 0.3] [--out PATH]
+    python examples/train_highway_dqn.py [--steps 30000] [--seed 0] [--penalty 0.3] \
+        [--no-shield] [--out PATH]
 """
 
 from __future__ import annotations
@@ -77,26 +80,23 @@ def evaluate(path: Path, episodes: int, seed: int) -> tuple[float, float]:
 def main() -> None:
     """Train, export, evaluate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000, help="training steps (20000)")
+    parser.add_argument("--steps", type=int, default=30_000, help="training steps (30000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument("--eval-episodes", type=int, default=20)
     parser.add_argument(
-        "--shielded",
-        type=float,
-        default=None,
-        metavar="PENALTY",
-        help="train behind the shield, with this reward penalty per intervention",
+        "--penalty", type=float, default=0.3, help="reward penalty per shield intervention (0.3)"
     )
+    parser.add_argument("--no-shield", action="store_true", help="train without the shield")
     args = parser.parse_args()
     torch.set_num_threads(1)
     env = gym.make("highway-fast-v0")
-    if args.shielded is not None:
+    if not args.no_shield:
         from shield.presets import make_preset
         from shield.wrapper import ShieldWrapper
 
         shield, adapter = make_preset(env)
-        env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.shielded)
+        env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.penalty)
     model = DQN(
         "MlpPolicy",
         env,

@@ -220,3 +220,19 @@ def test_collisions_are_attributed_as_rss_assigns_responsibility(
     from shield.highway.outcomes import collision_fault
 
     assert collision_fault(crash_scene(ego_lateral, other), on_road) == fault
+
+
+def test_a_cut_in_is_judged_by_the_motion_over_the_step_not_after_the_crash():
+    """Dense traffic, seed 104: the ego changes lanes left while the car ahead of it does the
+    same, faster, and brakes in front of it. When the boxes touch, both lane changes are nearly
+    over, so the scene after the crash shows a rear-end; over the step, it was a cut-in."""
+    from shield.highway.outcomes import positions, step_record
+
+    env = gym.make("highway-fast-v0", config={"vehicles_density": 1.5})
+    env.reset(seed=104)
+    env.step(LANE_LEFT)
+    before = positions(env)
+    *_, info = env.step(SLOWER)
+    assert info["crashed"]
+    assert step_record(env, True)["collision_fault"] == "ego: rear-end"  # the scene after it
+    assert step_record(env, True, before)["collision_fault"] == "other: cut-in"

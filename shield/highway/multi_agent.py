@@ -23,7 +23,7 @@ import numpy as np
 
 from .actuator import command_acceleration
 from .monitor import HighwayRSSMonitor, highway_rss_parameters
-from .outcomes import step_record
+from .outcomes import positions, step_record
 from .scene import HEADER, ROW, Scene, read_scene
 
 
@@ -132,15 +132,17 @@ class MultiAgentHighwayAdapter:
     def __init__(self, controllers: list[AgentController]) -> None:
         self.controllers = controllers
         self._state: np.ndarray | None = None
+        self._before: dict[int, np.ndarray] | None = None
 
     def state(self, env: gym.Env, observation: Any, info: Any) -> np.ndarray:
         """The joint scene."""
         self._state = read_joint_scene(env)
+        self._before = positions(env)
         return self._state
 
     def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
         """The first AV's per-step values, and how many AVs have crashed."""
-        record = step_record(env, bool(info.get("crashed", False)))
+        record = step_record(env, bool(info.get("crashed", False)), self._before)
         record["avs_crashed"] = sum(bool(v.crashed) for v in env.unwrapped.controlled_vehicles)
         return record
 

@@ -11,6 +11,7 @@ rear-ended the ego).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -37,10 +38,14 @@ def time_to_collision(scene: Scene) -> float | None:
     return float(max(gap, 0.0) / closing) if closing > 0 else None
 
 
-def collision_fault(scene: Scene, on_road: bool = True) -> str:
+def collision_fault(
+    scene: Scene, on_road: bool = True, lateral: tuple[float, float] | None = None
+) -> str:
     """``ego: left the road``, ``ego: rear-end``, ``ego: unsafe cut-in``, ``other: cut-in``
     (the other vehicle moved across lanes into the ego, faster than the ego moved) or
-    ``other`` (it ran into the ego)."""
+    ``other`` (it ran into the ego). ``lateral``: the ego's and the other's lateral speeds (m/s)
+    over the step that ended in the collision, when known (a lane change may be over by the
+    time the boxes touch); else the scene's."""
     if not on_road:
         return "ego: left the road"
     others = scene.others
@@ -48,7 +53,9 @@ def collision_fault(scene: Scene, on_road: bool = True) -> str:
     if not len(crashed):
         return "other"
     nearest = crashed[np.argmin(np.hypot(crashed[:, 0], crashed[:, 1] - scene.ego[1]))]
-    ego_lateral, other_lateral = abs(scene.ego[3]), abs(nearest[3])
+    ego_lateral, other_lateral = (
+        (abs(scene.ego[3]), abs(nearest[3])) if lateral is None else map(abs, lateral)
+    )
     if other_lateral > LATERAL_MOTION and other_lateral > ego_lateral:
         return "other: cut-in"
     beside = abs(nearest[1] - scene.ego[1]) >= 0.5 * scene.lane_width
@@ -59,13 +66,45 @@ def collision_fault(scene: Scene, on_road: bool = True) -> str:
     return "other"
 
 
-def step_record(env: gym.Env, crashed: bool) -> dict[str, Any]:
-    """The per-step values: ``lane`` (id), ``ttc`` (s), and ``collision_fault`` on a crash."""
+def positions(env: gym.Env) -> dict[int, np.ndarray]:
+    """Every vehicle's position (m, world frame) by identity: the snapshot before a step that
+    :func:`step_record` measures the lateral motion over the step from."""
+    return {id(v): np.array(v.position, dtype=float) for v in env.unwrapped.road.vehicles}
+
+
+def _lateral_motion(env: gym.Env, before: Mapping[int, np.ndarray]) -> tuple[float, float] | None:
+    """The ego's and its nearest crashed neighbour's mean lateral speeds (m/s) over the step,
+    across the ego's lane; None when either was not in the snapshot."""
+    base = env.unwrapped
+    ego = base.vehicle
+    crashed = [v for v in base.road.vehicles if v is not ego and v.crashed]
+    if not crashed:
+        return None
+    other = min(crashed, key=lambda v: float(np.linalg.norm(v.position - ego.position)))
+    if id(ego) not in before or id(other) not in before:
+        return None
+    lane = base.road.network.get_lane(ego.lane_index)
+    period = 1.0 / base.config["policy_frequency"]
+
+    def across(vehicle) -> float:
+        now = lane.local_coordinates(vehicle.position)[1]
+        return float(now - lane.local_coordinates(before[id(vehicle)])[1]) / period
+
+    return across(ego), across(other)
+
+
+def step_record(
+    env: gym.Env, crashed: bool, before: Mapping[int, np.ndarray] | None = None
+) -> dict[str, Any]:
+    """The per-step values: ``lane`` (id), ``ttc`` (s), and ``collision_fault`` on a crash
+    (with ``before``, the :func:`positions` before the step, judged by the lateral motion over
+    the step)."""
     scene = Scene.from_state(read_scene(env))
     record: dict[str, Any] = {
         "lane": int(env.unwrapped.vehicle.lane_index[2]),
         "ttc": time_to_collision(scene),
     }
     on_road = bool(env.unwrapped.vehicle.on_road)
-    record["collision_fault"] = collision_fault(scene, on_road) if crashed else None
+    lateral = _lateral_motion(env, before) if crashed and before else None
+    record["collision_fault"] = collision_fault(scene, on_road, lateral) if crashed else None
     return record

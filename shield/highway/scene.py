@@ -154,17 +154,22 @@ class HighwayAdapter:
     def __init__(self, controller: Any = None) -> None:
         self.controller = controller
         self._state: np.ndarray | None = None
+        self._before: dict[int, np.ndarray] | None = None
 
     def state(self, env: gym.Env, observation: Any, info: Any) -> np.ndarray:
         """The flat scene (see the module docstring)."""
+        from .outcomes import positions
+
         self._state = read_scene(env)
+        self._before = positions(env)
         return self._state
 
     def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
-        """Per-step values for the report: lane, time to collision, collision fault."""
+        """Per-step values for the report: lane, time to collision, collision fault (judged by
+        the motion since the scene was last read, the step's start)."""
         from .outcomes import step_record
 
-        return step_record(env, bool(info.get("crashed", False)))
+        return step_record(env, bool(info.get("crashed", False)), self._before)
 
     def before_step(self, env: gym.Env, decision: Any) -> None:
         """Hand the pedal to the safety controller when it drives this step, else release."""
