@@ -198,7 +198,7 @@ def test_a_slow_car_the_ego_would_drive_through_within_the_step_makes_staying_un
 def crash_scene(ego_lateral_speed: float, other: list[float]) -> Scene:
     """A scene of the ego (4 m lanes, one either side) and one crashed vehicle
     ``[s, d, v_s, v_d]``."""
-    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3]
+    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0]
     ego = [0.0, 0.0, 25.0, ego_lateral_speed, 0.0, 5.0, 2.0, 1.0]
     return Scene.from_state(np.array(header + ego + [*other, 0.0, 5.0, 2.0, 1.0]))
 

@@ -30,7 +30,7 @@ def scene(
     ego_d: float, heading: float, speed: float, others=(), lanes=(1, 1), dt=0.2
 ) -> np.ndarray:
     """A flat scene on a straight road of 4 m lanes, ``lanes`` = (left, right) of the ego's."""
-    header = [dt, 1.0, 4.0, lanes[0], lanes[1], speed, 0, 20.0, 30.0, 3]
+    header = [dt, 1.0, 4.0, lanes[0], lanes[1], speed, 0, 20.0, 30.0, 3, 0]
     rows = [[0.0, ego_d, speed * math.cos(heading), speed * math.sin(heading), heading, 5, 2, 0]]
     rows += [[s, d, v, 0.0, 0.0, 5.0, 2.0, 0.0] for s, d, v in others]
     return np.array(header + [x for row in rows for x in row])
@@ -169,7 +169,7 @@ def test_no_action_inside_the_bounds_runs_into_a_vehicle_beside(
     ego_across = 1.0
     o_along, o_across = half_extents(5.0, 2.0, heading)
     d_other = ego_across + gap + o_across
-    header = [0.2, 1.0, 4.0, 1, 1, v, 0, 20.0, 30.0, 3]
+    header = [0.2, 1.0, 4.0, 1, 1, v, 0, 20.0, 30.0, 3, 0]
     rows = [[0.0, 0.0, v, 0.0, 0.0, 5.0, 2.0, 0.0]]
     rows += [[s_other, d_other, v_other, v_lateral, heading, 5.0, 2.0, 0.0]]
     state = np.array(header + [x for row in rows for x in row])

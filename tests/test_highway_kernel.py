@@ -39,6 +39,7 @@ def scenes(draw) -> np.ndarray:
         20.0,
         30.0,
         3,
+        draw(st.integers(0, 3)),  # known_intents
     ]
     heading = draw(st.floats(-0.4, 0.4))
     speed = draw(st.floats(0.0, 40.0))
@@ -100,7 +101,7 @@ def test_the_kernel_refuses_a_scene_of_the_wrong_length():
 
 @pytest.mark.parametrize("where", [HEADER + 1, HEADER + 2, 2, HEADER + ROW])
 def test_both_paths_refuse_a_scene_with_nan(where):
-    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3]
+    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0]
     ego = [0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
     other = [30.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0]
     state = np.array([*header, *ego, *other])

@@ -76,8 +76,10 @@ def test_two_avs_are_never_cleared_into_the_same_gap():
     crashed, decisions = drive(two_avs_either_side_of_a_free_lane(), towards_each_other, True)
     assert not crashed
     first = decisions[0]
-    assert first.agents[0].executed.tolist() == LANE_RIGHT  # the first AV goes
-    assert first.agents[1].executed.tolist() != LANE_LEFT  # the second may not follow
+    # the first AV cannot know that the second will not merge too, and waits; the second knows
+    # the first stays, and goes: one AV into the gap, not two
+    assert first.agents[0].executed.tolist() != LANE_RIGHT
+    assert first.agents[1].executed.tolist() == LANE_LEFT
 
 
 def test_every_av_is_shielded_against_traffic():

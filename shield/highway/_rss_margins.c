@@ -17,7 +17,7 @@
 #include <Python.h>
 #include <math.h>
 
-#define HEADER 10
+#define HEADER 11
 #define ROW 8
 #define MAX_STEPS 256
 #define MAX_CANDIDATES 64
@@ -148,6 +148,7 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
     double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
     targets(state, kinds, n, target_speed, target_d);
     const double dt = state[0], lane_width = state[2], range = p[P_RANGE];
+    const int known = (int)state[10]; /* the first rows whose motion is known: no guessing */
     const double left_edge = -(state[3] * lane_width + 0.5 * lane_width);
     const double right_edge = state[4] * lane_width + 0.5 * lane_width;
     const double *ego = state + HEADER;
@@ -188,6 +189,10 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
                 half_extents(o, &o_along, &o_across);
             }
             double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
+            /* on the far side of the target lane, within 1.5 lanes: it may merge into it too */
+            double beyond = o[1] - target_d[i], towards = target_d[i] - ego[1];
+            int far = changes_lane && j >= known && beyond * towards > 0.0 &&
+                      fabs(beyond) < 1.5 * lane_width;
             double lon_gap = 0.0, lat_gap = 0.0;
             for (int k = 0; k <= steps; ++k) {
                 double t = k * dt;
@@ -198,6 +203,11 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
                 double moved = o[1] + o[3] * t;
                 low = o[1] < moved ? o[1] : moved;
                 high = o[1] > moved ? o[1] : moved;
+                if (far) {
+                    double merging = o[1] - beyond * (t / horizon);
+                    if (merging < low) low = merging;
+                    if (merging > high) high = merging;
+                }
                 lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
                 double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
                 lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);

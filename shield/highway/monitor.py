@@ -7,7 +7,11 @@ one policy period at the simulation step, vectorised over the candidates, in the
 frame (lanes taken as straight over the period). The other vehicles move in their worst case:
 those ahead brake at ``others.brake_max``, those behind accelerate at ``others.accel_max``, and
 laterally each may be anywhere between its position and where its lateral speed takes it (a
-lane change may end at any moment).
+lane change may end at any moment); when the ego changes lanes, a vehicle on the far side of
+its target lane (within 1.5 lanes of its centre) may also be anywhere between its position and
+that centre, reached at the step's end (it may be merging into the same lane: highway-env's
+vehicles start a lane change within a step), unless its motion is known (the scene's
+``known_intents``: AVs already decided this step).
 
 Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
 
@@ -286,9 +290,26 @@ class HighwayRSSMonitor:
         o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
         o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
         # laterally a vehicle may be anywhere between where it is and where its lateral speed
-        # takes it (it may end its lane change at any moment): an interval per step
-        o_lat_low = np.minimum(o_d, o_d + o_vd * t)
-        o_lat_high = np.maximum(o_d, o_d + o_vd * t)
+        # takes it (it may end its lane change at any moment): an interval per step, (K+1, N, M)
+        moved = o_d + o_vd * t
+        shape = (len(t), len(candidates), len(others))
+        o_lat_low = np.broadcast_to(np.minimum(o_d, moved)[:, None, :], shape)
+        o_lat_high = np.broadcast_to(np.maximum(o_d, moved)[:, None, :], shape)
+        # a lane change by the ego: a vehicle on the far side of the target lane (within 1.5
+        # lanes) may move into it in the same step, reaching its centre at the step's end
+        target_d = targets[1] * scene.lane_width  # (N,)
+        towards = np.sign(target_d - scene.ego[1])
+        changing = np.abs(target_d - scene.ego[1]) > 0.5 * scene.lane_width
+        beyond = o_d[None, :] - target_d[:, None]  # (N, M)
+        far = (
+            changing[:, None]
+            & (np.sign(beyond) == towards[:, None])
+            & (np.abs(beyond) < 1.5 * scene.lane_width)
+            & (np.arange(len(others)) >= scene.known_intents)  # known motion: no guessing
+        )
+        merging = o_d - beyond[None] * (t[:, :, None] / t[-1])  # (K+1, N, M)
+        o_lat_low = np.where(far, np.minimum(o_lat_low, merging), o_lat_low)
+        o_lat_high = np.where(far, np.maximum(o_lat_high, merging), o_lat_high)
         # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
         # across the lane are taken with its heading (the ego's at every step)
         o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
@@ -297,12 +318,7 @@ class HighwayRSSMonitor:
         half_width = e_across[:, :, None] + o_across
         lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
         e_lat = e_d[:, :, None]
-        lat_gaps = (
-            np.maximum(
-                np.maximum(o_lat_low[:, None, :] - e_lat, e_lat - o_lat_high[:, None, :]), 0.0
-            )
-            - half_width
-        )
+        lat_gaps = np.maximum(np.maximum(o_lat_low - e_lat, e_lat - o_lat_high), 0.0) - half_width
         overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
         # RSS at the end of the period, (N, M)
         e_speed, e_heading = path[-1, 2], path[-1, 3]
@@ -314,7 +330,7 @@ class HighwayRSSMonitor:
             2 * ego_front_p.brake_max
         )
         lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
-        other_left = 0.5 * (o_lat_low[-1] + o_lat_high[-1]) < e_d[-1][:, None]
+        other_left = 0.5 * (o_lat_low[-1] + o_lat_high[-1]) < e_d[-1][:, None]  # (N, M)
         mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
         lat_safe = np.where(
             other_left,
@@ -329,9 +345,7 @@ class HighwayRSSMonitor:
         # constraints by where the vehicles are now: one ahead cannot be passed in its lane
         # without the overlap check seeing it (the RSS formula above is chosen by the end order)
         margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
-        lanes = targets[1]
-        changes_lane = np.abs(lanes * scene.lane_width - scene.ego[1]) > 0.5 * scene.lane_width
-        margins[:, 1] = np.where(changes_lane, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
+        margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
         return margins
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:

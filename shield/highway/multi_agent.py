@@ -119,6 +119,7 @@ def commit_rollout(monitor: HighwayRSSMonitor) -> Any:
                 scene[row + 2] = min(scene[row + 2], slowest)
             else:  # behind: the speeding-up envelope must stay ahead of it
                 scene[row + 2] = max(scene[row + 2], fastest)
+            scene[HEADER - 1] = i + 1  # known_intents: AVs 0..i, the first i + 1 rows
         return joint
 
     return commit

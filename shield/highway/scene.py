@@ -10,11 +10,14 @@ Layout (:class:`Scene` reads it back): a header of :data:`HEADER` values, then o
 :data:`ROW` values for the ego and one per other vehicle within :data:`RANGE` m:
 
     header: sim_dt, policy_dt, lane_width, lanes_left, lanes_right, target_speed,
-            target_lane_offset, speed_grid_low, speed_grid_high, speed_grid_count
+            target_lane_offset, speed_grid_low, speed_grid_high, speed_grid_count,
+            known_intents
     row:    s, d, v_s, v_d, heading, length, width, crashed
 
 ``lanes_left``/``lanes_right`` count the lanes beside the ego's on its road; the speed grid is
 the ego's DiscreteMetaAction target speeds (uniform, as highway-env assumes).
+``known_intents`` counts the first other rows whose motion over the step is known, not guessed
+(other AVs already decided this step, :mod:`shield.highway.multi_agent`): 0 when read.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-HEADER = 10
+HEADER = 11
 ROW = 8
 RANGE = 200.0  # m, longitudinal reach of the scene
 
@@ -43,6 +46,7 @@ class Scene:
     target_speed: float
     target_lane_offset: int
     speed_grid: tuple[float, float, int]
+    known_intents: int
     ego: np.ndarray
     others: np.ndarray
 
@@ -61,7 +65,7 @@ class Scene:
         rows = state[HEADER:].reshape(-1, ROW)
         return cls(
             h[0], h[1], h[2], int(h[3]), int(h[4]), h[5], round(h[6]), (h[7], h[8], round(h[9])),
-            rows[0], rows[1:],
+            round(h[10]), rows[0], rows[1:],
         )  # fmt: skip
 
     def grid_speed(self, index: int) -> float:
@@ -129,6 +133,7 @@ def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> 
         float(grid[0]),
         float(grid[-1]),
         len(grid),
+        0,
     ]
     rows = [_vehicle_row(lane, ego, ego_s)]
     placed = [v for v in first if v is not ego]
