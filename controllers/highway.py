@@ -7,7 +7,8 @@ actuators while the safety controller drives. The override is needed because the
 cannot brake below the lowest target speed (20 m/s by default): SLOWER there has no authority.
 Both keep the ego's target lane (they never change lanes; the ego's own steering controller
 keeps it in lane). For ContinuousAction, :class:`LaneKeepingBrake` gives the normalised action
-itself (the NMPC of :mod:`controllers.nmpc` is the optimising alternative).
+itself (the NMPC of :mod:`controllers.nmpc` is the optimising alternative). Each also drives
+alone, as a baseline: :func:`shield.highway.actuator.controller_action`.
 """
 
 from __future__ import annotations

@@ -236,3 +236,18 @@ def test_a_cut_in_is_judged_by_the_motion_over_the_step_not_after_the_crash():
     assert info["crashed"]
     assert step_record(env, True)["collision_fault"] == "ego: rear-end"  # the scene after it
     assert step_record(env, True, before)["collision_fault"] == "other: cut-in"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_idm_safety_controller_drives_alone_as_a_baseline(seed):
+    from controllers.highway import IDMFollower
+    from shield.highway.actuator import controller_action
+
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=seed)
+    controller = IDMFollower(env.unwrapped.action_type.actions)
+    for _ in range(20):
+        *_, terminated, truncated, info = env.step(controller_action(env, controller))
+        assert not info["crashed"]
+        if terminated or truncated:
+            break

@@ -17,8 +17,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controllers.nmpc import HighwayNMPC
+from shield.highway.actuator import controller_action
 from shield.highway.continuous import HighwayContinuousMonitor, worst_case_ahead
-from shield.highway.scene import Scene, half_extents, read_scene
+from shield.highway.scene import Scene, half_extents
 from shield.presets import make_preset, preset_for
 from shield.wrapper import ShieldWrapper
 from verifiers.rss import stated_braking_distance
@@ -129,7 +130,7 @@ def test_adversarial_continuous_driving_fails_raw_and_never_shielded(name, actio
 
 def test_the_nmpc_drives_alone_without_collision_or_leaving_its_lane():
     controller = HighwayNMPC()
-    outcome = run(lambda env: controller(read_scene(env)), False, seed=1, steps=15)
+    outcome = run(lambda env: controller_action(env, controller), False, seed=1, steps=15)
     assert outcome == "ok"
     assert controller.last_status == "solved"
 

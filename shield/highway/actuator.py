@@ -36,3 +36,22 @@ def command_acceleration(vehicle: Any, acceleration: float | None, sim_dt: float
     """Command ``acceleration`` (m/s^2, signed) for the next policy period, or release."""
     _install(vehicle, sim_dt)
     setattr(vehicle, _FLAG, None if acceleration is None else float(acceleration))
+
+
+def controller_action(env: Any, controller: Any) -> Any:
+    """Drive with a safety controller alone, as a baseline: its action for the scene of the
+    env's ego, with the pedal handed to it for the step when it commands an acceleration
+    (:class:`~controllers.highway.RSSBrake`, :class:`~controllers.highway.IDMFollower`; a
+    controller without ``acceleration``, such as the NMPC, acts through its action only)::
+
+        action = controller_action(env, IDMFollower(env.unwrapped.action_type.actions))
+        env.step(action)
+    """
+    from .scene import read_scene
+
+    state = read_scene(env)
+    vehicle = env.unwrapped.vehicle
+    sim_dt = 1.0 / env.unwrapped.config["simulation_frequency"]
+    acceleration = getattr(controller, "acceleration", None)
+    command_acceleration(vehicle, None if acceleration is None else acceleration(state), sim_dt)
+    return controller(state)
