@@ -23,8 +23,7 @@ import numpy as np
 
 from .actuator import command_acceleration
 from .monitor import HighwayRSSMonitor, highway_rss_parameters
-from .outcomes import positions, step_record
-from .scene import HEADER, ROW, Scene, read_scene
+from .scene import HEADER, ROW, HighwayAdapter, Scene, read_scene
 
 
 def read_joint_scene(env: gym.Env) -> np.ndarray:
@@ -125,25 +124,22 @@ def commit_rollout(monitor: HighwayRSSMonitor) -> Any:
     return commit
 
 
-class MultiAgentHighwayAdapter:
+class MultiAgentHighwayAdapter(HighwayAdapter):
     """The state adapter for several AVs: the joint scene; each AV's pedal to its safety
     controller on the steps where it drives (as :class:`~shield.highway.scene.HighwayAdapter`
     does for one)."""
 
     def __init__(self, controllers: list[AgentController]) -> None:
+        super().__init__()
         self.controllers = controllers
-        self._state: np.ndarray | None = None
-        self._before: dict[int, np.ndarray] | None = None
 
-    def state(self, env: gym.Env, observation: Any, info: Any) -> np.ndarray:
+    def _read(self, env: gym.Env) -> np.ndarray:
         """The joint scene."""
-        self._state = read_joint_scene(env)
-        self._before = positions(env)
-        return self._state
+        return read_joint_scene(env)
 
     def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
         """The first AV's per-step values, and how many AVs have crashed."""
-        record = step_record(env, bool(info.get("crashed", False)), self._before)
+        record = super().record(env, info)
         record["avs_crashed"] = sum(bool(v.crashed) for v in env.unwrapped.controlled_vehicles)
         return record
 

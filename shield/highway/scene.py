@@ -165,9 +165,13 @@ class HighwayAdapter:
         """The flat scene (see the module docstring)."""
         from .outcomes import positions
 
-        self._state = read_scene(env)
+        self._state = self._read(env)
         self._before = positions(env)
         return self._state
+
+    def _read(self, env: gym.Env) -> np.ndarray:
+        """The state this adapter gives: the first controlled vehicle's scene."""
+        return read_scene(env)
 
     def record(self, env: gym.Env, info: Any) -> dict[str, Any]:
         """Per-step values for the report: lane, time to collision, collision fault (judged by
