@@ -1,0 +1,85 @@
+"""State sets: samples lie in their set, outer covers hold every sample, and the box
+classification the covers rest on is sound (checked against dense sampling of each box)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from verifiers.sets import Ball, Box, HalfSpace
+
+DOMAIN = Box([-2.0, -2.0], [2.0, 2.0])
+
+
+def reference_sets():
+    """The kinds of set, and their combinations, in the plane."""
+    disc = Ball([-0.5, 0.5], 0.4)
+    square = Box([0.0, 1.0], [1.0, 2.0])
+    below = HalfSpace([1.0, 1.0], 0.0)
+    return {
+        "box": square,
+        "ball": disc,
+        "half-space": below,
+        "union": disc | square,
+        "intersection": below & Ball([0.0, 0.0], 1.0),
+        "difference": Box([-1.0, -1.0], [1.0, 1.0]) - disc,
+    }
+
+
+SETS = reference_sets()
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_samples_lie_in_the_set_and_the_domain(name):
+    points = SETS[name].sample(500, np.random.default_rng(0), DOMAIN)
+    assert points.shape == (500, 2)
+    assert SETS[name].contains(points).all()
+    assert DOMAIN.contains(points).all()
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_the_outer_cover_holds_every_sample(name):
+    boxes = SETS[name].cover(DOMAIN, depth=6)
+    points = SETS[name].sample(2000, np.random.default_rng(1), DOMAIN)
+    inside = np.any([box.contains(points) for box in boxes], axis=0)
+    assert inside.all()
+
+
+@given(
+    st.sampled_from(sorted(SETS)),
+    st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+    st.tuples(st.floats(0.01, 1.5), st.floats(0.01, 1.5)),
+)
+def test_the_classification_of_a_box_is_sound(name, corner, size):
+    box = Box(np.array(corner), np.array(corner) + np.array(size))
+    place = SETS[name].classify(box)
+    grid = np.stack(np.meshgrid(*[np.linspace(lo, hi, 15) for lo, hi in zip(box.low, box.high,
+                                  strict=True)]), axis=-1).reshape(-1, 2)  # fmt: skip
+    inside = SETS[name].contains(grid)
+    if place == "in":
+        assert inside.all()
+    elif place == "out":
+        assert not inside.any()
+
+
+def test_a_ball_is_sampled_uniformly():
+    ball = Ball(np.zeros(3), 2.0)
+    points = ball.sample(20_000, np.random.default_rng(2))
+    assert ball.contains(points).all()
+    inner = (np.linalg.norm(points, axis=1) <= 1.0).mean()  # volume fraction (1/2)^3
+    assert abs(inner - 0.125) < 0.01
+
+
+def test_misuse_says_what_is_wrong():
+    with pytest.raises(ValueError, match="unbounded"):
+        HalfSpace([1.0, 0.0], 0.0).sample(10, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="low <= high"):
+        Box([1.0], [0.0])
+    with pytest.raises(ValueError, match="one dimension"):
+        Ball([0.0], 1.0) | Ball([0.0, 0.0], 1.0)
+    with pytest.raises(ValueError, match="shape"):
+        Ball([0.0, 0.0], 1.0).contains(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="fell in"):
+        (Ball([0.0, 0.0], 1.0) & Ball([5.0, 5.0], 1.0)).sample(10, np.random.default_rng(0))
