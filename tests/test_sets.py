@@ -8,9 +8,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.sets import Ball, Box, HalfSpace
+from verifiers.polynomial import Polynomial
+from verifiers.sets import Ball, Box, HalfSpace, PolynomialSet
 
 DOMAIN = Box([-2.0, -2.0], [2.0, 2.0])
+X, Y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
 
 
 def reference_sets():
@@ -25,6 +27,8 @@ def reference_sets():
         "union": disc | square,
         "intersection": below & Ball([0.0, 0.0], 1.0),
         "difference": Box([-1.0, -1.0], [1.0, 1.0]) - disc,
+        "polynomial": PolynomialSet(-(X + Y**2)),  # barr_1's unsafe set x + y^2 <= 0
+        "union of differences": (Box([-1.0, -1.0], [1.0, 1.0]) - disc) | (square - disc),
     }
 
 
@@ -83,3 +87,17 @@ def test_misuse_says_what_is_wrong():
         Ball([0.0, 0.0], 1.0).contains(np.zeros((4, 3)))
     with pytest.raises(ValueError, match="fell in"):
         (Ball([0.0, 0.0], 1.0) & Ball([5.0, 5.0], 1.0)).sample(10, np.random.default_rng(0))
+
+
+def described(description, points: np.ndarray) -> np.ndarray:
+    """Whether each point satisfies every polynomial of some conjunction."""
+    return np.any([np.all([g(points) >= 0 for g in conj], axis=0) for conj in description], axis=0)
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_the_polynomial_description_is_the_set(name):
+    """Off the boundary (a null set for random points), the description holds exactly where the
+    set does; a difference is described by its closure, the same off the boundary."""
+    points = np.random.default_rng(3).uniform(-2, 2, size=(5000, 2))
+    np.testing.assert_array_equal(described(SETS[name].description(), points),
+                                  SETS[name].contains(points))  # fmt: skip

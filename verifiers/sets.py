@@ -1,5 +1,5 @@
-"""Sets of states for barrier certificates: boxes, balls, half-spaces, and their unions,
-intersections and differences.
+"""Sets of states for barrier certificates: boxes, balls, half-spaces, polynomial
+inequalities, and their unions, intersections and differences.
 
 Every set answers membership for a batch of points, samples points of itself (within an
 optional bounding ``domain``, needed for unbounded sets), and covers itself with boxes: an
@@ -7,6 +7,10 @@ optional bounding ``domain``, needed for unbounded sets), and covers itself with
 found by bisection with a sound classification of each box as inside the set, outside it, or
 straddling its boundary (``classify``). The verifiers split the boxes further where a condition
 cannot be proven.
+
+Every set also describes itself by polynomials for sum-of-squares certificates
+(``description``): a list of conjunctions, the set being the union over the conjunctions of the
+points where every polynomial of it is ``>= 0`` (the closure, for a difference).
 
 Points are rows: arrays of shape ``(N, dim)`` (a single point ``(dim,)`` is taken as one row).
 Boundaries belong to the sets (all sets are closed), except the subtracted set of a difference.
@@ -19,6 +23,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+
+from .polynomial import Polynomial
 
 Place = Literal["in", "out", "partial"]
 
@@ -49,6 +55,10 @@ class StateSet(ABC):
     @abstractmethod
     def bounding_box(self) -> Box | None:
         """A box containing the set, or None when it is unbounded."""
+
+    @abstractmethod
+    def description(self) -> list[list[Polynomial]]:
+        """The set as a union of conjunctions of ``g(x) >= 0`` (see the module docstring)."""
 
     def _region(self, domain: Box | None) -> Box:
         """The box to sample and cover in: the set's bounding box within ``domain``."""
@@ -147,6 +157,13 @@ class Box(StateSet):
     def bounding_box(self) -> Box:
         return self
 
+    def description(self) -> list[list[Polynomial]]:
+        """``(x_i - low_i)(high_i - x_i) >= 0`` for every coordinate."""
+        return [[
+            (Polynomial.variable(i, self.dim) - lo) * (hi - Polynomial.variable(i, self.dim))
+            for i, (lo, hi) in enumerate(zip(self.low.tolist(), self.high.tolist(), strict=True))
+        ]]  # fmt: skip
+
     def sample(
         self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
     ) -> np.ndarray:
@@ -208,6 +225,14 @@ class Ball(StateSet):
     def bounding_box(self) -> Box:
         return Box(self.centre - self.radius, self.centre + self.radius)
 
+    def description(self) -> list[list[Polynomial]]:
+        """``radius^2 - |x - centre|^2 >= 0``."""
+        square = sum(
+            ((Polynomial.variable(i, self.dim) - c) ** 2 for i, c in enumerate(self.centre)),
+            Polynomial.constant(0.0, self.dim),
+        )
+        return [[self.radius**2 - square]]
+
     def sample(
         self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
     ) -> np.ndarray:
@@ -255,6 +280,43 @@ class HalfSpace(StateSet):
     def bounding_box(self) -> None:
         return None
 
+    def description(self) -> list[list[Polynomial]]:
+        """``offset - normal . x >= 0``."""
+        linear = sum(
+            (a * Polynomial.variable(i, self.dim) for i, a in enumerate(self.normal.tolist())),
+            Polynomial.constant(0.0, self.dim),
+        )
+        return [[self.offset - linear]]
+
+
+@dataclass(frozen=True, eq=False)
+class PolynomialSet(StateSet):
+    """``{x : polynomial(x) >= 0}`` (unbounded in general: sampling and covers need a
+    domain); boxes are classified by the polynomial's interval bounds on them."""
+
+    polynomial: Polynomial
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        """The dimension."""
+        return self.polynomial.n_vars
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return self.polynomial(_points(x, self.dim)) >= 0
+
+    def classify(self, box: Box) -> Place:
+        lower, upper = self.polynomial.interval(box.low, box.high)
+        if lower >= 0:
+            return "in"
+        return "out" if upper < 0 else "partial"
+
+    def bounding_box(self) -> None:
+        return None
+
+    def description(self) -> list[list[Polynomial]]:
+        """The polynomial itself."""
+        return [[self.polynomial]]
+
 
 class _Combination(StateSet):
     """A set made of others of one dimension."""
@@ -284,6 +346,10 @@ class Union(_Combination):
             return None
         return Box(np.min([b.low for b in boxes], axis=0), np.max([b.high for b in boxes], axis=0))
 
+    def description(self) -> list[list[Polynomial]]:
+        """Every part's conjunctions."""
+        return [conjunction for part in self.parts for conjunction in part.description()]
+
 
 class Intersection(_Combination):
     """The points in every one of ``parts``."""
@@ -303,6 +369,10 @@ class Intersection(_Combination):
             return None
         low, high = np.max([b.low for b in boxes], axis=0), np.min([b.high for b in boxes], axis=0)
         return Box(low, np.maximum(low, high))  # empty: a degenerate box, classified out
+
+    def description(self) -> list[list[Polynomial]]:
+        """Every choice of one conjunction per part, joined."""
+        return _conjoin([part.description() for part in self.parts])
 
 
 class Difference(StateSet):
@@ -326,3 +396,17 @@ class Difference(StateSet):
 
     def bounding_box(self) -> Box | None:
         return self.kept.bounding_box()
+
+    def description(self) -> list[list[Polynomial]]:
+        """The closure: ``kept``, and for every conjunction of ``removed`` one of its
+        polynomials ``<= 0`` (``-g >= 0``)."""
+        outside = [[[-g] for g in conjunction] for conjunction in self.removed.description()]
+        return _conjoin([self.kept.description(), *outside])
+
+
+def _conjoin(alternatives: list[list[list[Polynomial]]]) -> list[list[Polynomial]]:
+    """Distribute a conjunction of unions: every choice of one conjunction from each union."""
+    result: list[list[Polynomial]] = [[]]
+    for union in alternatives:
+        result = [chosen + conjunction for chosen in result for conjunction in union]
+    return result
