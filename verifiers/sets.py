@@ -60,8 +60,9 @@ class StateSet(ABC):
     def description(self) -> list[list[Polynomial]]:
         """The set as a union of conjunctions of ``g(x) >= 0`` (see the module docstring)."""
 
-    def _region(self, domain: Box | None) -> Box:
-        """The box to sample and cover in: the set's bounding box within ``domain``."""
+    def bounded_region(self, domain: Box | None) -> Box:
+        """The box to sample and cover in: the set's bounding box within ``domain``;
+        ``ValueError`` for an unbounded set without a domain."""
         bounds = self.bounding_box()
         if domain is not None:
             if domain.dim != self.dim:
@@ -77,7 +78,7 @@ class StateSet(ABC):
         """``(n, dim)`` points drawn uniformly from the set (within ``domain``), by rejection
         from its bounding box; ``ValueError`` when too few draws land in it (a set of small
         volume in its box: sample its parts instead)."""
-        region = self._region(domain)
+        region = self.bounded_region(domain)
         found: list[np.ndarray] = []
         count = 0
         for _ in range(max_tries):
@@ -98,7 +99,7 @@ class StateSet(ABC):
         boundary; boxes classified ``out`` are dropped, the rest kept."""
         if depth < 0:
             raise ValueError(f"depth must be >= 0, got {depth}")
-        pending = [(self._region(domain), 0)]
+        pending = [(self.bounded_region(domain), 0)]
         kept: list[Box] = []
         while pending:
             box, level = pending.pop()
@@ -168,7 +169,7 @@ class Box(StateSet):
         self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
     ) -> np.ndarray:
         """``(n, dim)`` uniform points (within ``domain``)."""
-        region = self._region(domain) if domain is not None else self
+        region = self.bounded_region(domain) if domain is not None else self
         return rng.uniform(region.low, region.high, size=(n, self.dim))
 
     def intersect(self, other: Box) -> Box:
