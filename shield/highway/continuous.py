@@ -127,18 +127,16 @@ class HighwayContinuousMonitor:
         self._steer_map = affine_map(s_low, s_high)
         cubic = np.linspace(-1.0, 1.0, GRID) ** 3
         self._grid = np.where(cubic < 0, -s_low * cubic, s_high * cubic)
-        self._parameters: dict[float, tuple] = {}
 
     def _rss(self, sim_dt: float) -> tuple:
-        if sim_dt not in self._parameters:
-            self._parameters[sim_dt] = highway_rss_parameters(sim_dt, self.safety_brake)
-        return self._parameters[sim_dt]
+        """``(ego, ego_as_front, others)`` RSS dynamics for this simulation step (cached)."""
+        return highway_rss_parameters(sim_dt, self.safety_brake)
 
     def bounds(self, state: np.ndarray) -> tuple[float, float, float, float]:
         """``(accel_high, accel_low, steer_low, steer_high)``: the physical bounds of the rows
         (m/s^2, rad); a high below a low means no action is safe on that axis."""
         scene = Scene.from_state(state)
-        ego_p, ego_front_p, others_p = self._rss(scene.sim_dt)
+        ego_p, _, others_p = self._rss(scene.sim_dt)
         steps = max(1, round(scene.policy_dt / scene.sim_dt))
         T = steps * scene.sim_dt
         ego = scene.ego
@@ -147,12 +145,15 @@ class HighwayContinuousMonitor:
         others = scene.others
         accel_high = RANGE
         lateral: list[int] = []
+        bounds: dict[int, float] = {}  # the longitudinal bound per vehicle ahead, computed once
         if len(others):
             conflict = in_lateral_conflict(scene, T, ego_p.lateral_fluctuation_margin)
             ahead = others[:, 0] > 0
             for j in np.flatnonzero(conflict & ahead).tolist():
-                accel_high = min(accel_high, self._longitudinal_bound(scene, j, T, ego_p, others_p))
-            top = min(self.acceleration_range[1], accel_high)
+                bounds[j] = self._longitudinal_bound(scene, j, T, ego_p, others_p)
+                accel_high = min(accel_high, bounds[j])
+        top = min(self.acceleration_range[1], accel_high)
+        if len(others):
             # apart across the lane now, and alongside over the period or not safe along it
             # whatever the acceleration: a lateral hazard (steering must keep it apart)
             along, across = half_extents(others[:, 5], others[:, 6], others[:, 4])
@@ -163,10 +164,9 @@ class HighwayContinuousMonitor:
             alongside = np.abs(others[:, 0]) < reach
             for j in np.flatnonzero(apart).tolist():
                 if alongside[j] or not self._longitudinally_safe(
-                    scene, j, T, standstill, top, ego_p, ego_front_p
+                    scene, j, T, standstill, top, bounds
                 ):
                     lateral.append(j)
-        top = min(self.acceleration_range[1], accel_high)
         accels = [standstill] if top <= standstill else [standstill, top]
         steer_low, steer_high = self._steering_bounds(scene, steps, accels, lateral, others_p)
         return accel_high, standstill, steer_low, steer_high
@@ -217,16 +217,19 @@ class HighwayContinuousMonitor:
         return max(min(by_gap, by_rss, RANGE), lowest)
 
     def _longitudinally_safe(
-        self, scene: Scene, j: int, T: float, a_low: float, a_high: float, ego_p, ego_front_p
+        self, scene: Scene, j: int, T: float, a_low: float, a_high: float, known: dict[int, float]
     ) -> bool:
         """Whether vehicle ``j`` stays RSS-safe longitudinally at the period's end for every
-        allowed acceleration (the worst is ``a_high`` for one ahead, ``a_low`` behind)."""
+        allowed acceleration (the worst is ``a_high`` for one ahead, ``a_low`` behind);
+        ``known`` holds the longitudinal bounds already computed, by vehicle."""
         ego, other = scene.ego, scene.others[j]
         v = max(math.hypot(ego[2], ego[3]), 0.0)
-        others_p = self._rss(scene.sim_dt)[2]
+        ego_p, ego_front_p, others_p = self._rss(scene.sim_dt)
         half_len = self._along(scene, j)
         if other[0] > 0:
-            return self._longitudinal_bound(scene, j, T, ego_p, others_p) >= a_high
+            if j not in known:
+                known[j] = self._longitudinal_bound(scene, j, T, ego_p, others_p)
+            return known[j] >= a_high
         o_v = max(float(other[2]), 0.0)
         o_end = other[0] + o_v * T + 0.5 * others_p.accel_max * T**2
         e_v = max(v + a_low * T, 0.0)

@@ -32,6 +32,7 @@ ad-rss-lib does at intersections: only the longitudinal distance can make that p
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 
@@ -73,6 +74,7 @@ def steering_command(
     return min(max_steering, max(-max_steering, math.atan(2 * math.tan(slip))))
 
 
+@functools.lru_cache(maxsize=64)
 def highway_rss_parameters(
     sim_dt: float, safety_brake: float
 ) -> tuple[RSSParameters, RSSParameters, RSSParameters]:
