@@ -132,8 +132,8 @@ def sampling_validate(
         epsilon: the strict margin on the initial and unsafe sets; alpha: the class-K rate
             (1/s, > 0); delta: one minus the confidence of the bounds, in (0, 1).
     """
-    if not (samples >= 1 and alpha > 0 and 0 < delta < 1 and epsilon >= 0):
-        raise ValueError("need samples >= 1, alpha > 0, 0 < delta < 1 and epsilon >= 0")
+    if not (samples >= 1 and alpha >= 0 and 0 < delta < 1 and epsilon >= 0):
+        raise ValueError("need samples >= 1, alpha >= 0, 0 < delta < 1 and epsilon >= 0")
     reports = {}
     for name, (region, margin) in condition_margins(
         problem, barrier, gradient, epsilon, alpha
