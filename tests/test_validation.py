@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from verifiers.expressions import VectorField
 from verifiers.problems import BarrierProblem
 from verifiers.sets import Ball, Box
 from verifiers.validation import condition_margins, sampling_validate
@@ -18,7 +19,7 @@ CONTRACTION = BarrierProblem(
     Box([-2.0, -2.0], [2.0, 2.0]),
     Ball([0.0, 0.0], 0.5),
     Ball([1.5, 1.5], 0.3),
-    lambda x: -np.asarray(x, dtype=float),
+    VectorField.parse(["-x", "-y"], "xy"),
 )
 
 
