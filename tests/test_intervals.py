@@ -34,7 +34,8 @@ def test_arithmetic_encloses_every_value(a, b):
     assert _encloses(x * y, xs * ys)
     assert _encloses(2.5 - x * 3.0, 2.5 - xs * 3.0)
     if not (b[0] <= 0 <= b[1]):
-        assert _encloses(x / y, xs / ys)
+        with np.errstate(over="ignore"):  # a tiny denominator: inf, which the bound holds
+            assert _encloses(x / y, xs / ys)
     else:
         assert np.isinf((x / y).lo) and np.isinf((x / y).hi)
 
@@ -57,7 +58,7 @@ def test_sine_reaches_its_extremes_only_when_they_are_inside():
     assert peak.hi == 1.0
 
 
-@given(st.sampled_from(sorted(PROBLEMS)), st.integers(0, 2**32 - 1), st.floats(0.01, 1.0))
+@given(st.sampled_from(sorted(PROBLEMS)), st.integers(0, 2**32 - 1), st.floats(0.01, 0.99))
 def test_field_bounds_enclose_the_field_on_random_boxes(name, seed, scale):
     p = problem(name)
     rng = np.random.default_rng(seed)

@@ -24,9 +24,10 @@ _TINY = np.finfo(float).tiny
 
 def _widen(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Round outwards (module docstring); NaN (``0 * inf``) becomes the whole line."""
-    lo = np.where(np.isnan(lo), -np.inf, lo - (_ULPS * np.abs(lo) + _TINY))
-    hi = np.where(np.isnan(hi), np.inf, hi + (_ULPS * np.abs(hi) + _TINY))
-    return lo, hi
+    with np.errstate(invalid="ignore"):  # inf - inf: NaN, made the whole line below
+        lo = lo - (_ULPS * np.abs(lo) + _TINY)
+        hi = hi + (_ULPS * np.abs(hi) + _TINY)
+    return np.where(np.isnan(lo), -np.inf, lo), np.where(np.isnan(hi), np.inf, hi)
 
 
 class Interval:
@@ -68,7 +69,7 @@ class Interval:
 
     def __mul__(self, other: Interval | float) -> Interval:
         other = self._of(other)
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore", over="ignore"):
             products = np.stack([self.lo * other.lo, self.lo * other.hi,
                                  self.hi * other.lo, self.hi * other.hi])  # fmt: skip
         # min and max propagate the NaN of 0 * inf, which the widening makes the whole line
@@ -79,7 +80,7 @@ class Interval:
     def reciprocal(self) -> Interval:
         """``1 / x``; the whole line where the interval contains zero."""
         straddles = (self.lo <= 0) & (self.hi >= 0)
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", over="ignore"):
             lo = np.where(straddles, -np.inf, 1.0 / np.where(straddles, 1.0, self.hi))
             hi = np.where(straddles, np.inf, 1.0 / np.where(straddles, 1.0, self.lo))
         return Interval(*_widen(lo, hi))

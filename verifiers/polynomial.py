@@ -12,8 +12,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+
+from .intervals import Interval
 
 Exponents = tuple[int, ...]
 
@@ -121,26 +124,22 @@ class Polynomial:
                 terms[tuple(lowered)] = coefficient * exponents[index]
         return Polynomial(self.n_vars, terms)
 
-    def interval(self, low: np.ndarray, high: np.ndarray) -> tuple[float, float]:
-        """Sound bounds ``(lower, upper)`` of the polynomial over the box ``[low, high]``:
-        each monomial's exact range there (a product of per-variable power ranges), summed."""
-        lower = upper = magnitude = 0.0
+    def interval(self, low: np.ndarray, high: np.ndarray) -> tuple[Any, Any]:
+        """Sound bounds ``(lower, upper)`` of the polynomial over the box ``[low, high]``
+        (``(n,)``: floats) or over each of the boxes ``(N, n)`` (arrays ``(N,)``): each
+        monomial's exact range there (a product of per-variable power ranges, in outward-rounded
+        interval arithmetic), summed."""
+        low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+        single = low.ndim == 1
+        low, high = np.atleast_2d(low), np.atleast_2d(high)
+        columns = [Interval(low[:, i], high[:, i]) for i in range(self.n_vars)]
+        total = Interval(np.zeros(len(low)))
         for exponents, coefficient in self.terms.items():
-            mono_low, mono_high = 1.0, 1.0
-            for lo, hi, k in zip(low, high, exponents, strict=True):
-                if k == 0:
-                    continue
-                ends = (lo**k, hi**k)
-                p_low, p_high = min(ends), max(ends)
-                if k % 2 == 0 and lo < 0 < hi:
-                    p_low = 0.0  # an even power has its minimum at zero inside the interval
-                products = (mono_low * p_low, mono_low * p_high, mono_high * p_low,
-                            mono_high * p_high)  # fmt: skip
-                mono_low, mono_high = min(products), max(products)
-            term = (coefficient * mono_low, coefficient * mono_high)
-            lower += min(term)
-            upper += max(term)
-            magnitude += max(abs(term[0]), abs(term[1]))
-        # round outwards by far more than the float error of the sums, so the bounds stay sound
-        slack = 1e-12 * (1.0 + magnitude)
-        return lower - slack, upper + slack
+            monomial = Interval(np.full(len(low), coefficient))
+            for column, k in zip(columns, exponents, strict=True):
+                if k:
+                    monomial = monomial * column**k
+            total = total + monomial
+        if single:
+            return float(total.lo[0]), float(total.hi[0])
+        return total.lo, total.hi

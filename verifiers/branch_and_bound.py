@@ -1,0 +1,237 @@
+"""Sound verification of a barrier certificate by bound propagation and branch and bound.
+
+Each condition (see :mod:`verifiers.validation`) is a margin that must be ``>= 0`` on a set.
+Branch and bound starts from the set's bounding box within the domain and, batch by batch:
+drops the boxes the set's sound classification puts outside it; proves the boxes on which a
+sound lower bound of the margin is ``>= 0``; evaluates the margin at the centre of every other
+box that lies in the set, a negative value being a counterexample that ends the search; and
+bisects the rest across their longest side. A condition is proven when no box is left, refuted
+at a counterexample, and undecided when the box budget or the time runs out.
+
+Sound lower bounds of the margins over a box, from the barrier's value and gradient bounds and
+the field's interval bounds:
+
+- ``initial``: ``B - epsilon`` (lower bound of ``B``);
+- ``unsafe``: ``-B - epsilon`` (upper bound of ``B``);
+- ``flow``: ``grad B . f + alpha B`` in interval arithmetic, on the domain where ``B >= 0``
+  (boxes on which ``B < 0`` throughout are dropped): with ``B >= epsilon > 0`` initially,
+  ``B`` cannot reach zero, since on ``B >= 0`` it decays no faster than ``exp(-alpha t)``;
+- ``inside_domain`` (optional, reported beside the certificate): ``-B`` on every face of the
+  domain, so that ``{B >= 0}`` lies inside it and the proof holds for all time, not only while
+  trajectories stay in the domain.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .barrier_models import BoundedBarrier
+from .intervals import Interval
+from .problems import BarrierProblem
+from .sets import Box, StateSet
+
+LowerBound = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Margin = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ConditionProof:
+    """The branch and bound of one condition.
+
+    Attributes:
+        name: the condition.
+        status: ``proven``, ``refuted`` or ``undecided``.
+        boxes_proven: the leaf boxes proven; boxes_examined: every box bounded.
+        max_depth: the most bisections of a leaf box.
+        smallest_lower_bound: the least lower bound among the proven boxes.
+        counterexample: the point refuting the condition (status ``refuted``), else None.
+        seconds: the time taken.
+    """
+
+    name: str
+    status: str
+    boxes_proven: int
+    boxes_examined: int
+    max_depth: int
+    smallest_lower_bound: float
+    counterexample: np.ndarray | None
+    seconds: float
+
+    @property
+    def proven(self) -> bool:
+        """Every box was proven."""
+        return self.status == "proven"
+
+
+def _bisect(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both halves of every box across its longest side: ``(2N, n)`` lows and highs."""
+    axis = np.argmax(high - low, axis=1)
+    rows = np.arange(len(low))
+    middle = 0.5 * (low[rows, axis] + high[rows, axis])
+    first_high, second_low = high.copy(), low.copy()
+    first_high[rows, axis] = middle
+    second_low[rows, axis] = middle
+    return np.vstack([low, second_low]), np.vstack([first_high, high])
+
+
+def _classify(region: StateSet, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The region's place (``in``, ``out``, ``partial``) for every box."""
+    return np.array([region.classify(Box(lo, hi)) for lo, hi in zip(low, high, strict=True)])
+
+
+def prove_condition(
+    name: str,
+    region: StateSet,
+    start: Box,
+    lower_bound: LowerBound,
+    margin: Margin,
+    dropped: LowerBound | None = None,
+    max_boxes: int = 2_000_000,
+    time_limit: float = 60.0,
+    batch: int = 8192,
+) -> ConditionProof:
+    """Branch and bound of ``margin >= 0`` on ``region`` from the box ``start`` (module
+    docstring).
+
+    Args:
+        lower_bound: ``(low, high) -> (N,)`` sound lower bounds of the margin on boxes.
+        margin: ``(N, n) -> (N,)`` the margin at points.
+        dropped: optional ``(low, high) -> (N,)`` booleans: boxes on which the condition need
+            not hold (the flow condition's ``B < 0``), as a ``bool`` array.
+        max_boxes: the most boxes bounded before the search gives up (``undecided``).
+        time_limit: seconds before it gives up.
+    """
+    began = time.perf_counter()
+    whole = region is start  # the region is the start box itself: no classification needed
+    low, high = start.low[None].copy(), start.high[None].copy()
+    depth = np.zeros(1, dtype=int)
+    proven = examined = max_depth = 0
+    smallest = np.inf
+    while len(low):
+        if examined >= max_boxes or time.perf_counter() - began > time_limit:
+            return ConditionProof(name, "undecided", proven, examined, max_depth, smallest,
+                                  None, time.perf_counter() - began)  # fmt: skip
+        take = slice(0, batch)
+        b_low, b_high, b_depth = low[take], high[take], depth[take]
+        low, high, depth = low[batch:], high[batch:], depth[batch:]
+        examined += len(b_low)
+        places = np.full(len(b_low), "in") if whole else _classify(region, b_low, b_high)
+        keep = places != "out"
+        if dropped is not None:
+            keep &= ~dropped(b_low, b_high)
+        b_low, b_high, b_depth, places = b_low[keep], b_high[keep], b_depth[keep], places[keep]
+        if not len(b_low):
+            continue
+        bounds = lower_bound(b_low, b_high)
+        done = bounds >= 0
+        proven += int(done.sum())
+        if done.any():
+            smallest = min(smallest, float(bounds[done].min()))
+            max_depth = max(max_depth, int(b_depth[done].max()))
+        b_low, b_high, b_depth = b_low[~done], b_high[~done], b_depth[~done]
+        centres = 0.5 * (b_low + b_high)
+        inside = region.contains(centres) if not whole else np.ones(len(centres), bool)
+        if dropped is not None:  # a flow counterexample must lie where B >= 0
+            inside &= ~dropped(centres, centres)
+        values = margin(centres)
+        bad = inside & (values < 0)
+        if bad.any():
+            worst = centres[bad][np.argmin(values[bad])]
+            return ConditionProof(name, "refuted", proven, examined, max_depth, smallest,
+                                  worst, time.perf_counter() - began)  # fmt: skip
+        if len(b_low):
+            split_low, split_high = _bisect(b_low, b_high)
+            # depth-first: the children go before the other pending boxes, bounding memory
+            low, high = np.vstack([split_low, low]), np.vstack([split_high, high])
+            depth = np.concatenate([b_depth + 1, b_depth + 1, depth])
+    return ConditionProof(name, "proven", proven, examined, max_depth,
+                          smallest, None, time.perf_counter() - began)  # fmt: skip
+
+
+def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
+    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (interval arithmetic)."""
+
+    def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        g_low, g_high = barrier.gradient_bounds(low, high)
+        f_low, f_high = problem.field.bounds(low, high)
+        b_low, b_high = barrier.value_bounds(low, high)
+        total = Interval(b_low, b_high) * alpha
+        for i in range(problem.dim):
+            slope, speed = Interval(g_low[:, i], g_high[:, i]), Interval(f_low[:, i], f_high[:, i])
+            total = total + slope * speed
+        return total.lo
+
+    return bound
+
+
+def _faces(domain: Box) -> list[Box]:
+    """The ``2n`` faces of a box, as flat boxes."""
+    faces = []
+    for i in range(domain.dim):
+        for end in (domain.low[i], domain.high[i]):
+            low, high = domain.low.copy(), domain.high.copy()
+            low[i] = high[i] = end
+            faces.append(Box(low, high))
+    return faces
+
+
+def prove_barrier(
+    problem: BarrierProblem,
+    barrier: BoundedBarrier,
+    alpha: float,
+    epsilon: float,
+    check_inside_domain: bool = True,
+    max_boxes: int = 2_000_000,
+    time_limit: float = 60.0,
+) -> dict[str, ConditionProof]:
+    """Branch and bound of every condition (module docstring); stops at the first condition
+    that is not proven. ``time_limit`` is shared by all of them."""
+    if alpha < 0 or epsilon <= 0:
+        raise ValueError("the bounds method needs alpha >= 0 and epsilon > 0")
+    began = time.perf_counter()
+
+    def remaining() -> float:
+        return max(time_limit - (time.perf_counter() - began), 0.0)
+
+    def value_low(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return barrier.value_bounds(low, high)[0]
+
+    def value_high(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return barrier.value_bounds(low, high)[1]
+
+    def flow_margin(x: np.ndarray) -> np.ndarray:
+        return (np.einsum("ij,ij->i", barrier.gradient(x), problem.field(x))
+                + alpha * barrier(x))  # fmt: skip
+
+    domain = problem.domain
+    plan = [
+        ("initial", problem.initial, lambda lo, hi: value_low(lo, hi) - epsilon,
+         lambda x: barrier(x) - epsilon, None),
+        ("unsafe", problem.unsafe, lambda lo, hi: -value_high(lo, hi) - epsilon,
+         lambda x: -barrier(x) - epsilon, None),
+        ("flow", domain, flow_lower_bound(problem, barrier, alpha), flow_margin,
+         lambda lo, hi: value_high(lo, hi) < 0),
+    ]  # fmt: skip
+    proofs: dict[str, ConditionProof] = {}
+    for name, region, lower, margin, dropped in plan:
+        start = domain if region is domain else region.bounded_region(domain)
+        proofs[name] = prove_condition(name, region, start, lower, margin, dropped,
+                                       max_boxes, remaining())  # fmt: skip
+        if not proofs[name].proven:
+            return proofs
+    if check_inside_domain:
+        faces = [prove_condition("inside_domain", face, face, lambda lo, hi: -value_high(lo, hi),
+                                 lambda x: -barrier(x), None, max_boxes, remaining())
+                 for face in _faces(domain)]  # fmt: skip
+        worst = next((f for f in faces if not f.proven), faces[0])
+        proofs["inside_domain"] = ConditionProof(
+            "inside_domain", worst.status, sum(f.boxes_proven for f in faces),
+            sum(f.boxes_examined for f in faces), max(f.max_depth for f in faces),
+            min(f.smallest_lower_bound for f in faces), worst.counterexample,
+            sum(f.seconds for f in faces),
+        )  # fmt: skip
+    return proofs
