@@ -14,7 +14,7 @@ the field's interval bounds:
 - ``initial``: ``B - epsilon`` (lower bound of ``B``);
 - ``unsafe``: ``-B - epsilon`` (upper bound of ``B``);
 - ``flow``: ``grad B . f + alpha B`` in interval arithmetic, on the domain where ``B >= 0``
-  (boxes on which ``B < 0`` throughout are dropped): with ``B >= epsilon > 0`` initially,
+  (boxes on which ``B < 0`` throughout are vacuous): with ``B >= epsilon > 0`` initially,
   ``B`` cannot reach zero, since on ``B >= 0`` it decays no faster than ``exp(-alpha t)``;
 - ``inside_domain`` (optional, reported beside the certificate): ``-B`` on every face of the
   domain, so that ``{B >= 0}`` lies inside it and the proof holds for all time, not only while
@@ -89,7 +89,6 @@ def prove_condition(
     start: Box,
     lower_bound: LowerBound,
     margin: Margin,
-    dropped: LowerBound | None = None,
     max_boxes: int = 2_000_000,
     time_limit: float = 60.0,
     batch: int = 8192,
@@ -98,10 +97,9 @@ def prove_condition(
     docstring).
 
     Args:
-        lower_bound: ``(low, high) -> (N,)`` sound lower bounds of the margin on boxes.
+        lower_bound: ``(low, high) -> (N,)`` sound lower bounds of the margin on boxes
+            (``inf`` on a box where the condition need not hold, such as ``B < 0`` for flow).
         margin: ``(N, n) -> (N,)`` the margin at points.
-        dropped: optional ``(low, high) -> (N,)`` booleans: boxes on which the condition need
-            not hold (the flow condition's ``B < 0``), as a ``bool`` array.
         max_boxes: the most boxes bounded before the search gives up (``undecided``).
         time_limit: seconds before it gives up.
     """
@@ -121,8 +119,6 @@ def prove_condition(
         examined += len(b_low)
         places = np.full(len(b_low), "in") if whole else _classify(region, b_low, b_high)
         keep = places != "out"
-        if dropped is not None:
-            keep &= ~dropped(b_low, b_high)
         b_low, b_high, b_depth, places = b_low[keep], b_high[keep], b_depth[keep], places[keep]
         if not len(b_low):
             continue
@@ -130,13 +126,11 @@ def prove_condition(
         done = bounds >= 0
         proven += int(done.sum())
         if done.any():
-            smallest = min(smallest, float(bounds[done].min()))
+            smallest = min(smallest, float(bounds[done].min()))  # inf: vacuous boxes only
             max_depth = max(max_depth, int(b_depth[done].max()))
         b_low, b_high, b_depth = b_low[~done], b_high[~done], b_depth[~done]
         centres = 0.5 * (b_low + b_high)
         inside = region.contains(centres) if not whole else np.ones(len(centres), bool)
-        if dropped is not None:  # a flow counterexample must lie where B >= 0
-            inside &= ~dropped(centres, centres)
         values = margin(centres)
         bad = inside & (values < 0)
         if bad.any():
@@ -152,18 +146,35 @@ def prove_condition(
                           smallest, None, time.perf_counter() - began)  # fmt: skip
 
 
+def _dot(slopes: list[Interval], low: np.ndarray, high: np.ndarray) -> Interval:
+    """``sum_i slope_i * [low_i, high_i]`` over boxes (columns of ``(N, n)`` bounds)."""
+    total = Interval(np.zeros(len(low)))
+    for i, slope in enumerate(slopes):
+        total = total + slope * Interval(low[:, i], high[:, i])
+    return total
+
+
 def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
-    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (interval arithmetic)."""
+    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (interval arithmetic; for a
+    control-affine system, with the best input's term bounded from below)."""
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-        g_low, g_high = barrier.gradient_bounds(low, high)
-        f_low, f_high = problem.field.bounds(low, high)
         b_low, b_high = barrier.value_bounds(low, high)
+        needed = b_high >= 0  # the condition binds where B >= 0 only
+        low, high, b_low, b_high = low[needed], high[needed], b_low[needed], b_high[needed]
+        g_low, g_high = barrier.gradient_bounds(low, high)
         total = Interval(b_low, b_high) * alpha
-        for i in range(problem.dim):
-            slope, speed = Interval(g_low[:, i], g_high[:, i]), Interval(f_low[:, i], f_high[:, i])
-            total = total + slope * speed
-        return total.lo
+        slopes = [Interval(g_low[:, i], g_high[:, i]) for i in range(problem.dim)]
+        total = total + _dot(slopes, *problem.field.bounds(low, high))
+        lower = total.lo
+        if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
+            for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
+                                        problem.input_box.high, strict=True):  # fmt: skip
+                along = _dot(slopes, *g.bounds(low, high))
+                lower = lower + np.maximum((along * u_low).lo, (along * u_high).lo)
+        result = np.full(len(needed), np.inf)
+        result[needed] = lower
+        return result
 
     return bound
 
@@ -203,29 +214,28 @@ def prove_barrier(
     def value_high(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         return barrier.value_bounds(low, high)[1]
 
-    def flow_margin(x: np.ndarray) -> np.ndarray:
-        return (np.einsum("ij,ij->i", barrier.gradient(x), problem.field(x))
-                + alpha * barrier(x))  # fmt: skip
+    def flow_margin(x: np.ndarray) -> np.ndarray:  # as the sampling validator's: max(m, -B)
+        value = barrier(x)
+        return np.maximum(problem.lie_derivative(barrier.gradient(x), x) + alpha * value, -value)
 
     domain = problem.domain
     plan = [
         ("initial", problem.initial, lambda lo, hi: value_low(lo, hi) - epsilon,
-         lambda x: barrier(x) - epsilon, None),
+         lambda x: barrier(x) - epsilon),
         ("unsafe", problem.unsafe, lambda lo, hi: -value_high(lo, hi) - epsilon,
-         lambda x: -barrier(x) - epsilon, None),
-        ("flow", domain, flow_lower_bound(problem, barrier, alpha), flow_margin,
-         lambda lo, hi: value_high(lo, hi) < 0),
+         lambda x: -barrier(x) - epsilon),
+        ("flow", domain, flow_lower_bound(problem, barrier, alpha), flow_margin),
     ]  # fmt: skip
     proofs: dict[str, ConditionProof] = {}
-    for name, region, lower, margin, dropped in plan:
+    for name, region, lower, margin in plan:
         start = domain if region is domain else region.bounded_region(domain)
-        proofs[name] = prove_condition(name, region, start, lower, margin, dropped,
-                                       max_boxes, remaining())  # fmt: skip
+        proofs[name] = prove_condition(name, region, start, lower, margin, max_boxes,
+                                       remaining())  # fmt: skip
         if not proofs[name].proven:
             return proofs
     if check_inside_domain:
         faces = [prove_condition("inside_domain", face, face, lambda lo, hi: -value_high(lo, hi),
-                                 lambda x: -barrier(x), None, max_boxes, remaining())
+                                 lambda x: -barrier(x), max_boxes, remaining())
                  for face in _faces(domain)]  # fmt: skip
         worst = next((f for f in faces if not f.proven), faces[0])
         proofs["inside_domain"] = ConditionProof(

@@ -35,6 +35,9 @@ class BarrierProblem:
         initial, unsafe: the sets inside the domain.
         field: ``f`` as text, evaluated on points ``(N, n) -> (N, n)``, on boxes (sound
             bounds) and as polynomials where it is polynomial.
+        inputs: for a control-affine system ``x' = f(x) + sum_j g_j(x) u_j``, the columns
+            ``g_j`` (each a field of ``n`` expressions); empty for an autonomous system.
+        input_box: the inputs' box ``u in [low, high]`` (required with ``inputs``).
     """
 
     name: str
@@ -42,9 +45,17 @@ class BarrierProblem:
     initial: StateSet
     unsafe: StateSet
     field: VectorField
+    inputs: tuple[VectorField, ...] = ()
+    input_box: Box | None = None
 
     def __post_init__(self) -> None:
         dims = {self.domain.dim, self.initial.dim, self.unsafe.dim, self.field.dim}
+        dims |= {g.dim for g in self.inputs}
+        if bool(self.inputs) != (self.input_box is not None) or (
+            self.input_box is not None and self.input_box.dim != len(self.inputs)
+        ):
+            raise ValueError(f"problem {self.name!r}: give one input column per coordinate "
+                             "of input_box, or neither")  # fmt: skip
         if len(dims) != 1:
             raise ValueError(f"problem {self.name!r}: the domain, sets and field must share "
                              f"one dimension, got {sorted(dims)}")  # fmt: skip
@@ -53,6 +64,18 @@ class BarrierProblem:
     def dim(self) -> int:
         """The state dimension."""
         return self.domain.dim
+
+    def lie_derivative(self, gradient: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """``grad B . f`` at points ``(N, n)``, plus for a control-affine system the best
+        input's ``sum_j max(u_j grad B . g_j)`` over the input box (in closed form: each
+        input at the end of its interval that helps): ``(N,)``."""
+        value = np.einsum("ij,ij->i", gradient, self.field(x))
+        if self.input_box is not None:
+            for g, lo, hi in zip(self.inputs, self.input_box.low, self.input_box.high,
+                                 strict=True):  # fmt: skip
+                along = np.einsum("ij,ij->i", gradient, g(x))
+                value = value + np.maximum(lo * along, hi * along)
+        return value
 
     @cached_property
     def polynomial_field(self) -> tuple[Polynomial, ...] | None:
@@ -133,11 +156,27 @@ def _high_order(coefficients: tuple[float, ...]) -> BarrierProblem:
     )
 
 
+def _unicycle_obstacle() -> BarrierProblem:
+    """barr_4's vehicle with its turn rate as the input, ``|u| <= 2`` rad/s: the control
+    barrier a shield can use (the rest as barr_4)."""
+    obstacle = _obstacle()
+    return BarrierProblem(
+        "unicycle_obstacle",
+        obstacle.domain,
+        obstacle.initial,
+        obstacle.unsafe,
+        VectorField.parse(["sin(phi)", "cos(phi)", "0"], ["x", "y", "phi"]),
+        (VectorField.parse(["0", "0", "1"], ["x", "y", "phi"]),),
+        Box([-2.0], [2.0]),
+    )
+
+
 PROBLEMS: dict[str, Callable[[], BarrierProblem]] = {
     "barr_1": _darboux,
     "barr_2": _barr_2,
     "barr_3": _prajna,
     "barr_4": _obstacle,
+    "unicycle_obstacle": _unicycle_obstacle,
     "jet_engine": _jet_engine,
     "hi_ord_4": lambda: _high_order((576.0, 2400.0, 4180.0, 3980.0)),
     "hi_ord_6": lambda: _high_order((576.0, 2400.0, 4180.0, 3980.0, 2273.0, 800.0)),

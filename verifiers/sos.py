@@ -71,6 +71,9 @@ class SOSResult:
 
 
 def _require_polynomial(problem: BarrierProblem) -> tuple[Polynomial, ...]:
+    if problem.inputs:
+        raise ValueError(f"problem {problem.name!r} has inputs: the SOS method takes autonomous "
+                         "systems; use the bounds method")  # fmt: skip
     if problem.polynomial_field is None:
         raise ValueError(
             f"problem {problem.name!r} has a non-polynomial field: SOS cannot certify it; "

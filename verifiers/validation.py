@@ -2,13 +2,15 @@
 counterexamples, with the confidence that a clean search reaches.
 
 Conditions, for a barrier ``B`` (``B >= 0`` safe) of an autonomous system ``x' = f(x)`` and a
-class-K rate ``alpha > 0`` (linear), each as a margin that must be ``>= 0``:
+class-K rate ``alpha >= 0`` (linear), each as a margin that must be ``>= 0``:
 
 - ``initial``: ``B(x) - epsilon`` on the initial set;
 - ``unsafe``: ``-B(x) - epsilon`` on the unsafe set;
-- ``flow``: ``grad B(x) . f(x) + alpha B(x)`` on the domain, so that along trajectories
-  ``B(t) >= B(0) exp(-alpha t)``: a trajectory that starts with ``B >= 0`` keeps it while it
-  stays in the domain.
+- ``flow``: ``grad B(x) . f(x) + alpha B(x)`` on the domain where ``B(x) >= 0`` (for a
+  control-affine system, with the best input), so that along trajectories ``B`` decays no faster
+  than ``exp(-alpha t)`` while it is non-negative: a trajectory that starts with
+  ``B >= epsilon > 0`` never reaches ``B = 0`` while it stays in the domain. The margin is
+  ``max(that, -B)``: negative exactly where ``B > 0`` and the condition fails.
 
 Sampling proves nothing; it bounds. When ``N`` i.i.d. uniform samples of a condition's set show
 no violation, the probability that a uniform point of it violates the condition is at most
@@ -80,7 +82,10 @@ def condition_margins(
     """Each condition's set and margin function ``(N, n) -> (N,)`` (see the module docstring)."""
 
     def flow(x: np.ndarray) -> np.ndarray:
-        return np.einsum("ij,ij->i", gradient(x), problem.field(x)) + alpha * barrier(x)
+        value = barrier(x)
+        # the condition binds where B >= 0: max(m, -B) is negative exactly where B > 0 and
+        # m < 0, and continuous (for the adversarial search)
+        return np.maximum(problem.lie_derivative(gradient(x), x) + alpha * value, -value)
 
     return {
         "initial": (problem.initial, lambda x: barrier(x) - epsilon),
