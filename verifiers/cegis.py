@@ -40,6 +40,7 @@ class CEGISResult:
         iterations: the iterations run.
         learner_seconds, verifier_seconds: time spent training and verifying.
         sampling: the last sampling report.
+        alpha, epsilon: the flow condition's rate (1/s) and the initial/unsafe margin verified.
         proofs: the branch and bound's proofs (method ``bounds``), else None.
         sos: the SOS result (method ``sos``), else None.
         counterexamples: ``(condition, point)`` of every counterexample added, in order.
@@ -53,6 +54,8 @@ class CEGISResult:
     learner_seconds: float
     verifier_seconds: float
     sampling: SamplingReport
+    alpha: float
+    epsilon: float
     proofs: dict[str, ConditionProof] | None = None
     sos: SOSResult | None = None
     counterexamples: list[tuple[str, list[float]]] = field(default_factory=list)
@@ -148,7 +151,7 @@ def synthesise(
             certified = sos.certified
         verifier += time.perf_counter() - started
         result = CEGISResult(barrier, certified, method, kind, iteration, learner, verifier,
-                             sampling, proofs, sos, found)  # fmt: skip
+                             sampling, weights.alpha, epsilon, proofs, sos, found)  # fmt: skip
         if certified or time.perf_counter() - began > time_limit:
             break
         for name, points in bad.items():

@@ -65,9 +65,19 @@ class Polynomial:
         x = x.reshape(1, -1) if x.ndim == 1 else x
         if x.ndim != 2 or x.shape[1] != self.n_vars:
             raise ValueError(f"points must have shape (N, {self.n_vars}), got {x.shape}")
+        top = max((max(e) for e in self.terms), default=0)
+        columns = list(x.T)
+        powers = [[np.ones(len(x)), column] for column in columns]  # powers[i][k] = x_i^k
+        for i, column in enumerate(columns):
+            for _ in range(2, top + 1):
+                powers[i].append(powers[i][-1] * column)
         total = np.zeros(len(x))
         for exponents, coefficient in self.terms.items():
-            total += coefficient * np.prod(x ** np.array(exponents), axis=1)
+            term = np.full(len(x), coefficient)
+            for i, k in enumerate(exponents):
+                if k:
+                    term *= powers[i][k]
+            total += term
         return total
 
     def _coerce(self, other: Polynomial | float) -> Polynomial:

@@ -247,8 +247,8 @@ class SOSProgram:
             residual = float(np.linalg.norm(list((target - square).terms.values()) or [0.0]))
             eigenvalue = float(np.linalg.eigvalsh(gram)[0])
             float_error = 10 * len(gram) * np.finfo(float).eps * float(np.abs(gram).max())
-            checks.append(SOSCheck(constraint.name, eigenvalue, residual,
-                                   eigenvalue > residual + float_error))  # fmt: skip
+            proven = bool(eigenvalue > residual + float_error)
+            checks.append(SOSCheck(constraint.name, eigenvalue, residual, proven))
         return checks
 
 
