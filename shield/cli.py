@@ -6,6 +6,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .verify_command import add_verify_parser
+
 
 def _acc_demo(args: argparse.Namespace) -> int:
     from rich.console import Console
@@ -212,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("dir", help="the folder `shield eval --out` wrote")
     report.set_defaults(handler=_report)
+    add_verify_parser(commands)
     return parser
 
 
