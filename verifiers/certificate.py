@@ -10,7 +10,8 @@ The dict: ``format``, ``problem`` (the YAML form), ``method``, ``seed``, ``certi
 ``sound`` (certified by a sound method), ``alpha``, ``epsilon``, ``barrier`` (its kind and
 parameters), ``conditions`` (per condition: status and margins, with boxes or SOS checks),
 ``sos`` (degree, Gram sizes, attempts), ``sampling`` (the validator's bounds), ``recheck``,
-``timings`` (learner and verifier seconds) and ``counterexamples``.
+``timings`` (learner and verifier seconds) and ``counterexamples``; ``applicable`` is False
+when the method cannot treat the problem (SOS on a non-polynomial or controlled system).
 """
 
 from __future__ import annotations
@@ -110,7 +111,8 @@ def _sos(problem: BarrierProblem, seed: int, time_limit: float, **options: Any) 
     from .sos import sos_certify
 
     if problem.inputs or problem.polynomial_field is None:
-        return {"certified": False, "alpha": 0.0, "epsilon": 0.0, "barrier": None,
+        return {"certified": False, "applicable": False, "alpha": 0.0, "epsilon": 0.0,
+                "barrier": None,
                 "reason": "SOS needs an autonomous system with a polynomial field",
                 "timings": {"learner_seconds": 0.0, "verifier_seconds": 0.0},
                 "conditions": {}, "counterexamples": []}  # fmt: skip
