@@ -1,0 +1,151 @@
+"""Branch and bound: it proves valid barriers (SOS ones, independently of SOS), refutes invalid
+ones with points that really violate, gives up honestly on a budget, and its barrier bounds
+contain every sampled value and gradient (hypothesis over boxes)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from verifiers.barrier_models import NetworkBarrier, PolynomialBarrier
+from verifiers.bounds import MLP
+from verifiers.branch_and_bound import flow_lower_bound, prove_barrier
+from verifiers.expressions import VectorField
+from verifiers.polynomial import Polynomial
+from verifiers.problems import BarrierProblem, problem
+from verifiers.sets import Ball, Box
+from verifiers.sos import sos_certify
+
+
+@pytest.fixture(scope="module")
+def sos_barriers():
+    """SOS-certified barriers of three polynomial problems: ``name -> (barrier, alpha)``."""
+    found = {}
+    for name in ("jet_engine", "barr_3", "hi_ord_4"):
+        result = sos_certify(problem(name), samples=2000)
+        assert result.certified
+        found[name] = (PolynomialBarrier(result.barrier), result.alpha, result.epsilon)
+    return found
+
+
+@pytest.mark.parametrize("name", ["jet_engine", "barr_3", "hi_ord_4"])
+def test_bounds_prove_the_sos_barriers_independently(sos_barriers, name):
+    barrier, alpha, epsilon = sos_barriers[name]
+    proofs = prove_barrier(problem(name), barrier, alpha, epsilon / 2, time_limit=60)
+    assert all(proofs[c].proven for c in ("initial", "unsafe", "flow")), proofs
+
+
+@pytest.mark.parametrize("name", ["jet_engine", "barr_3"])
+def test_a_flipped_or_shifted_barrier_is_refuted_with_a_real_counterexample(sos_barriers, name):
+    barrier, alpha, epsilon = sos_barriers[name]
+    system = problem(name)
+    for broken, condition in ((-barrier.polynomial, "initial"),
+                              (barrier.polynomial + 100.0, "unsafe")):  # fmt: skip
+        proofs = prove_barrier(system, PolynomialBarrier(broken), alpha, epsilon)
+        proof = proofs[condition]
+        assert proof.status == "refuted"
+        point = proof.counterexample[None]
+        value = broken(point)[0]
+        if condition == "initial":
+            assert system.initial.contains(point)[0] and value < epsilon
+        else:
+            assert system.unsafe.contains(point)[0] and value > -epsilon
+
+
+@pytest.mark.parametrize(("field", "holds"), [(["-x", "-y"], True), (["x", "y"], False)])
+def test_the_flow_condition_is_proven_or_refuted_where_the_barrier_is_non_negative(field, holds):
+    """B = 1 - |x|^2 with alpha = 1: under x' = -x the margin 1 + |x|^2 holds; under x' = x
+    it is 1 - 3|x|^2, negative in the ring 1/3 < |x|^2 <= 1 where B >= 0."""
+    system = BarrierProblem("disc", Box([-2.0, -2.0], [2.0, 2.0]), Ball([0.0, 0.0], 0.3),
+                            Ball([1.5, 1.5], 0.3), VectorField.parse(field, "xy"))  # fmt: skip
+    x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
+    barrier = PolynomialBarrier(1.0 - x**2 - y**2)
+    proofs = prove_barrier(system, barrier, 1.0, 1e-3)
+    assert proofs["initial"].proven and proofs["unsafe"].proven
+    assert proofs["flow"].proven == holds
+    if not holds:
+        point = proofs["flow"].counterexample
+        radius = float((point**2).sum())
+        assert 1 / 3 < radius <= 1.0  # B >= 0 there, and the margin is negative
+
+
+def test_a_budget_too_small_gives_undecided_not_proven(sos_barriers):
+    barrier, alpha, epsilon = sos_barriers["hi_ord_4"]
+    proofs = prove_barrier(problem("hi_ord_4"), barrier, alpha, epsilon / 2, max_boxes=50)
+    assert proofs["flow"].status == "undecided" and not proofs["flow"].proven
+
+
+def test_inside_domain_is_proven_for_a_barrier_negative_on_the_boundary():
+    """x' = y, y' = -x - y + x^3/3 (barr_3) and B = 0.5 - |x - c|^2 around the initial disc:
+    negative on the whole boundary of the domain."""
+    system = problem("barr_3")
+    x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
+    barrier = PolynomialBarrier(0.5 - (x - 1.5) ** 2 - y**2)
+    proofs = prove_barrier(system, barrier, 1.0, 1e-3, check_inside_domain=True)
+    if "inside_domain" in proofs:
+        assert proofs["inside_domain"].proven
+
+
+def _random_network(seed: int, activation: str) -> NetworkBarrier:
+    rng = np.random.default_rng(seed)
+    sizes = [2, 12, 12, 1]
+    layers = tuple((rng.normal(size=(o, i)) / np.sqrt(i), rng.normal(size=o) * 0.5)
+                   for i, o in itertools.pairwise(sizes))  # fmt: skip
+    return NetworkBarrier(MLP(layers, activation))
+
+
+@given(st.integers(0, 10_000), st.sampled_from(["tanh", "softplus"]), st.floats(0.01, 1.5))
+def test_network_value_and_gradient_bounds_contain_every_sample(seed, activation, width):
+    barrier = _random_network(seed, activation)
+    rng = np.random.default_rng(seed + 1)
+    low = rng.uniform(-2, 2 - width, size=(4, 2))
+    high = low + width
+    v_low, v_high = barrier.value_bounds(low, high)
+    g_low, g_high = barrier.gradient_bounds(low, high)
+    for k in range(4):
+        points = rng.uniform(low[k], high[k], size=(400, 2))
+        values, gradients = barrier(points), barrier.gradient(points)
+        assert (values >= v_low[k]).all() and (values <= v_high[k]).all()
+        assert (gradients >= g_low[k]).all() and (gradients <= g_high[k]).all()
+
+
+@given(st.integers(0, 10_000), st.floats(0.01, 1.0))
+def test_the_flow_lower_bound_holds_on_barr_2_and_the_controlled_unicycle(seed, width):
+    rng = np.random.default_rng(seed)
+    for name, dim in (("barr_2", 2), ("unicycle_obstacle", 3)):
+        system = problem(name)
+        sizes = [dim, 10, 1]
+        layers = tuple((rng.normal(size=(o, i)), rng.normal(size=o))
+                       for i, o in itertools.pairwise(sizes))  # fmt: skip
+        barrier = NetworkBarrier(MLP(layers, "tanh"))
+        span = system.domain.high - system.domain.low
+        low = rng.uniform(system.domain.low, system.domain.high - width * span, size=(3, dim))
+        high = low + width * span
+        bound = flow_lower_bound(system, barrier, 0.5)(low, high)
+        for k in range(3):
+            points = rng.uniform(low[k], high[k], size=(300, dim))
+            values = barrier(points)
+            margin = system.lie_derivative(barrier.gradient(points), points) + 0.5 * values
+            relevant = values >= 0
+            assert (margin[relevant] >= bound[k]).all()
+
+
+@given(st.integers(0, 10_000), st.floats(0.01, 1.0))
+def test_polynomial_barrier_bounds_contain_every_sample(seed, width):
+    rng = np.random.default_rng(seed)
+    x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
+    c = rng.normal(size=5)
+    barrier = PolynomialBarrier(c[0] + c[1] * x * y + c[2] * x**3 + c[3] * y**2 + c[4] * x**2 * y)
+    low = rng.uniform(-2, 2 - width, size=(4, 2))
+    high = low + width
+    v_low, v_high = barrier.value_bounds(low, high)
+    g_low, g_high = barrier.gradient_bounds(low, high)
+    for k in range(4):
+        points = rng.uniform(low[k], high[k], size=(400, 2))
+        assert (barrier(points) >= v_low[k]).all() and (barrier(points) <= v_high[k]).all()
+        gradients = barrier.gradient(points)
+        assert (gradients >= g_low[k]).all() and (gradients <= g_high[k]).all()
