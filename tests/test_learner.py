@@ -1,0 +1,105 @@
+"""The torch learners and the learner-verifier loop: exported barriers evaluate as the torch
+models do (values and autograd gradients), the losses vanish on a valid barrier and not on an
+invalid one, and the loop certifies problems soundly, with counterexamples joining the data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from verifiers.cegis import synthesise  # noqa: E402
+from verifiers.learner import (  # noqa: E402
+    LossWeights,
+    NetworkBarrierModel,
+    PolynomialBarrierModel,
+    barrier_losses,
+)
+from verifiers.problems import problem  # noqa: E402
+
+
+@pytest.mark.parametrize("kind", ["network", "polynomial"])
+@pytest.mark.parametrize("name", ["barr_2", "unicycle_obstacle"])
+def test_the_exported_barrier_matches_the_model_and_its_autograd_gradient(kind, name):
+    torch.manual_seed(0)
+    system = problem(name)
+    model = (NetworkBarrierModel(system, activation="softplus") if kind == "network"
+             else PolynomialBarrierModel(system, degree=3))  # fmt: skip
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    points = system.domain.sample(50, np.random.default_rng(1))
+    x = torch.as_tensor(points, dtype=torch.float64).requires_grad_(True)
+    value = model(x)
+    (gradient,) = torch.autograd.grad(value.sum(), x)
+    barrier = model.export()
+    np.testing.assert_allclose(barrier(points), value.detach().numpy(), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(barrier.gradient(points), gradient.numpy(), rtol=1e-7, atol=1e-8)
+
+
+def test_the_losses_vanish_on_a_valid_barrier_and_not_on_its_negation():
+    system = problem("jet_engine")
+    model = PolynomialBarrierModel(system, degree=1)
+    # B = -(z_x + z_y) / 2 with z = (x - 0.55) / 0.45: >= 0.11 on the initial box [0.1, 0.5]^2
+    # and <= -0.33 on the unsafe box [0.7, 1]^2
+    with torch.no_grad():
+        model.coefficients.zero_()
+        model.coefficients[1] = -0.5
+        model.coefficients[2] = -0.5
+    rng = np.random.default_rng(0)
+    data = {
+        "initial": system.initial.sample(500, rng, system.domain),
+        "unsafe": system.unsafe.sample(500, rng, system.domain),
+        "domain": system.domain.sample(1000, rng),
+    }
+    tensors = {k: torch.as_tensor(v) for k, v in data.items()}
+    weights = LossWeights(margin=0.05, flow_margin=0.0, alpha=0.0)
+    losses = barrier_losses(model, system, tensors, weights)
+    assert float(losses["initial"].detach()) == 0 and float(losses["unsafe"].detach()) == 0
+    with torch.no_grad():
+        model.coefficients.mul_(-1)
+    flipped = barrier_losses(model, system, tensors, weights)
+    assert float(flipped["initial"].detach()) > 0 and float(flipped["unsafe"].detach()) > 0
+
+
+@pytest.mark.parametrize("name", ["jet_engine", "barr_2"])
+def test_the_loop_certifies_a_network_barrier_by_bounds(name):
+    system = problem(name)
+    result = synthesise(system, kind="network", method="bounds", seed=0, time_limit=60)
+    assert result.certified
+    assert all(result.proofs[c].proven for c in ("initial", "unsafe", "flow"))
+    # the certificate holds on fresh dense samples
+    rng = np.random.default_rng(7)
+    barrier = result.barrier
+    assert (barrier(system.initial.sample(50_000, rng, system.domain)) >= result.epsilon).all()
+    assert (barrier(system.unsafe.sample(50_000, rng, system.domain)) <= -result.epsilon).all()
+    points = system.domain.sample(100_000, rng)
+    values = barrier(points)
+    margin = system.lie_derivative(barrier.gradient(points), points) + result.alpha * values
+    assert (margin[values >= 0] >= 0).all()
+
+
+def test_the_loop_certifies_a_learned_polynomial_by_sos():
+    result = synthesise(problem("jet_engine"), kind="polynomial", method="sos", seed=0,
+                        degree=2, weights=LossWeights(alpha=0.0))  # fmt: skip
+    assert result.certified and result.sos is not None and result.sos.certified
+
+
+def test_counterexamples_join_the_data_until_the_loop_ends():
+    """One epoch per round cannot learn barr_1: every round adds counterexamples."""
+    result = synthesise(problem("barr_1"), kind="network", method="bounds", seed=0,
+                        iterations=3, epochs=1, time_limit=30)  # fmt: skip
+    assert not result.certified and result.iterations == 3
+    assert result.counterexamples and {c for c, _ in result.counterexamples} <= {
+        "initial", "unsafe", "flow"}  # fmt: skip
+
+
+def test_misuse_is_refused():
+    system = problem("jet_engine")
+    with pytest.raises(ValueError, match="method must be one of"):
+        synthesise(system, method="proof")
+    with pytest.raises(ValueError, match="kind='polynomial'"):
+        synthesise(system, kind="network", method="sos")
+    with pytest.raises(ValueError, match="activation"):
+        NetworkBarrierModel(system, activation="relu")
