@@ -1,0 +1,102 @@
+"""Certificates and problem files: problems survive the round trip through data and YAML, a
+certificate's barrier reloads to the same function, the re-check runs, ``shield verify`` prints
+its table and writes the JSON, and misuse is refused with a message that says what to fix."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from shield.cli import main
+from verifiers.certificate import barrier_from_data, certify
+from verifiers.problem_files import load_problem, problem_from_data, problem_to_data, set_from_data
+from verifiers.problems import PROBLEMS, problem
+
+PRAJNA_YAML = """
+name: my_prajna
+variables: [x, y]
+field: ["y", "-x - y + x**3 / 3"]
+domain: {low: [-3, -2], high: [2.5, 1]}
+initial: {ball: {centre: [1.5, 0], radius: 0.5}}
+unsafe:
+  union:
+    - {ball: {centre: [-1, -1], radius: 0.4}}
+    - {polynomial: "0.01 - (x + 2.5)**2 - (y - 0.5)**2"}
+"""
+
+
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_every_problem_survives_the_round_trip_through_data(name):
+    original = problem(name)
+    copy = problem_from_data(json.loads(json.dumps(problem_to_data(original))))
+    points = original.domain.sample(2000, np.random.default_rng(0))
+    np.testing.assert_allclose(copy.field(points), original.field(points), rtol=1e-12)
+    for part in ("initial", "unsafe"):
+        np.testing.assert_array_equal(getattr(copy, part).contains(points),
+                                      getattr(original, part).contains(points))  # fmt: skip
+    if original.input_box is not None:
+        np.testing.assert_array_equal(copy.input_box.low, original.input_box.low)
+
+
+def test_a_yaml_problem_is_certified_like_a_shipped_one(tmp_path):
+    path = tmp_path / "prajna.yaml"
+    path.write_text(PRAJNA_YAML)
+    system = load_problem(path)
+    assert system.name == "my_prajna" and system.polynomial_field is not None
+    data = certify(system, "sos", recheck_samples=20_000)
+    assert data["certified"] and data["sound"] and data["recheck"]["holds"]
+    barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
+    points = system.unsafe.sample(2000, np.random.default_rng(1), system.domain)
+    assert (barrier(points) <= -data["epsilon"]).all()
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        ({"cube": {}}, "unknown set kind"),
+        ({"box": {"low": [0, 0]}}, "missing or malformed"),
+        ({"polynomial": "sin(x)"}, "not a polynomial"),
+        ({"box": {}, "ball": {}}, "one key"),
+    ],
+)
+def test_malformed_sets_are_refused_with_a_reason(data, message):
+    with pytest.raises(ValueError, match=message):
+        set_from_data(data, ["x", "y"])
+
+
+def test_a_problem_file_missing_fields_is_refused(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("name: broken\nvariables: [x]\n")
+    with pytest.raises(ValueError, match="lacks"):
+        load_problem(path)
+
+
+def test_a_certificate_reloads_its_network_barrier_exactly():
+    pytest.importorskip("torch")
+    data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
+    assert data["certified"] and data["sound"]
+    assert data["conditions"]["flow"]["status"] == "proven"
+    assert data["recheck"]["violations"] == {"initial": 0, "unsafe": 0, "flow": 0}
+    barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
+    points = problem("jet_engine").domain.sample(100, np.random.default_rng(0))
+    assert np.isfinite(barrier(points)).all()
+    with pytest.raises(ValueError, match="unknown barrier kind"):
+        barrier_from_data({"kind": "spline"})
+
+
+def test_shield_verify_prints_the_table_and_writes_the_certificate(tmp_path, capsys):
+    out = tmp_path / "jet.json"
+    code = main(["verify", "--problem", "jet_engine", "--method", "sos",
+                 "--recheck-samples", "10000", "--out", str(out)])  # fmt: skip
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "jet_engine" in printed and "sos" in printed
+    data = json.loads(out.read_text())
+    assert data["method"] == "sos" and data["certified"] and data["problem"]["name"] == "jet_engine"
+
+
+def test_shield_verify_refuses_an_unknown_problem(tmp_path, capsys):
+    code = main(["verify", "--problem", "barr_9", "--out", str(tmp_path / "x.json")])
+    assert code == 2 and "unknown problem" in capsys.readouterr().err
