@@ -97,6 +97,10 @@ class ShieldBase:
         strict: re-raise faults as :class:`ShieldFault` instead of recording them.
         time_budget_s: seconds the monitors and the correction may take per step; a step over
             budget is a fault (its late answer is discarded and the SC acts). None: no budget.
+
+    Attributes:
+        evidence: summaries of the certificates the monitors rest on (empty unless a preset or
+            the user adds them), shown in the run's report.
     """
 
     def __init__(
@@ -130,6 +134,7 @@ class ShieldBase:
         self.time_budget_s = time_budget_s
         self._held: np.ndarray | None = None
         self._emergency: np.ndarray | None = None
+        self.evidence: list[dict] = []
 
     # What each action kind provides.
     def validate_action(self, action: object) -> np.ndarray:

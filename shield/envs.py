@@ -194,7 +194,13 @@ REGISTERED = {
     ),
     "barrier_shield/IntegratorAgents-v0": ("MultiAgentIntegrators", "box"),
     "barrier_shield/IntegratorAgentsDiscrete-v0": ("MultiAgentIntegrators", "discrete"),
+    "barrier_shield/UnicycleObstacle-v0": ("shield.unicycle_env:UnicycleObstacle", "box"),
+    "barrier_shield/UnicycleObstacleDiscrete-v0": (
+        "shield.unicycle_env:UnicycleObstacle",
+        "discrete",
+    ),
 }
 for _id, (_class, _action_type) in REGISTERED.items():
     if _id not in gym.registry:
-        gym.register(_id, f"shield.envs:{_class}", kwargs={"action_type": _action_type})
+        entry = _class if ":" in _class else f"shield.envs:{_class}"
+        gym.register(_id, entry, kwargs={"action_type": _action_type})

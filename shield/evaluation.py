@@ -230,13 +230,13 @@ def run_evaluation(
         raise ValueError(f"runs must be among {RUNS}, got {list(runs)}")
     if not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
+    probe = _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
+    evidence = getattr(probe.shield, "evidence", []) if "shielded" in runs else []
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write(
-        out / "config.json",
-        json.dumps({"config": config.as_dict(), "runs": list(runs), "workers": workers}, indent=2),
-    )
+    written = {"config": config.as_dict(), "runs": list(runs), "workers": workers,
+               "evidence": evidence}  # fmt: skip
+    atomic_write(out / "config.json", json.dumps(written, indent=2))
     recorders = {}
     for run in runs:
         (out / f"{run}.jsonl").unlink(missing_ok=True)

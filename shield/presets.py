@@ -11,6 +11,7 @@ keeps every barrier of a single integrator constant, so it is always safe. ``hig
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -23,8 +24,10 @@ from .adapters import ObservationState, StateAdapter
 from .core import STYLES, InterventionStyle, Shield, ShieldBase
 from .discrete import DiscreteShield
 from .envs import MultiAgentIntegrators, SingleIntegratorObstacles, action_velocity
+from .learned_barrier import LearnedBarrierMonitor
 from .monitors import BarrierMonitor, DiscreteBarrierMonitor
 from .multi_agent import MultiAgentShield
+from .unicycle_env import UnicycleObstacle
 
 GAIN = 1.0  # class-K gain of the continuous barriers, 1/s
 GAMMA = 0.5  # the largest fraction of a discrete barrier lost per step
@@ -180,6 +183,40 @@ def _highway(name: str) -> Preset:
     return Preset(kind, matches, build)
 
 
+def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") -> ShieldBase:
+    """The shield of :class:`~shield.unicycle_env.UnicycleObstacle`: the shipped certified
+    learned barrier (``controllers/models/unicycle_barrier.json``, made by
+    ``examples/learn_unicycle_barrier.py``), its CBF row for Box actions and its discrete-time
+    check for Discrete ones; the safety controller is the barrier's best input. The
+    certificate's summary is the shield's evidence."""
+    from .learned_barrier import (
+        best_input_controller,
+        certificate_summary,
+        discrete_learned_monitor,
+        load_certified_barrier,
+    )
+    from .monitors import Monitor
+    from .unicycle_env import CERTIFICATE, DISCRETE_TURN_RATES
+
+    certificate = json.loads(CERTIFICATE.read_text())
+    problem, barrier, alpha = load_certified_barrier(certificate)
+    best = best_input_controller(problem, barrier)
+    space = env.action_space
+    shield: ShieldBase
+    if isinstance(space, gym.spaces.Box):
+        monitor: Monitor = LearnedBarrierMonitor(problem, barrier, alpha)
+        shield = Shield([monitor], best, space.low, space.high, style=style)
+    else:
+        monitor = discrete_learned_monitor(problem, barrier, DISCRETE_TURN_RATES, env.unwrapped.dt)
+
+        def nearest(state: np.ndarray) -> int:
+            return int(np.argmin(np.abs(DISCRETE_TURN_RATES[:, 0] - best(state)[0])))
+
+        shield = DiscreteShield([monitor], nearest, space, style=style)
+    shield.evidence = [certificate_summary(certificate)]
+    return shield
+
+
 PRESETS: dict[str, Preset] = {
     "integrator-obstacles": Preset(
         "SingleIntegratorObstacles",
@@ -188,6 +225,9 @@ PRESETS: dict[str, Preset] = {
     ),
     "integrator-agents": Preset(
         "MultiAgentIntegrators", _is(MultiAgentIntegrators), _observation_state(integrator_agents)
+    ),
+    "unicycle-learned-barrier": Preset(
+        "UnicycleObstacle", _is(UnicycleObstacle), _observation_state(unicycle_learned_barrier)
     ),
     "highway-discrete": _highway("highway-discrete"),
     "highway-continuous": _highway("highway-continuous"),

@@ -11,6 +11,8 @@
       "violations": [{"run", "episode", "step", "last_step", "constraint", "margin",
                       "worst_step", "executed_margin", "state", "proposed", "executed",
                       "prevented"}],    # shield.metrics.violation_events, every run
+      "evidence": [{"problem", "method", "sound", "alpha", "epsilon", "conditions", "boxes",
+                    "recheck", "seconds"}],  # certificates the shield rests on (config.json's)
       "comparison": {metric: {"raw": x, "shielded": y}}   # when both runs are present
     }
 
@@ -103,6 +105,7 @@ def build_report(config: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> d
         "summary": summary,
         "episodes": episodes,
         "violations": violations,
+        "evidence": list(config.get("evidence", [])),
     }
     if {"raw", "shielded"} <= set(runs):
         report["comparison"] = {
@@ -150,6 +153,9 @@ def render_markdown(report: Mapping[str, Any]) -> str:
         counts = Counter(e["outcome"] for e in report["episodes"][run])
         outcome_rows.append([run, ", ".join(f"{k}: {v}" for k, v in sorted(counts.items()))])
     lines += _markdown_table(["run", "episodes by outcome"], outcome_rows)
+    if report.get("evidence"):
+        lines += ["", "## Certificates", "", "The certified barriers the monitors rest on.", ""]
+        lines += _markdown_table(*_evidence_rows(report["evidence"]))
     events = report["violations"]
     lines += ["", f"## Violation events ({len(events)})", ""]
     if events:
@@ -165,6 +171,23 @@ def render_markdown(report: Mapping[str, Any]) -> str:
     else:
         lines.append("None.")
     return "\n".join(lines) + "\n"
+
+
+def _evidence_rows(evidence: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[str]]]:
+    """One row per certificate the shield rests on."""
+    header = ["problem", "method", "sound", "alpha (1/s)", "epsilon", "conditions", "boxes",
+              "re-check"]  # fmt: skip
+    rows = []
+    for item in evidence:
+        recheck = item.get("recheck") or {}
+        checked = (f"{sum(recheck['violations'].values())} violations in "
+                   f"{recheck['samples']} samples per condition") if recheck else "–"  # fmt: skip
+        conditions = ", ".join(f"{k}: {v}" for k, v in item.get("conditions", {}).items())
+        rows.append([str(item.get("problem")), str(item.get("method")),
+                     format_cell(item.get("sound")), format_cell(item.get("alpha")),
+                     format_cell(item.get("epsilon")), conditions,
+                     format_cell(item.get("boxes")), checked])  # fmt: skip
+    return header, rows
 
 
 def _event_rows(events: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[str]]]:
@@ -222,6 +245,9 @@ def render_html(report: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> st
         for e in report["episodes"][run]
     ]
     plots = "".join(_image(png, alt) for alt, png in report_figures(report, runs))
+    certificates = ""
+    if report.get("evidence"):
+        certificates = f"<h2>Certificates</h2>{_html_table(*_evidence_rows(report['evidence']))}"
     style = (
         "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
@@ -233,7 +259,7 @@ def render_html(report: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> st
         f"<p>Environment <code>{html.escape(str(config.get('env_id')))}</code>, policy "
         f"<code>{html.escape(str(config.get('policy')))}</code>, {config.get('episodes')} "
         f"episodes per run from seed {config.get('seed')}; {html.escape(report['generator'])}."
-        f"</p><h2>Summary</h2>{_html_table(header, rows)}<h2>Plots</h2>{plots}"
+        f"</p><h2>Summary</h2>{_html_table(header, rows)}{certificates}<h2>Plots</h2>{plots}"
         f"<h2>Violation events ({len(events)})</h2>"
         f"{_html_table(*_event_rows(events[:SHOWN_EVENTS])) if events else '<p>None.</p>'}"
         f"<details><summary>Episodes</summary>{_html_table(episode_header, episode_rows)}"

@@ -77,6 +77,29 @@ class BarrierProblem:
                 value = value + np.maximum(lo * along, hi * along)
         return value
 
+    def rate(self, state: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
+        """``x' = f(x) + sum_j g_j(x) u_j`` at one state ``(n,)`` (no action: the drift)."""
+        x = np.asarray(state, dtype=float).reshape(1, -1)
+        value = self.field(x)[0]
+        if action is not None and self.inputs:
+            u = np.asarray(action, dtype=float).reshape(-1)
+            value = value + sum(g(x)[0] * u_j for g, u_j in zip(self.inputs, u, strict=True))
+        return value
+
+    def step(
+        self, state: np.ndarray, action: np.ndarray | None, dt: float, substeps: int = 4
+    ) -> np.ndarray:
+        """The state after ``dt`` seconds with ``action`` held, by ``substeps`` RK4 steps."""
+        h = dt / substeps
+        x = np.asarray(state, dtype=float)
+        for _ in range(substeps):
+            k1 = self.rate(x, action)
+            k2 = self.rate(x + 0.5 * h * k1, action)
+            k3 = self.rate(x + 0.5 * h * k2, action)
+            k4 = self.rate(x + h * k3, action)
+            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
     @cached_property
     def polynomial_field(self) -> tuple[Polynomial, ...] | None:
         """``f`` as one polynomial per coordinate, or None where it is not polynomial."""

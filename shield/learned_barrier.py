@@ -1,0 +1,151 @@
+"""A certified learned barrier as a shield monitor, and the safety controller it implies.
+
+The barrier ``B`` (``B >= 0`` safe) comes from a certificate (:mod:`verifiers.certificate`) of a
+control-affine problem ``x' = f(x) + sum_j g_j(x) u_j`` with inputs in a box. Continuous actions
+get the CBF row of the certified condition, from the barrier's gradient (the chain rule through
+the network, equal to torch's autograd and needing no torch at run time):
+
+    grad B . f + alpha B + (grad B . g) u >= 0,   the row  a u <= b  with
+    a = -(grad B . g_j)_j,  b = grad B . f + alpha B   (units of B per second);
+
+discrete actions get the discrete-time check ``B(x+) - (1 - gamma) B(x) >= 0`` on the state
+each candidate leads to, predicted by the problem's own dynamics over one step. The safety
+controller is the certificate's best input in closed form: each input at the end of its
+interval where ``grad B . g_j`` says it raises ``B`` fastest.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from verifiers import DiscreteTimeBarrier
+from verifiers.barrier_models import BoundedBarrier
+from verifiers.certificate import barrier_from_data
+from verifiers.problem_files import problem_from_data
+from verifiers.problems import BarrierProblem
+
+from .monitors import DiscreteBarrierMonitor
+
+
+def load_certified_barrier(
+    certificate: dict[str, Any], require_sound: bool = True
+) -> tuple[BarrierProblem, BoundedBarrier, float]:
+    """``(problem, barrier, alpha)`` of a certificate; ``ValueError`` for a barrier that was not
+    certified (or, with ``require_sound``, certified by sampling only), or a problem without
+    inputs (nothing to shield)."""
+    if not certificate.get("certified"):
+        raise ValueError("the certificate's barrier was not certified: it cannot guard a shield")
+    if require_sound and not certificate.get("sound"):
+        raise ValueError(f"the certificate's method {certificate.get('method')!r} is not sound "
+                         "(sampling only); pass require_sound=False to use it anyway")  # fmt: skip
+    problem = problem_from_data(certificate["problem"])
+    if problem.input_box is None:
+        raise ValueError(f"problem {problem.name!r} has no inputs: a shield needs a "
+                         "control-affine problem (inputs and input_box)")  # fmt: skip
+    return problem, barrier_from_data(certificate["barrier"]), float(certificate["alpha"])
+
+
+def _input_columns(problem: BarrierProblem, state: np.ndarray) -> np.ndarray:
+    """``g(x)`` as ``(n, m)``."""
+    x = state.reshape(1, -1)
+    return np.stack([g(x)[0] for g in problem.inputs], axis=1)
+
+
+class LearnedBarrierMonitor:
+    """The certified CBF condition of a learned barrier, for continuous actions (module
+    docstring); its one constraint is named ``name``."""
+
+    def __init__(
+        self,
+        problem: BarrierProblem,
+        barrier: BoundedBarrier,
+        alpha: float,
+        name: str = "learned_barrier",
+    ) -> None:
+        if problem.input_box is None:
+            raise ValueError("a learned barrier monitor needs a problem with inputs")
+        self.problem, self.barrier, self.alpha = problem, barrier, float(alpha)
+        self.names = (name,)
+
+    def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (1, m), b (1,))``: the margin ``b - A u`` of the CBF condition."""
+        x = np.asarray(state, dtype=float).reshape(1, -1)
+        gradient = self.barrier.gradient(x)[0]
+        drift = float(gradient @ self.problem.field(x)[0])
+        along = gradient @ _input_columns(self.problem, x[0])
+        b = drift + self.alpha * float(self.barrier(x)[0])
+        return -along.reshape(1, -1), np.array([b])
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """``b - A u`` for the action ``u``."""
+        A, b = self.rows(state)
+        return b - A @ np.asarray(action, dtype=float).reshape(-1)
+
+    def barrier_value(self, state: np.ndarray) -> float:
+        """``B(x)``."""
+        return float(self.barrier(np.asarray(state, dtype=float).reshape(1, -1))[0])
+
+
+def best_input_controller(
+    problem: BarrierProblem, barrier: BoundedBarrier
+) -> Callable[[np.ndarray], np.ndarray]:
+    """The safety controller ``x -> u``: each input at the end of its box that raises ``B``
+    (the closed-form maximiser of ``grad B . g u``), the middle where ``grad B . g_j = 0``."""
+    if problem.input_box is None:
+        raise ValueError("a best-input controller needs a problem with inputs")
+    low, high = problem.input_box.low, problem.input_box.high
+
+    def control(state: np.ndarray) -> np.ndarray:
+        x = np.asarray(state, dtype=float).reshape(1, -1)
+        along = barrier.gradient(x)[0] @ _input_columns(problem, x[0])
+        return np.where(along > 0, high, np.where(along < 0, low, 0.5 * (low + high)))
+
+    return control
+
+
+def discrete_learned_monitor(
+    problem: BarrierProblem,
+    barrier: BoundedBarrier,
+    inputs: np.ndarray,
+    dt: float,
+    gamma: float = 0.5,
+    name: str = "learned_barrier",
+) -> DiscreteBarrierMonitor:
+    """The discrete-time check for discrete actions: candidate ``k`` holds the input
+    ``inputs[k]`` for ``dt`` s (RK4 on the problem's dynamics)."""
+    inputs = np.asarray(inputs, dtype=float).reshape(len(inputs), -1)
+
+    def predict(state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        chosen = inputs[np.asarray(candidates, dtype=int).reshape(-1)]
+        return np.stack([problem.step(state, u, dt) for u in chosen])
+
+    def value(x: np.ndarray) -> np.ndarray | float:  # one state (a float) or a batch
+        values = barrier(np.atleast_2d(x))
+        return values if np.ndim(x) == 2 else float(values[0])
+
+    check = DiscreteTimeBarrier(value, gamma, name=name, vectorised=True)
+    return DiscreteBarrierMonitor([check], predict)
+
+
+def certificate_summary(certificate: dict[str, Any]) -> dict[str, Any]:
+    """What a run's report shows of a certificate: problem, method, soundness, rate, margin,
+    the verifier's work and the re-check."""
+    conditions = certificate.get("conditions", {})
+    return {
+        "problem": certificate["problem"]["name"],
+        "method": certificate["method"],
+        "certified": certificate["certified"],
+        "sound": certificate.get("sound", False),
+        "alpha": certificate.get("alpha"),
+        "epsilon": certificate.get("epsilon"),
+        "conditions": {
+            n: c.get("status", "proven" if c.get("proven") else "refuted")
+            for n, c in conditions.items()
+        },
+        "boxes": sum(c.get("boxes_examined", 0) for c in conditions.values()),
+        "recheck": certificate.get("recheck"),
+        "seconds": certificate.get("timings", {}).get("total_seconds"),
+    }
