@@ -38,6 +38,12 @@ class BoundedBarrier(ABC):
     def gradient_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of ``grad B`` over each box: lower and upper ``(N, n)``."""
 
+    def value_and_gradient_bounds(
+        self, low: np.ndarray, high: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """``(value lower, value upper, gradient lower, gradient upper)`` over the boxes."""
+        return (*self.value_bounds(low, high), *self.gradient_bounds(low, high))
+
     @abstractmethod
     def describe(self) -> dict:
         """The barrier as JSON-ready data (kind and parameters)."""
@@ -72,6 +78,15 @@ class NetworkBarrier(BoundedBarrier):
 
     def gradient_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.network.gradient_bounds(np.atleast_2d(low), np.atleast_2d(high))
+
+    def value_and_gradient_bounds(
+        self, low: np.ndarray, high: np.ndarray
+    ) -> tuple[np.ndarray, ...]:
+        """Both bounds from one interval pass through the network."""
+        low, high = np.atleast_2d(low), np.atleast_2d(high)
+        pre = self.network.pre_activations(low, high)
+        lower, upper = self.network.linear_bounds(low, high, pre)
+        return (lower[:, 0], upper[:, 0], *self.network.gradient_bounds(low, high, pre))
 
     def describe(self) -> dict:
         return {

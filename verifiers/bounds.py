@@ -179,8 +179,9 @@ class MLP:
                              f"(tanh or softplus), not {self.activation!r}")  # fmt: skip
         return derivative
 
-    def _pre_activations(self, low: np.ndarray, high: np.ndarray) -> list[tuple[np.ndarray, ...]]:
-        """Interval bounds of every layer's pre-activation ``(N, width)`` over the boxes."""
+    def pre_activations(self, low: np.ndarray, high: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+        """Interval bounds of every layer's pre-activation ``(N, width)`` over the boxes
+        ``(N, n)`` (what :meth:`linear_bounds` and :meth:`gradient_bounds` can share)."""
         activate = ACTIVATIONS[self.activation].function
         bounds, lower, upper = [], low, high
         for i, (w, b) in enumerate(self.layers):
@@ -194,17 +195,20 @@ class MLP:
         """Interval bounds ``(lower, upper)`` of every output over the box ``(n,)`` (shape
         ``(out,)``) or the boxes ``(N, n)`` (shape ``(N, out)``); see the module docstring."""
         low, high, single = _boxes(low, high, self.n_inputs)
-        lower, upper = self._pre_activations(low, high)[-1]
+        lower, upper = self.pre_activations(low, high)[-1]
         return (lower[0], upper[0]) if single else (lower, upper)
 
-    def linear_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def linear_bounds(
+        self, low: np.ndarray, high: np.ndarray, pre: list | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """CROWN-style bounds ``(lower, upper)`` of every output over the boxes (shapes as
         :meth:`interval`): every activation is bounded between two parallel lines of its
-        chord's slope on its pre-activation interval, the linear bounds are carried back to the
+        chord's slope on its pre-activation interval (``pre``: :meth:`pre_activations`, when
+        already computed), the linear bounds are carried back to the
         input, and there bounded over the box; the result is intersected with the interval
         bounds, so it is never looser."""
         low, high, single = _boxes(low, high, self.n_inputs)
-        pre = self._pre_activations(low, high)
+        pre = pre if pre is not None else self.pre_activations(low, high)
         lines = [self._relaxation(lo, hi) for lo, hi in pre[:-1]]
         w_last, b_last = self.layers[-1]
         results = []
@@ -260,7 +264,9 @@ class MLP:
         offset_low, offset_high = _outward(offset_low, offset_high, scale)
         return slope, offset_low, offset_high
 
-    def gradient_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, ...]:
+    def gradient_bounds(
+        self, low: np.ndarray, high: np.ndarray, pre: list | None = None
+    ) -> tuple[np.ndarray, ...]:
         """Interval bounds ``(lower, upper)`` of the gradient of a one-output network over the
         boxes ``(N, n)``: ``(N, n)`` each. The chain rule's factors are the exact weights and
         the activations' derivative bounds on the pre-activation intervals, multiplied as
@@ -268,7 +274,7 @@ class MLP:
         self._differentiable()
         bounds_of = ACTIVATIONS[self.activation].derivative_bounds
         low, high, _ = _boxes(low, high, self.n_inputs)
-        pre = self._pre_activations(low, high)
+        pre = pre if pre is not None else self.pre_activations(low, high)
         w_last = self.layers[-1][0][0]
         g_low = np.broadcast_to(w_last, (len(low), w_last.size))
         g_high = g_low

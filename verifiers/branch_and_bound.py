@@ -159,10 +159,10 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
     control-affine system, with the best input's term bounded from below)."""
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-        b_low, b_high = barrier.value_bounds(low, high)
+        b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
         needed = b_high >= 0  # the condition binds where B >= 0 only
         low, high, b_low, b_high = low[needed], high[needed], b_low[needed], b_high[needed]
-        g_low, g_high = barrier.gradient_bounds(low, high)
+        g_low, g_high = g_low[needed], g_high[needed]
         total = Interval(b_low, b_high) * alpha
         slopes = [Interval(g_low[:, i], g_high[:, i]) for i in range(problem.dim)]
         total = total + _dot(slopes, *problem.field.bounds(low, high))
