@@ -31,7 +31,7 @@ from rich.table import Table
 
 from shield.files import atomic_write
 from shield.verify_command import certificate_size
-from verifiers.certificate import METHODS, SOUND_METHODS
+from verifiers.certificate import METHODS
 from verifiers.problems import PROBLEMS
 
 REFERENCES = {  # (tool, seconds)
@@ -63,7 +63,9 @@ def summarise(name: str, method: str, runs: list[dict]) -> list[str]:
     applicable = [r for r in runs if r.get("applicable", True)]
     if not applicable:
         return [name, method, "n/a", "", "", "", "", "", "", ""]
-    certified = [r for r in applicable if r["certified"]]
+    # sampling proves nothing: its successes are the barriers it validated
+    key = "validated" if method == "sampling" else "certified"
+    certified = [r for r in applicable if r[key]]
     totals = np.array([r["timings"]["total_seconds"] for r in certified]) if certified else None
     learner = np.median([r["timings"]["learner_seconds"] for r in applicable])
     verifier = np.median([r["timings"]["verifier_seconds"] for r in applicable])
@@ -114,16 +116,17 @@ def main() -> None:
             progress.advance(task)
     table = Table(title=f"barrier certificates: {len(jobs)} runs, {args.seeds} seeds, "
                         f"{args.time_limit:g} s limit, {args.workers} workers")  # fmt: skip
-    for column in ("problem", "method", "certified", "median s", "p99 s", "learner s",
+    for column in ("problem", "method", "certified*", "median s", "p99 s", "learner s",
                    "verifier s", "work (seed 0)", "re-check violations", "reference"):  # fmt: skip
         table.add_column(column)
     for name in args.problems:
         for method in args.methods:
             table.add_row(*summarise(name, method, results[(name, method)]))
     console.print(table)
+    console.print("* for sampling: validated (no counterexample found), which proves nothing; "
+                  "the re-check counts the violations fresh samples find anyway")  # fmt: skip
     for name in args.problems:
-        sound = [r for m in SOUND_METHODS if m in args.methods
-                 for r in results[(name, m)] if r["certified"]]  # fmt: skip
+        sound = [r for m in args.methods for r in results[(name, m)] if r["certified"]]
         seeds = {r["seed"] for r in sound}
         fastest = min((r["timings"]["total_seconds"] for r in sound), default=float("nan"))
         console.print(f"{name}: certified soundly for {len(seeds)}/{args.seeds} seeds "

@@ -31,16 +31,16 @@ from .monitors import DiscreteBarrierMonitor
 
 
 def load_certified_barrier(
-    certificate: dict[str, Any], require_sound: bool = True
+    certificate: dict[str, Any], allow_validated: bool = False
 ) -> tuple[BarrierProblem, BoundedBarrier, float]:
     """``(problem, barrier, alpha)`` of a certificate; ``ValueError`` for a barrier that was not
-    certified (or, with ``require_sound``, certified by sampling only), or a problem without
+    certified (unless ``allow_validated`` and sampling validated it), or a problem without
     inputs (nothing to shield)."""
-    if not certificate.get("certified"):
-        raise ValueError("the certificate's barrier was not certified: it cannot guard a shield")
-    if require_sound and not certificate.get("sound"):
-        raise ValueError(f"the certificate's method {certificate.get('method')!r} is not sound "
-                         "(sampling only); pass require_sound=False to use it anyway")  # fmt: skip
+    if not certificate.get("certified") and not (allow_validated and certificate.get("validated")):
+        raise ValueError(
+            "the certificate's barrier was not certified (proven by bounds or SOS); pass "
+            "allow_validated=True to use one that sampling only validated"
+        )
     problem = problem_from_data(certificate["problem"])
     if problem.input_box is None:
         raise ValueError(f"problem {problem.name!r} has no inputs: a shield needs a "
@@ -138,7 +138,7 @@ def certificate_summary(certificate: dict[str, Any]) -> dict[str, Any]:
         "problem": certificate["problem"]["name"],
         "method": certificate["method"],
         "certified": certificate["certified"],
-        "sound": certificate.get("sound", False),
+        "validated": certificate.get("validated", False),
         "alpha": certificate.get("alpha"),
         "epsilon": certificate.get("epsilon"),
         "conditions": {

@@ -11,7 +11,7 @@
       "violations": [{"run", "episode", "step", "last_step", "constraint", "margin",
                       "worst_step", "executed_margin", "state", "proposed", "executed",
                       "prevented"}],    # shield.metrics.violation_events, every run
-      "evidence": [{"problem", "method", "sound", "alpha", "epsilon", "conditions", "boxes",
+      "evidence": [{"problem", "method", "certified", "alpha", "epsilon", "conditions", "boxes",
                     "recheck", "seconds"}],  # certificates the shield rests on (config.json's)
       "comparison": {metric: {"raw": x, "shielded": y}}   # when both runs are present
     }
@@ -175,7 +175,7 @@ def render_markdown(report: Mapping[str, Any]) -> str:
 
 def _evidence_rows(evidence: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[str]]]:
     """One row per certificate the shield rests on."""
-    header = ["problem", "method", "sound", "alpha (1/s)", "epsilon", "conditions", "boxes",
+    header = ["problem", "method", "certified", "alpha (1/s)", "epsilon", "conditions", "boxes",
               "re-check"]  # fmt: skip
     rows = []
     for item in evidence:
@@ -184,7 +184,7 @@ def _evidence_rows(evidence: Sequence[Mapping[str, Any]]) -> tuple[list[str], li
                    f"{recheck['samples']} samples per condition") if recheck else "–"  # fmt: skip
         conditions = ", ".join(f"{k}: {v}" for k, v in item.get("conditions", {}).items())
         rows.append([str(item.get("problem")), str(item.get("method")),
-                     format_cell(item.get("sound")), format_cell(item.get("alpha")),
+                     format_cell(item.get("certified")), format_cell(item.get("alpha")),
                      format_cell(item.get("epsilon")), conditions,
                      format_cell(item.get("boxes")), checked])  # fmt: skip
     return header, rows

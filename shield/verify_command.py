@@ -9,7 +9,8 @@ from typing import Any
 
 from .files import atomic_write
 
-COLUMNS = ("problem", "method", "certified", "sound", "learn s", "verify s", "size", "re-check")
+COLUMNS = ("problem", "method", "certified", "validated", "learn s", "verify s", "size",
+           "re-check")  # fmt: skip
 
 
 def certificate_size(data: dict[str, Any]) -> str:
@@ -37,14 +38,21 @@ def certificate_row(data: dict[str, Any]) -> list[str]:
     return [
         data["problem"]["name"], data["method"],
         "n/a" if not data.get("applicable", True) else "yes" if data["certified"] else "no",
-        "yes" if data["sound"] else "no", f"{timings['learner_seconds']:.2f}",
+        "yes" if data.get("validated") else "no", f"{timings['learner_seconds']:.2f}",
         f"{timings['verifier_seconds']:.2f}", certificate_size(data), checked,
     ]  # fmt: skip
 
 
+def _succeeded(data: dict[str, Any]) -> bool:
+    """Certified (sound methods), validated (sampling), or not applicable to the problem."""
+    if not data.get("applicable", True):
+        return True
+    return bool(data["validated"] if data["method"] == "sampling" else data["certified"])
+
+
 def run_verify(args: argparse.Namespace) -> int:
     """The ``shield verify`` handler; 0 when every method asked for that applies to the
-    problem certified, 1 otherwise, 2 on misuse."""
+    problem succeeded (certified; for sampling, validated), 1 otherwise, 2 on misuse."""
     import sys
 
     from rich.console import Console
@@ -78,7 +86,7 @@ def run_verify(args: argparse.Namespace) -> int:
     payload = certificates[0] if len(certificates) == 1 else {"certificates": certificates}
     atomic_write(args.out, json.dumps(payload, indent=1))
     console.print(f"certificate written to {args.out}")
-    return 0 if all(c["certified"] or not c.get("applicable", True) for c in certificates) else 1
+    return 0 if all(_succeeded(c) for c in certificates) else 1
 
 
 def add_verify_parser(commands: Any) -> None:

@@ -46,7 +46,7 @@ def test_a_yaml_problem_is_certified_like_a_shipped_one(tmp_path):
     system = load_problem(path)
     assert system.name == "my_prajna" and system.polynomial_field is not None
     data = certify(system, "sos", recheck_samples=20_000)
-    assert data["certified"] and data["sound"] and data["recheck"]["holds"]
+    assert data["certified"] and data["validated"] and data["recheck"]["holds"]
     barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
     points = system.unsafe.sample(2000, np.random.default_rng(1), system.domain)
     assert (barrier(points) <= -data["epsilon"]).all()
@@ -76,7 +76,7 @@ def test_a_problem_file_missing_fields_is_refused(tmp_path):
 def test_a_certificate_reloads_its_network_barrier_exactly():
     pytest.importorskip("torch")
     data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
-    assert data["certified"] and data["sound"]
+    assert data["certified"] and data["validated"]
     assert data["conditions"]["flow"]["status"] == "proven"
     assert data["recheck"]["violations"] == {"initial": 0, "unsafe": 0, "flow": 0}
     barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])

@@ -37,7 +37,7 @@ states = st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-1.57, 1.57)).m
 
 
 def test_the_shipped_certificate_is_sound_and_rechecked():
-    assert SHIPPED["certified"] and SHIPPED["sound"] and SHIPPED["method"] == "bounds"
+    assert SHIPPED["certified"] and SHIPPED["validated"] and SHIPPED["method"] == "bounds"
     assert SHIPPED["recheck"]["samples"] >= 1_000_000 and SHIPPED["recheck"]["holds"]
     assert CERTIFICATE.stat().st_size < 2_000_000
 
@@ -110,7 +110,7 @@ def test_the_certificate_appears_in_the_report(tmp_path):
     run_evaluation(config, tmp_path, ("raw", "shielded"))
     report = write_reports(tmp_path)
     assert report["evidence"][0]["problem"] == "unicycle_obstacle"
-    assert report["evidence"][0]["sound"]
+    assert report["evidence"][0]["certified"]
     assert "## Certificates" in (tmp_path / "report.md").read_text()
     assert "Certificates" in (tmp_path / "report.html").read_text()
     assert report["summary"]["shielded"]["collisions"] == 0
@@ -119,8 +119,10 @@ def test_the_certificate_appears_in_the_report(tmp_path):
 def test_uncertified_unsound_or_input_free_certificates_are_refused():
     with pytest.raises(ValueError, match="not certified"):
         load_certified_barrier({**SHIPPED, "certified": False})
-    with pytest.raises(ValueError, match="not sound"):
-        load_certified_barrier({**SHIPPED, "sound": False, "method": "sampling"})
+    sampled = {**SHIPPED, "certified": False, "method": "sampling"}
+    load_certified_barrier(sampled, allow_validated=True)  # validated, used on request only
+    with pytest.raises(ValueError, match="allow_validated"):
+        load_certified_barrier({**sampled, "validated": False}, allow_validated=True)
     autonomous = {**SHIPPED["problem"]}
     autonomous.pop("inputs"), autonomous.pop("input_box")
     with pytest.raises(ValueError, match="no inputs"):

@@ -3,11 +3,13 @@ needs to trust (or re-check) the result, as one JSON-ready dict.
 
 Methods: ``sos`` synthesises a polynomial barrier by sum of squares (autonomous polynomial
 systems); ``bounds`` learns a network barrier and proves it by branch and bound; ``sampling``
-learns one and only searches for counterexamples (evidence, not proof). Every certified barrier
-is re-checked afterwards by ``recheck_samples`` fresh uniform samples per condition.
+learns one and only searches for counterexamples: evidence, not proof, so its barriers are
+``validated`` but never ``certified``. Every certified or validated barrier is re-checked
+afterwards by ``recheck_samples`` fresh uniform samples per condition.
 
-The dict: ``format``, ``problem`` (the YAML form), ``method``, ``seed``, ``certified``,
-``sound`` (certified by a sound method), ``alpha``, ``epsilon``, ``barrier`` (its kind and
+The dict: ``format``, ``problem`` (the YAML form), ``method``, ``seed``, ``certified`` (proven
+by a sound method: bounds or SOS), ``validated`` (the sampling search found no counterexample),
+``alpha``, ``epsilon``, ``barrier`` (its kind and
 parameters), ``conditions`` (per condition: status and margins, with boxes or SOS checks),
 ``sos`` (degree, Gram sizes, attempts), ``sampling`` (the validator's bounds), ``recheck``,
 ``timings`` (learner and verifier seconds) and ``counterexamples``; ``applicable`` is False
@@ -99,8 +101,12 @@ def certify(
     else:
         data.update(_learned(problem, method, seed, time_limit, **options))
     data["timings"].setdefault("total_seconds", time.perf_counter() - began)
-    data["sound"] = data["certified"] and method in SOUND_METHODS
-    if data["certified"] and recheck_samples:
+    sampling = data.get("sampling") or {}
+    data["validated"] = bool(sampling) and all(
+        c["violation_bound"] is not None for c in sampling["conditions"].values()
+    )
+    data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
+    if (data["certified"] or data["validated"]) and recheck_samples:
         barrier = barrier_from_data(data["barrier"])
         data["recheck"] = recheck(problem, barrier, data["alpha"], data["epsilon"],
                                   recheck_samples, seed)  # fmt: skip
