@@ -18,21 +18,27 @@ Reference figures (other machines; for scale only): FOSSIL 2.0 barr_1 7.11 s and
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from pathlib import Path
 
-import numpy as np
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
+# one BLAS thread per worker process, set before numpy starts its thread pool: the workers are
+# the parallelism, and two BLAS threads per worker on two cores spin against each other
+for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
-from shield.files import atomic_write
-from shield.verify_command import certificate_size
-from verifiers.certificate import METHODS
-from verifiers.problems import PROBLEMS
+import argparse  # noqa: E402
+import json  # noqa: E402
+from concurrent.futures import ProcessPoolExecutor, as_completed  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from shield.files import atomic_write  # noqa: E402
+from shield.verify_command import certificate_size  # noqa: E402
+from verifiers.certificate import METHODS  # noqa: E402
+from verifiers.problems import PROBLEMS  # noqa: E402
 
 REFERENCES = {  # (tool, seconds)
     ("barr_1", "bounds"): ("FOSSIL 2.0", 7.11),
@@ -98,7 +104,6 @@ def main() -> None:
     parser.add_argument("--recheck-samples", type=int, default=1_000_000)
     parser.add_argument("--out", default="runs/verify")
     args = parser.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     jobs = [(p, m, s) for p in args.problems for m in args.methods for s in range(args.seeds)]
     results: dict[tuple[str, str], list[dict]] = {}
     console = Console(width=160)
