@@ -35,7 +35,9 @@ def test_readme_commands_match_ci():
     assert test_command[0] in ci.splitlines()
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["demo", "--help"]])
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["demo", "--help"], ["eval", "--help"], ["verify", "--help"]]
+)
 def test_every_command_has_help(argv, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(argv)

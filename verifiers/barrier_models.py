@@ -123,7 +123,8 @@ class PolynomialBarrier(BoundedBarrier):
         low, high = np.atleast_2d(low), np.atleast_2d(high)
         lower, upper = self.polynomial.interval(low, high)
         g_low, g_high = self.gradient_bounds(low, high)
-        centre, radius = 0.5 * (low + high), 0.5 * (high - low)
+        centre = 0.5 * (low + high)
+        radius = np.nextafter(np.maximum(high - centre, centre - low), np.inf)  # holds the box
         c_low, c_high = self.polynomial.interval(centre, centre)
         reach = (np.maximum(np.abs(g_low), np.abs(g_high)) * radius).sum(axis=1)
         reach = reach * (1 + 1e-12) + 1e-300

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.special import expit
 
 
 def _softplus(z: np.ndarray) -> np.ndarray:
@@ -37,7 +38,7 @@ def _softplus(z: np.ndarray) -> np.ndarray:
 
 
 def _sigmoid(z: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + np.tanh(0.5 * z))
+    return expit(z)  # accurate to a few ulps also where the neuron saturates
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,17 @@ class Activation:
 
 
 def _tanh_derivative(z: np.ndarray) -> np.ndarray:
-    return 1.0 - np.tanh(z) ** 2
+    """``sech^2 z = 4 e^(-2|z|) / (1 + e^(-2|z|))^2``: no cancellation where ``tanh`` saturates
+    (``1 - tanh^2`` would round to 0 there)."""
+    decay = np.exp(-2.0 * np.abs(z))
+    return 4.0 * decay / (1.0 + decay) ** 2
+
+
+def _derivative_outward(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Round derivative bounds outwards by a relative ``1e-12`` (the formulas err by a few
+    ulps), keeping them non-negative (the activations are monotone)."""
+    tiny = np.finfo(float).tiny
+    return np.maximum(lower * (1 - 1e-12) - tiny, 0.0), upper * (1 + 1e-12) + tiny
 
 
 def _tanh_critical(k: np.ndarray) -> list[np.ndarray]:
@@ -65,7 +76,7 @@ ACTIVATIONS: dict[str, Activation] = {
     "tanh": Activation(
         np.tanh,
         _tanh_derivative,
-        lambda lo, hi: (
+        lambda lo, hi: _derivative_outward(
             np.minimum(_tanh_derivative(lo), _tanh_derivative(hi)),
             _tanh_derivative(np.clip(0.0, lo, hi)),
         ),
@@ -74,7 +85,7 @@ ACTIVATIONS: dict[str, Activation] = {
     "softplus": Activation(
         _softplus,
         _sigmoid,
-        lambda lo, hi: (_sigmoid(lo), _sigmoid(hi)),
+        lambda lo, hi: _derivative_outward(_sigmoid(lo), _sigmoid(hi)),
         lambda k: [np.log(np.clip(k, 1e-300, None)) - np.log1p(-np.clip(k, None, 1 - 1e-16))],
     ),
     # relu has no derivative at 0, so no gradient bounds (a barrier must be differentiable)
@@ -99,11 +110,19 @@ def _boxes(low: np.ndarray, high: np.ndarray, n: int) -> tuple[np.ndarray, np.nd
     return low, high, single
 
 
+def _centre_radius(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A box's (rounded) centre and a radius rounded up so that ``[c - r, c + r]`` holds the
+    whole box despite the centre's rounding."""
+    centre = 0.5 * (lower + upper)
+    radius = np.nextafter(np.maximum(upper - centre, centre - lower), np.inf)
+    return centre, radius
+
+
 def _affine_interval(
     w: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Bounds of ``W x + b`` for ``x`` in the boxes ``(N, in)``: ``(N, out)`` each."""
-    centre, radius = 0.5 * (lower + upper), 0.5 * (upper - lower)
+    centre, radius = _centre_radius(lower, upper)
     middle = centre @ w.T + b
     spread = radius @ np.abs(w).T
     return _outward(middle - spread, middle + spread,
@@ -223,17 +242,20 @@ class MLP:
                 # <= slope z + offset_high; then z = W x + b
                 offsets = np.where(coefficients > 0, offset_low[:, None, :],
                                    offset_high[:, None, :])  # fmt: skip
-                terms = (coefficients * offsets).sum(axis=2)
+                products = coefficients * offsets
+                terms = products.sum(axis=2)
                 coefficients = coefficients * slope[:, None, :]
                 terms = terms + coefficients @ b
                 constant = constant + terms
-                scale = scale + np.abs(terms)
+                # the magnitudes summed, not the sums: the slack must outgrow any cancellation
+                scale = scale + np.abs(products).sum(axis=2) + np.abs(coefficients) @ np.abs(b)
                 coefficients = coefficients @ w
-            centre, radius = 0.5 * (low + high), 0.5 * (high - low)
+            centre, radius = _centre_radius(low, high)
             reach = np.einsum("koi,ki->ko", np.abs(coefficients), radius)
             middle = np.einsum("koi,ki->ko", coefficients, centre)
             bound = constant + middle - reach
-            slack = 1e-12 * (scale + np.abs(middle) + reach + 1e-300) * (len(self.layers) + 1)
+            magnitude = np.einsum("koi,ki->ko", np.abs(coefficients), np.abs(centre)) + reach
+            slack = 1e-12 * (scale + magnitude + 1e-300) * (len(self.layers) + 1)
             results.append(bound - slack)
         lower, upper = results[0], -results[1]
         ibp_lower, ibp_upper = pre[-1]

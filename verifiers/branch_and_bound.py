@@ -160,7 +160,7 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
-        needed = b_high >= 0  # the condition binds where B >= 0 only
+        needed = ~(b_high < 0)  # the condition binds where B >= 0 only (and NaN is not < 0)
         low, high, b_low, b_high = low[needed], high[needed], b_low[needed], b_high[needed]
         g_low, g_high = g_low[needed], g_high[needed]
         total = Interval(b_low, b_high) * alpha
@@ -171,7 +171,8 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
             for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
                                         problem.input_box.high, strict=True):  # fmt: skip
                 along = _dot(slopes, *g.bounds(low, high))
-                lower = lower + np.maximum((along * u_low).lo, (along * u_high).lo)
+                best = np.maximum((along * u_low).lo, (along * u_high).lo)
+                lower = (Interval(lower, np.inf) + Interval(best, np.inf)).lo  # rounded down
         result = np.full(len(needed), np.inf)
         result[needed] = lower
         return result

@@ -131,9 +131,12 @@ def sin(x: Interval) -> Interval:
     return Interval(np.maximum(lo, -1.0), np.minimum(hi, 1.0))
 
 
+_HALF_PI = Interval(0.5 * np.pi, np.nextafter(0.5 * np.pi, np.inf))  # holds the real pi/2
+
+
 def cos(x: Interval) -> Interval:
-    """``cos x = sin(x + pi/2)``."""
-    return sin(x + 0.5 * np.pi)
+    """``cos x = sin(x + pi/2)``, with an enclosure of ``pi/2`` (its float is below it)."""
+    return sin(x + _HALF_PI)
 
 
 INTERVAL_OPS = SimpleNamespace(exp=exp, sin=sin, cos=cos, tanh=tanh)

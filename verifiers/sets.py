@@ -27,6 +27,9 @@ import numpy as np
 from .polynomial import Polynomial
 
 Place = Literal["in", "out", "partial"]
+# a relative margin far above the float error of the classifications' sums, so that rounding
+# never puts a box wholly in or out of a set when it is not
+_ROUNDING = 1e-12
 
 
 def _points(x: np.ndarray, dim: int) -> np.ndarray:
@@ -217,9 +220,11 @@ class Ball(StateSet):
             np.abs(box.low - self.centre) > np.abs(box.high - self.centre), box.low, box.high
         )
         r2 = self.radius**2
-        if ((farthest - self.centre) ** 2).sum() <= r2:
+        far2, near2 = ((farthest - self.centre) ** 2).sum(), ((nearest - self.centre) ** 2).sum()
+        slack = _ROUNDING * (r2 + far2 + ((np.abs(self.centre) + np.abs(farthest)) ** 2).sum())
+        if far2 + slack <= r2:
             return "in"
-        if ((nearest - self.centre) ** 2).sum() > r2:
+        if near2 - slack > r2:
             return "out"
         return "partial"
 
@@ -272,9 +277,11 @@ class HalfSpace(StateSet):
     def classify(self, box: Box) -> Place:
         low = np.where(self.normal > 0, box.low, box.high) @ self.normal
         high = np.where(self.normal > 0, box.high, box.low) @ self.normal
-        if high <= self.offset:
+        slack = _ROUNDING * (np.abs(self.normal) @ np.maximum(np.abs(box.low), np.abs(box.high))
+                             + abs(self.offset))  # fmt: skip
+        if high + slack <= self.offset:
             return "in"
-        if low > self.offset:
+        if low - slack > self.offset:
             return "out"
         return "partial"
 

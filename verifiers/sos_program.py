@@ -246,7 +246,9 @@ class SOSProgram:
             square = _gram_polynomial(list(constraint.basis), gram, self.n_vars)
             residual = float(np.linalg.norm(list((target - square).terms.values()) or [0.0]))
             eigenvalue = float(np.linalg.eigvalsh(gram)[0])
-            float_error = 10 * len(gram) * np.finfo(float).eps * float(np.abs(gram).max())
+            # an allowance for the eigenvalue's float error (Weyl: |E|_2 <= n max|E_ij|, and
+            # each entry of the product errs by about n eps max|Q|), generous by a factor 10
+            float_error = 10 * len(gram) ** 2 * np.finfo(float).eps * float(np.abs(gram).max())
             proven = bool(eigenvalue > residual + float_error)
             checks.append(SOSCheck(constraint.name, eigenvalue, residual, proven))
         return checks
