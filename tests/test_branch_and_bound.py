@@ -98,19 +98,23 @@ def _random_network(seed: int, activation: str) -> NetworkBarrier:
     return NetworkBarrier(MLP(layers, activation))
 
 
-@given(st.integers(0, 10_000), st.sampled_from(["tanh", "softplus"]), st.floats(0.01, 1.5))
-def test_network_value_and_gradient_bounds_contain_every_sample(seed, activation, width):
-    barrier = _random_network(seed, activation)
+def _assert_bounds_contain_samples(barrier, seed: int, width: float) -> None:
+    """Value and gradient bounds on 4 random boxes of the given width in [-2, 2]^2 contain the
+    values and gradients at 400 samples of each."""
     rng = np.random.default_rng(seed + 1)
     low = rng.uniform(-2, 2 - width, size=(4, 2))
     high = low + width
-    v_low, v_high = barrier.value_bounds(low, high)
-    g_low, g_high = barrier.gradient_bounds(low, high)
+    v_low, v_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
     for k in range(4):
         points = rng.uniform(low[k], high[k], size=(400, 2))
         values, gradients = barrier(points), barrier.gradient(points)
         assert (values >= v_low[k]).all() and (values <= v_high[k]).all()
         assert (gradients >= g_low[k]).all() and (gradients <= g_high[k]).all()
+
+
+@given(st.integers(0, 10_000), st.sampled_from(["tanh", "softplus"]), st.floats(0.01, 1.5))
+def test_network_value_and_gradient_bounds_contain_every_sample(seed, activation, width):
+    _assert_bounds_contain_samples(_random_network(seed, activation), seed, width)
 
 
 @given(st.integers(0, 10_000), st.floats(0.01, 1.0))
@@ -136,16 +140,7 @@ def test_the_flow_lower_bound_holds_on_barr_2_and_the_controlled_unicycle(seed, 
 
 @given(st.integers(0, 10_000), st.floats(0.01, 1.0))
 def test_polynomial_barrier_bounds_contain_every_sample(seed, width):
-    rng = np.random.default_rng(seed)
+    c = np.random.default_rng(seed).normal(size=5)
     x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
-    c = rng.normal(size=5)
     barrier = PolynomialBarrier(c[0] + c[1] * x * y + c[2] * x**3 + c[3] * y**2 + c[4] * x**2 * y)
-    low = rng.uniform(-2, 2 - width, size=(4, 2))
-    high = low + width
-    v_low, v_high = barrier.value_bounds(low, high)
-    g_low, g_high = barrier.gradient_bounds(low, high)
-    for k in range(4):
-        points = rng.uniform(low[k], high[k], size=(400, 2))
-        assert (barrier(points) >= v_low[k]).all() and (barrier(points) <= v_high[k]).all()
-        gradients = barrier.gradient(points)
-        assert (gradients >= g_low[k]).all() and (gradients <= g_high[k]).all()
+    _assert_bounds_contain_samples(barrier, seed, width)
