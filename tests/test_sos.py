@@ -114,3 +114,18 @@ def test_a_wrong_barrier_is_not_certified_and_a_non_polynomial_field_is_refused(
     assert not sos_certify(system, barrier=-good.barrier, samples=2000).certified
     with pytest.raises(ValueError, match="non-polynomial field"):
         sos_certify(problem("barr_2"))
+
+
+def test_the_multipliers_make_each_remainder_non_negative_everywhere():
+    """B - epsilon - sum sigma_j g_j is SOS, so non-negative on the whole plane (not only on the
+    set), and every multiplier is itself non-negative."""
+    system = problem("jet_engine")
+    result = sos_certify(system, degrees=(2,), samples=2000)
+    points = np.random.default_rng(3).uniform(-5, 5, size=(5000, 2))
+    (conjunction,) = system.initial.description()
+    remainder = result.barrier - result.epsilon
+    for j, g in enumerate(conjunction):
+        sigma = result.multipliers[f"initial[0]: sigma_{j}"]
+        assert (sigma(points) >= -1e-9).all()
+        remainder = remainder - sigma * g
+    assert (remainder(points) >= -1e-9).all()

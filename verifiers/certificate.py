@@ -134,6 +134,10 @@ def _sos(problem: BarrierProblem, seed: int, time_limit: float, **options: Any) 
         "sos": {
             "degree": result.degree,
             "gram_sizes": result.gram_sizes,
+            "multipliers": {
+                name: PolynomialBarrier(p).describe()["terms"]
+                for name, p in result.multipliers.items()
+            },
             "attempts": [vars(a) for a in result.attempts],
         },
         "sampling": _sampling_data(result.sampling) if result.sampling else None,

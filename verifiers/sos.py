@@ -53,6 +53,7 @@ class SOSResult:
         epsilon: the strict margin on the initial and unsafe sets.
         checks: the re-proof of every SOS constraint of the successful solve.
         gram_sizes: the side of every Gram matrix of that solve (the SDP's size).
+        multipliers: the S-procedure multipliers of that solve, by name (SOS polynomials).
         attempts: every solve tried, in order.
         sampling: the sampling re-check of the barrier.
         seconds: the total time.
@@ -65,6 +66,7 @@ class SOSResult:
     epsilon: float
     checks: list[SOSCheck] = field(default_factory=list)
     gram_sizes: list[int] = field(default_factory=list)
+    multipliers: dict[str, Polynomial] = field(default_factory=dict)
     attempts: list[SOSAttempt] = field(default_factory=list)
     sampling: SamplingReport | None = None
     seconds: float = 0.0
@@ -180,6 +182,7 @@ def sos_certify(
             epsilon,
             checks,
             [len(c.basis) for c in program.sos],
+            {c.name: c.polynomial.value() for c in program.sos if ": sigma_" in c.name},
             attempts,
             sampling,
         )
