@@ -99,17 +99,24 @@ def _random_network(seed: int, activation: str) -> NetworkBarrier:
 
 
 def _assert_bounds_contain_samples(barrier, seed: int, width: float) -> None:
-    """Value and gradient bounds on 4 random boxes of the given width in [-2, 2]^2 contain the
-    values and gradients at 400 samples of each."""
+    """Value, gradient and Hessian bounds on 4 random boxes of the given width in [-2, 2]^2
+    contain the values, gradients and (central-difference) Hessians at 400 samples of each."""
     rng = np.random.default_rng(seed + 1)
     low = rng.uniform(-2, 2 - width, size=(4, 2))
     high = low + width
     v_low, v_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
+    h_low, h_high = barrier.hessian_bounds(low, high)
+    step = 1e-5
     for k in range(4):
-        points = rng.uniform(low[k], high[k], size=(400, 2))
+        points = rng.uniform(low[k] + step, high[k] - step, size=(400, 2))
         values, gradients = barrier(points), barrier.gradient(points)
         assert (values >= v_low[k]).all() and (values <= v_high[k]).all()
         assert (gradients >= g_low[k]).all() and (gradients <= g_high[k]).all()
+        differences = [barrier.gradient(points + step * e) - barrier.gradient(points - step * e)
+                       for e in np.eye(2)]  # fmt: skip
+        hessians = np.stack(differences, axis=2) / (2 * step)
+        slack = 1e-5 * (1 + np.abs(hessians).max())
+        assert (hessians >= h_low[k] - slack).all() and (hessians <= h_high[k] + slack).all()
 
 
 @given(st.integers(0, 10_000), st.sampled_from(["tanh", "softplus"]), st.floats(0.01, 1.5))

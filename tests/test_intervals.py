@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from verifiers import intervals
+from verifiers.derivatives import derivative, jacobian, jacobian_bounds
 from verifiers.expressions import Expression, VectorField
 from verifiers.intervals import Interval
 from verifiers.problems import PROBLEMS, problem
@@ -107,3 +108,47 @@ def test_a_field_needs_one_expression_per_variable_and_knows_what_is_polynomial(
     polynomials = VectorField.parse(["x / 4 + pi", "-y"], "xy").polynomials()
     assert polynomials is not None
     assert polynomials[0](np.array([[2.0, 0.0]]))[0] == pytest.approx(0.5 + np.pi)
+
+
+def _jacobian_at(p, points: np.ndarray) -> np.ndarray:
+    """The symbolic Jacobian of the problem's field at points: ``(N, n, n)``."""
+    columns = list(points.T)
+    values = [np.broadcast_to(e.evaluate(columns, np), len(points)) for e in jacobian(p.field)]
+    return np.stack(values, axis=1).reshape(-1, p.dim, p.dim)
+
+
+@given(st.sampled_from(sorted(PROBLEMS)), st.integers(0, 2**32 - 1), st.floats(0.01, 0.5))
+def test_the_jacobian_matches_differences_and_its_bounds_hold_on_boxes(name, seed, scale):
+    p = problem(name)
+    rng = np.random.default_rng(seed)
+    points = p.domain.sample(20, rng)
+    step = 1e-6 * (p.domain.high - p.domain.low)
+    expected = np.stack([(p.field(points + step[k] * np.eye(p.dim)[k])
+                          - p.field(points - step[k] * np.eye(p.dim)[k])) / (2 * step[k])
+                         for k in range(p.dim)], axis=2)  # fmt: skip
+    exact = _jacobian_at(p, points)
+    np.testing.assert_allclose(exact, expected, rtol=1e-5, atol=1e-5 * np.abs(expected).max())
+    span = p.domain.high - p.domain.low
+    low = rng.uniform(p.domain.low, p.domain.high - scale * span, size=(3, p.dim))
+    high = low + scale * span
+    lower, upper = jacobian_bounds(p.field, low, high)
+    for k in range(3):
+        inside = rng.uniform(low[k], high[k], size=(200, p.dim))
+        values = _jacobian_at(p, inside)
+        assert (values >= lower[k]).all() and (values <= upper[k]).all()
+
+
+def test_derivatives_follow_every_rule():
+    cases = {"x**3 / (1 + y**2)": "3.0 * x ** 2 / (1 + y ** 2)", "exp(-x) * sin(y)": None,
+             "tanh(2*x) - cos(x*y)": None}  # fmt: skip
+    points = np.random.default_rng(0).uniform(-1, 1, size=(50, 2))
+    for source in cases:
+        expression = Expression(source, ["x", "y"])
+        for v, unit in (("x", np.array([1e-6, 0])), ("y", np.array([0, 1e-6]))):
+            d = derivative(expression, v)
+            numeric = (expression.evaluate(list((points + unit).T), np)
+                       - expression.evaluate(list((points - unit).T), np)) / 2e-6  # fmt: skip
+            np.testing.assert_allclose(d.evaluate(list(points.T), np) + 0 * numeric, numeric,
+                                       rtol=1e-5, atol=1e-7)  # fmt: skip
+    with pytest.raises(ValueError, match="unknown variable"):
+        derivative(Expression("x", ["x"]), "z")

@@ -38,6 +38,10 @@ class BoundedBarrier(ABC):
     def gradient_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of ``grad B`` over each box: lower and upper ``(N, n)``."""
 
+    @abstractmethod
+    def hessian_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the Hessian of ``B`` over each box: lower and upper ``(N, n, n)``."""
+
     def value_and_gradient_bounds(
         self, low: np.ndarray, high: np.ndarray
     ) -> tuple[np.ndarray, ...]:
@@ -78,6 +82,9 @@ class NetworkBarrier(BoundedBarrier):
 
     def gradient_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.network.gradient_bounds(np.atleast_2d(low), np.atleast_2d(high))
+
+    def hessian_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.network.hessian_bounds(np.atleast_2d(low), np.atleast_2d(high))
 
     def value_and_gradient_bounds(
         self, low: np.ndarray, high: np.ndarray
@@ -135,6 +142,13 @@ class PolynomialBarrier(BoundedBarrier):
         pairs = [g.interval(low, high) for g in self._gradient]
         return (np.stack([p[0] for p in pairs], axis=1),
                 np.stack([p[1] for p in pairs], axis=1))  # fmt: skip
+
+    def hessian_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        low, high = np.atleast_2d(low), np.atleast_2d(high)
+        n = self.n_inputs
+        pairs = [g.derivative(k).interval(low, high) for g in self._gradient for k in range(n)]
+        return (np.stack([p[0] for p in pairs], axis=1).reshape(-1, n, n),
+                np.stack([p[1] for p in pairs], axis=1).reshape(-1, n, n))  # fmt: skip
 
     def describe(self) -> dict:
         return {

@@ -32,6 +32,8 @@ from typing import Any
 import numpy as np
 from scipy.special import expit
 
+from .intervals import Interval
+
 
 def _softplus(z: np.ndarray) -> np.ndarray:
     return np.logaddexp(0.0, z)
@@ -51,6 +53,9 @@ class Activation:
     derivative: Callable[[np.ndarray], np.ndarray] | None
     derivative_bounds: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None
     critical: Callable[[np.ndarray], list[np.ndarray]]
+    second_derivative_bounds: (
+        Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None
+    ) = None
 
 
 def _tanh_derivative(z: np.ndarray) -> np.ndarray:
@@ -72,6 +77,35 @@ def _tanh_critical(k: np.ndarray) -> list[np.ndarray]:
     return [root, -root]
 
 
+def _widen_both(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Round bounds of either sign outwards by a relative ``1e-12``."""
+    tiny = np.finfo(float).tiny
+    return lower - 1e-12 * np.abs(lower) - tiny, upper + 1e-12 * np.abs(upper) + tiny
+
+
+_TANH_INFLECTION = float(np.arctanh(1 / np.sqrt(3)))  # where tanh'' has its extremes
+
+
+def _tanh_second(z: np.ndarray) -> np.ndarray:
+    """``tanh'' = -2 tanh sech^2``."""
+    return -2.0 * np.tanh(z) * _tanh_derivative(z)
+
+
+def _tanh_second_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Extremes of ``tanh''`` over ``[lo, hi]``: the ends and the critical points inside."""
+    values = [_tanh_second(lo), _tanh_second(hi)]
+    for z in (-_TANH_INFLECTION, _TANH_INFLECTION):
+        inside = (lo <= z) & (z <= hi)
+        values.append(np.where(inside, _tanh_second(np.full_like(lo, z)), np.nan))
+    stacked = np.stack(values)
+    return _widen_both(np.nanmin(stacked, axis=0), np.nanmax(stacked, axis=0))
+
+
+def _softplus_second(z: np.ndarray) -> np.ndarray:
+    """``softplus'' = sigma(z) sigma(-z)``, largest (1/4) at 0, falling away from it."""
+    return expit(z) * expit(-z)
+
+
 ACTIVATIONS: dict[str, Activation] = {
     "tanh": Activation(
         np.tanh,
@@ -81,12 +115,17 @@ ACTIVATIONS: dict[str, Activation] = {
             _tanh_derivative(np.clip(0.0, lo, hi)),
         ),
         _tanh_critical,
+        _tanh_second_bounds,
     ),
     "softplus": Activation(
         _softplus,
         _sigmoid,
         lambda lo, hi: _derivative_outward(_sigmoid(lo), _sigmoid(hi)),
         lambda k: [np.log(np.clip(k, 1e-300, None)) - np.log1p(-np.clip(k, None, 1 - 1e-16))],
+        lambda lo, hi: _widen_both(
+            np.minimum(_softplus_second(lo), _softplus_second(hi)),
+            _softplus_second(np.clip(0.0, lo, hi)),
+        ),
     ),
     # relu has no derivative at 0, so no gradient bounds (a barrier must be differentiable)
     "relu": Activation(lambda z: np.maximum(z, 0.0), None, None, lambda k: [np.zeros_like(k)]),
@@ -98,6 +137,29 @@ def _outward(lower: np.ndarray, upper: np.ndarray, scale: np.ndarray) -> tuple[n
     float error of the products and sums that made them)."""
     slack = 1e-12 * (scale + 1e-300)
     return lower - slack, upper + slack
+
+
+def _expand(values: Interval, axes: int) -> Interval:
+    """``values`` with ``axes`` trailing axes of length one (to broadcast)."""
+    index = (..., *([None] * axes))
+    return Interval(values.lo[index], values.hi[index])
+
+
+def _outer(jacobian: Interval) -> Interval:
+    """``J[..., i] * J[..., j]`` for every ``i, j``: shape ``(..., n, n)``."""
+    return Interval(jacobian.lo[..., :, None], jacobian.hi[..., :, None]) * Interval(
+        jacobian.lo[..., None, :], jacobian.hi[..., None, :]
+    )
+
+
+def _exact_product(spec: str, weights: np.ndarray, values: Interval) -> Interval:
+    """``einsum(spec, W, x)`` for exact ``W`` and interval ``x``: centre and radius, rounded
+    outwards by a relative ``1e-12`` of the magnitudes."""
+    centre, radius = _centre_radius(values.lo, values.hi)
+    middle = np.einsum(spec, weights, centre)
+    spread = np.einsum(spec, np.abs(weights), radius)
+    scale = np.einsum(spec, np.abs(weights), np.abs(centre)) + spread
+    return Interval(*_outward(middle - spread, middle + spread, scale))
 
 
 def _boxes(low: np.ndarray, high: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -306,6 +368,32 @@ class MLP:
             p_low, p_high = products.min(axis=0), products.max(axis=0)
             g_low, g_high = _affine_interval(w.T, np.zeros(w.shape[1]), p_low, p_high)
         return g_low, g_high
+
+    def hessian_bounds(
+        self, low: np.ndarray, high: np.ndarray, pre: list | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Interval bounds of the Hessian of a one-output network over the boxes ``(N, n)``:
+        ``(N, n, n)`` each, by forward-mode second-order propagation: through ``a = s(z)``,
+        ``J_a = s'(z) J_z`` and ``H_a = s''(z) J_z J_z' + s'(z) H_z``, the activation's
+        derivatives bounded on the pre-activation intervals; through ``z = W a + b``, exact
+        weights times intervals."""
+        self._differentiable()
+        activation = ACTIVATIONS[self.activation]
+        low, high, _ = _boxes(low, high, self.n_inputs)
+        pre = pre if pre is not None else self.pre_activations(low, high)
+        w_first = self.layers[0][0]
+        n = self.n_inputs
+        jacobian = Interval(np.broadcast_to(w_first, (len(low), *w_first.shape)))
+        hessian = Interval(np.zeros((len(low), w_first.shape[0], n, n)))
+        for (w, _), (z_low, z_high) in zip(self.layers[1:], pre[:-1], strict=True):
+            slope = Interval(*activation.derivative_bounds(z_low, z_high))
+            curve = Interval(*activation.second_derivative_bounds(z_low, z_high))
+            outer = _outer(jacobian)
+            hessian = _expand(curve, 2) * outer + _expand(slope, 2) * hessian
+            jacobian = _expand(slope, 1) * jacobian
+            jacobian = _exact_product("oh,khn->kon", w, jacobian)
+            hessian = _exact_product("oh,khij->koij", w, hessian)
+        return hessian.lo[:, 0], hessian.hi[:, 0]
 
     @classmethod
     def from_torch(cls, module: Any) -> MLP:

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier_models import BoundedBarrier
+from .derivatives import jacobian_bounds
+from .expressions import VectorField
 from .intervals import Interval
 from .problems import BarrierProblem
 from .sets import Box, StateSet
@@ -154,27 +156,67 @@ def _dot(slopes: list[Interval], low: np.ndarray, high: np.ndarray) -> Interval:
     return total
 
 
+def _lie_bounds(
+    phi: VectorField,
+    weight: float,
+    boxes: tuple[np.ndarray, np.ndarray],
+    value: Interval,
+    slopes: list[Interval],
+    hessian: tuple[np.ndarray, np.ndarray],
+    centre: tuple[np.ndarray, Interval, list[Interval]],
+) -> Interval:
+    """An enclosure of ``L = grad B . phi + weight B`` over each box: the interval product,
+    intersected with the mean-value form ``L(c) + sum_k dL/dx_k (box) [-r_k, r_k]``, where
+    ``dL/dx_k = sum_i H_ik phi_i + sum_i (grad B)_i d phi_i / d x_k + weight (grad B)_k``."""
+    low, high = boxes
+    n = len(slopes)
+    phi_low, phi_high = phi.bounds(low, high)
+    naive = value * weight + _dot(slopes, phi_low, phi_high)
+    points, centre_value, centre_slopes = centre
+    at_centre = centre_value * weight + _dot(centre_slopes, *phi.bounds(points, points))
+    j_low, j_high = jacobian_bounds(phi, low, high)
+    h_low, h_high = hessian
+    radius = np.nextafter(np.maximum(high - points, points - low), np.inf)
+    total = at_centre
+    for k in range(n):
+        rate = slopes[k] * weight
+        for i in range(n):
+            curvature = Interval(h_low[:, i, k], h_high[:, i, k])
+            rate = rate + curvature * Interval(phi_low[:, i], phi_high[:, i])
+            rate = rate + slopes[i] * Interval(j_low[:, i, k], j_high[:, i, k])
+        total = total + rate * Interval(-radius[:, k], radius[:, k])
+    return Interval(np.maximum(naive.lo, total.lo), np.minimum(naive.hi, total.hi))
+
+
 def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
-    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (interval arithmetic; for a
-    control-affine system, with the best input's term bounded from below)."""
+    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (the tighter of interval
+    arithmetic and the mean-value form, :func:`_lie_bounds`; for a control-affine system,
+    plus each input's best term ``max(u_lo L_j, u_hi L_j)`` bounded below by the larger of
+    the two lower bounds, ``L_j = grad B . g_j``)."""
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
         needed = ~(b_high < 0)  # the condition binds where B >= 0 only (and NaN is not < 0)
         low, high, b_low, b_high = low[needed], high[needed], b_low[needed], b_high[needed]
         g_low, g_high = g_low[needed], g_high[needed]
-        total = Interval(b_low, b_high) * alpha
+        result = np.full(len(needed), np.inf)
+        if not len(low):
+            return result
         slopes = [Interval(g_low[:, i], g_high[:, i]) for i in range(problem.dim)]
-        total = total + _dot(slopes, *problem.field.bounds(low, high))
-        lower = total.lo
+        points = 0.5 * (low + high)
+        c_low, c_high, cg_low, cg_high = barrier.value_and_gradient_bounds(points, points)
+        centre = (points, Interval(c_low, c_high),
+                  [Interval(cg_low[:, i], cg_high[:, i]) for i in range(problem.dim)])  # fmt: skip
+        parts = ((low, high), Interval(b_low, b_high), slopes,
+                 barrier.hessian_bounds(low, high), centre)  # fmt: skip
+        total = Interval(_lie_bounds(problem.field, alpha, *parts).lo, np.inf)
         if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
             for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
                                         problem.input_box.high, strict=True):  # fmt: skip
-                along = _dot(slopes, *g.bounds(low, high))
+                along = _lie_bounds(g, 0.0, *parts)
                 best = np.maximum((along * u_low).lo, (along * u_high).lo)
-                lower = (Interval(lower, np.inf) + Interval(best, np.inf)).lo  # rounded down
-        result = np.full(len(needed), np.inf)
-        result[needed] = lower
+                total = total + Interval(best, np.inf)  # rounded down
+        result[needed] = total.lo
         return result
 
     return bound
