@@ -86,7 +86,8 @@ def summarise(name: str, method: str, runs: list[dict]) -> list[str]:
         "-" if totals is None else f"{np.median(totals):.2f}",
         "-" if totals is None else f"{np.percentile(totals, 99):.2f}",
         f"{learner:.2f}", f"{verifier:.2f}",
-        certificate_size(applicable[0]),
+        certificate_size(next(r for r in applicable if r["seed"] == min(
+            x["seed"] for x in applicable))),
         f"{violations}" if certified else "-",
         ratio,
     ]  # fmt: skip

@@ -40,8 +40,9 @@ def main() -> None:
         console.print(f"{run:>8}: {summary['collisions']} collisions in {summary['episodes']} "
                       f"episodes, intervention rate {rate:.2f}")  # fmt: skip
     certificate = report["evidence"][0]
-    console.print(f"certificate: {certificate['problem']} by {certificate['method']}, sound: "
-                  f"{certificate['sound']}; report in {args.out}/report.html")  # fmt: skip
+    verdict = "certified" if certificate["certified"] else "not certified"
+    console.print(f"certificate: {certificate['problem']} by {certificate['method']}, "
+                  f"{verdict}; report in {args.out}/report.html")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -191,6 +191,8 @@ def _outcome(info: dict, terminated: bool) -> str:
         return "collision"
     if info.get("success", info.get("is_success")):
         return "success"
+    if info.get("left_domain"):
+        return "left domain"  # out of the region a certificate covers
     return "terminated" if terminated else "time limit"
 
 

@@ -12,6 +12,11 @@ discrete actions get the discrete-time check ``B(x+) - (1 - gamma) B(x) >= 0`` o
 each candidate leads to, predicted by the problem's own dynamics over one step. The safety
 controller is the certificate's best input in closed form: each input at the end of its
 interval where ``grad B . g_j`` says it raises ``B`` fastest.
+
+What the certificate covers: the continuous-time condition on the problem's domain. An action
+held for a sampling period, and the one-step discrete check, are not proven by it (nothing is
+proven between samples); and the guarantee ends where the state leaves the domain, unless the
+certificate's ``inside_domain`` condition is proven (then ``{B >= 0}`` lies inside it).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import numpy as np
 
 from verifiers import DiscreteTimeBarrier
 from verifiers.barrier_models import BoundedBarrier
-from verifiers.certificate import barrier_from_data
+from verifiers.certificate import FORMAT, barrier_from_data
 from verifiers.problem_files import problem_from_data
 from verifiers.problems import BarrierProblem
 
@@ -36,16 +41,28 @@ def load_certified_barrier(
     """``(problem, barrier, alpha)`` of a certificate; ``ValueError`` for a barrier that was not
     certified (unless ``allow_validated`` and sampling validated it), or a problem without
     inputs (nothing to shield)."""
+    if "certificates" in certificate:
+        raise ValueError("this file holds several certificates (shield verify --method all): "
+                         "pass one of its 'certificates'")  # fmt: skip
+    if certificate.get("format") != FORMAT:
+        raise ValueError(f"not a certificate of format {FORMAT!r}: {certificate.get('format')!r}")
     if not certificate.get("certified") and not (allow_validated and certificate.get("validated")):
         raise ValueError(
             "the certificate's barrier was not certified (proven by bounds or SOS); pass "
             "allow_validated=True to use one that sampling only validated"
         )
+    missing = {"problem", "barrier", "alpha"} - set(certificate)
+    if missing:
+        raise ValueError(f"the certificate lacks {sorted(missing)}")
     problem = problem_from_data(certificate["problem"])
     if problem.input_box is None:
         raise ValueError(f"problem {problem.name!r} has no inputs: a shield needs a "
                          "control-affine problem (inputs and input_box)")  # fmt: skip
-    return problem, barrier_from_data(certificate["barrier"]), float(certificate["alpha"])
+    barrier = barrier_from_data(certificate["barrier"])
+    if barrier.n_inputs != problem.dim:
+        raise ValueError(f"the barrier takes {barrier.n_inputs} states, the problem has "
+                         f"{problem.dim}")  # fmt: skip
+    return problem, barrier, float(certificate["alpha"])
 
 
 def _input_columns(problem: BarrierProblem, state: np.ndarray) -> np.ndarray:
@@ -67,6 +84,11 @@ class LearnedBarrierMonitor:
     ) -> None:
         if problem.input_box is None:
             raise ValueError("a learned barrier monitor needs a problem with inputs")
+        if barrier.n_inputs != problem.dim or not alpha >= 0:
+            raise ValueError(
+                f"need a barrier of the problem's {problem.dim} states and alpha >= 0 (1/s), "
+                f"got {barrier.n_inputs} states, alpha {alpha}"
+            )
         self.problem, self.barrier, self.alpha = problem, barrier, float(alpha)
         self.names = (name,)
 
@@ -101,6 +123,8 @@ def best_input_controller(
     def control(state: np.ndarray) -> np.ndarray:
         x = np.asarray(state, dtype=float).reshape(1, -1)
         along = barrier.gradient(x)[0] @ _input_columns(problem, x[0])
+        if not np.isfinite(along).all():  # the shield records the fault; its fallback acts
+            raise ValueError(f"the barrier's gradient is not finite at {x[0]}")
         return np.where(along > 0, high, np.where(along < 0, low, 0.5 * (low + high)))
 
     return control
@@ -117,6 +141,10 @@ def discrete_learned_monitor(
     """The discrete-time check for discrete actions: candidate ``k`` holds the input
     ``inputs[k]`` for ``dt`` s (RK4 on the problem's dynamics)."""
     inputs = np.asarray(inputs, dtype=float).reshape(len(inputs), -1)
+    box = problem.input_box
+    if box is None or inputs.shape[1] != box.dim or not box.contains(inputs).all() or dt <= 0:
+        raise ValueError("the discrete inputs must be rows of the problem's inputs inside its "
+                         "input_box, and dt > 0 s")  # fmt: skip
 
     def predict(state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         chosen = inputs[np.asarray(candidates, dtype=int).reshape(-1)]
@@ -142,7 +170,7 @@ def certificate_summary(certificate: dict[str, Any]) -> dict[str, Any]:
         "alpha": certificate.get("alpha"),
         "epsilon": certificate.get("epsilon"),
         "conditions": {
-            n: c.get("status", "proven" if c.get("proven") else "refuted")
+            n: c.get("status", "proven" if c.get("proven") else "not proven")
             for n, c in conditions.items()
         },
         "boxes": sum(c.get("boxes_examined", 0) for c in conditions.values()),

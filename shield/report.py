@@ -11,8 +11,8 @@
       "violations": [{"run", "episode", "step", "last_step", "constraint", "margin",
                       "worst_step", "executed_margin", "state", "proposed", "executed",
                       "prevented"}],    # shield.metrics.violation_events, every run
-      "evidence": [{"problem", "method", "certified", "alpha", "epsilon", "conditions", "boxes",
-                    "recheck", "seconds"}],  # certificates the shield rests on (config.json's)
+      "evidence": [{"problem", "method", "certified", "validated", "alpha", "epsilon",
+                    "conditions", "boxes", "recheck", "seconds"}],  # the shield's certificates
       "comparison": {metric: {"raw": x, "shielded": y}}   # when both runs are present
     }
 
@@ -175,8 +175,8 @@ def render_markdown(report: Mapping[str, Any]) -> str:
 
 def _evidence_rows(evidence: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[list[str]]]:
     """One row per certificate the shield rests on."""
-    header = ["problem", "method", "certified", "alpha (1/s)", "epsilon", "conditions", "boxes",
-              "re-check"]  # fmt: skip
+    header = ["problem", "method", "certified", "validated", "alpha (1/s)", "epsilon",
+              "conditions", "boxes", "re-check", "seconds"]  # fmt: skip
     rows = []
     for item in evidence:
         recheck = item.get("recheck") or {}
@@ -184,9 +184,10 @@ def _evidence_rows(evidence: Sequence[Mapping[str, Any]]) -> tuple[list[str], li
                    f"{recheck['samples']} samples per condition") if recheck else "–"  # fmt: skip
         conditions = ", ".join(f"{k}: {v}" for k, v in item.get("conditions", {}).items())
         rows.append([str(item.get("problem")), str(item.get("method")),
-                     format_cell(item.get("certified")), format_cell(item.get("alpha")),
-                     format_cell(item.get("epsilon")), conditions,
-                     format_cell(item.get("boxes")), checked])  # fmt: skip
+                     format_cell(item.get("certified")), format_cell(item.get("validated")),
+                     format_cell(item.get("alpha")), format_cell(item.get("epsilon")), conditions,
+                     format_cell(item.get("boxes")), checked,
+                     format_cell(item.get("seconds"))])  # fmt: skip
     return header, rows
 
 

@@ -8,7 +8,8 @@ radius 0.2 m at the origin is the obstacle; starts are drawn from the problem's 
 
 Reward: progress along +y (m) per step. The episode terminates on a collision (inside the disc,
 ``info["collision"]``), past the obstacle (``y >= 2``, ``info["success"]``) or on leaving the
-problem's domain (``|x| > 2`` or ``|phi| > 1.57``, ``info["left_domain"]``), and is truncated
+problem's domain any other way (``|x| > 2``, ``y < -2`` or ``|phi| > 1.57``,
+``info["left_domain"]``: the certificate's guarantee ends there), and is truncated
 after ``max_steps``. ``action_type="discrete"`` offers ``Discrete(3)``: turn rate ``-2``, ``0``
 or ``+2`` rad/s.
 """
@@ -24,10 +25,10 @@ import numpy as np
 import controllers
 from verifiers.problems import problem
 
-OBSTACLE_RADIUS = 0.2  # m
 # the shipped certificate of the problem's learned barrier (examples/learn_unicycle_barrier.py)
 CERTIFICATE = Path(controllers.__file__).parent / "models" / "unicycle_barrier.json"
 DISCRETE_TURN_RATES = np.array([[-2.0], [0.0], [2.0]])  # rad/s
+OBSTACLE_RADIUS = 0.2  # m
 
 
 class UnicycleObstacle(gym.Env):
@@ -56,7 +57,8 @@ class UnicycleObstacle(gym.Env):
         """The turn rate ``(1,)`` in rad/s of a Box or Discrete action."""
         if self.action_type == "discrete":
             return DISCRETE_TURN_RATES[int(action)]
-        return np.clip(np.asarray(action, dtype=float).reshape(1), -2.0, 2.0)
+        box = self.problem.input_box
+        return np.clip(np.asarray(action, dtype=float).reshape(1), box.low, box.high)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -68,10 +70,12 @@ class UnicycleObstacle(gym.Env):
         before = self._state[1]
         self._state = self.problem.step(self._state, self.turn_rate(action), self.dt)
         self._steps += 1
-        x, y, phi = self._state
+        x, y, _ = self._state
+        # the disc itself, whatever the heading (the problem's unsafe set stops at its domain)
         collision = bool(x**2 + y**2 <= OBSTACLE_RADIUS**2)
-        success = bool(y >= 2.0)
-        left = bool(abs(x) > 2.0 or abs(phi) > 1.57)
+        domain = self.problem.domain
+        success = bool(y >= domain.high[1])
+        left = not success and not bool(domain.contains(self._state)[0])
         info = {"collision": collision, "success": success, "left_domain": left, "speed": 1.0}
         terminated = collision or success or left
         truncated = self._steps >= self.max_steps

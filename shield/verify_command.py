@@ -7,6 +7,8 @@ import argparse
 import json
 from typing import Any
 
+from verifiers.certificate import METHODS
+
 from .files import atomic_write
 
 COLUMNS = ("problem", "method", "certified", "validated", "learn s", "verify s", "size",
@@ -43,10 +45,11 @@ def certificate_row(data: dict[str, Any]) -> list[str]:
     ]  # fmt: skip
 
 
-def _succeeded(data: dict[str, Any]) -> bool:
-    """Certified (sound methods), validated (sampling), or not applicable to the problem."""
+def _succeeded(data: dict[str, Any], several: bool) -> bool:
+    """Certified (sound methods) or validated (sampling); a method that does not apply to the
+    problem counts as success only among several (``--method all``)."""
     if not data.get("applicable", True):
-        return True
+        return several
     return bool(data["validated"] if data["method"] == "sampling" else data["certified"])
 
 
@@ -58,7 +61,7 @@ def run_verify(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from verifiers.certificate import METHODS, certify
+    from verifiers.certificate import certify
     from verifiers.problem_files import load_problem
     from verifiers.problems import problem
 
@@ -86,7 +89,19 @@ def run_verify(args: argparse.Namespace) -> int:
     payload = certificates[0] if len(certificates) == 1 else {"certificates": certificates}
     atomic_write(args.out, json.dumps(payload, indent=1))
     console.print(f"certificate written to {args.out}")
-    return 0 if all(_succeeded(c) for c in certificates) else 1
+    return 0 if all(_succeeded(c, len(certificates) > 1) for c in certificates) else 1
+
+
+def _positive(kind: type, zero: bool = False) -> Any:
+    """An argparse type: a number of ``kind`` above zero (or at least zero)."""
+
+    def parse(text: str) -> Any:
+        value = kind(text)
+        if value < 0 or (value == 0 and not zero):
+            raise argparse.ArgumentTypeError(f"must be {'>= 0' if zero else '> 0'}, got {text}")
+        return value
+
+    return parse
 
 
 def add_verify_parser(commands: Any) -> None:
@@ -104,12 +119,12 @@ def add_verify_parser(commands: Any) -> None:
     source = verify.add_mutually_exclusive_group(required=True)
     source.add_argument("--problem", help="a shipped problem: barr_1 ... hi_ord_8")
     source.add_argument("--file", help="a YAML problem file (see verifiers.problem_files)")
-    verify.add_argument("--method", choices=("sampling", "bounds", "sos", "all"),
+    verify.add_argument("--method", choices=(*METHODS, "all"),
                         default="all", help="the method (all)")  # fmt: skip
     verify.add_argument("--seed", type=int, default=0, help="seed (0)")
-    verify.add_argument("--time-limit", type=float, default=60.0,
+    verify.add_argument("--time-limit", type=_positive(float), default=60.0,
                         help="seconds per method (60)")  # fmt: skip
-    verify.add_argument("--recheck-samples", type=int, default=1_000_000,
+    verify.add_argument("--recheck-samples", type=_positive(int, zero=True), default=1_000_000,
                         help="fresh samples per condition to re-check (1e6; 0: none)")  # fmt: skip
     verify.add_argument("--out", required=True, help="the certificate's JSON file")
     verify.set_defaults(handler=run_verify)

@@ -56,12 +56,17 @@ def test_a_flipped_or_shifted_barrier_is_refuted_with_a_real_counterexample(sos_
             assert system.unsafe.contains(point)[0] and value > -epsilon
 
 
+def _disc_problem(field: list[str], unsafe: Ball) -> BarrierProblem:
+    """The plane's box [-2, 2]^2, the initial disc of radius 0.3 at the origin, ``x' = field``."""
+    return BarrierProblem("disc", Box([-2.0, -2.0], [2.0, 2.0]), Ball([0.0, 0.0], 0.3), unsafe,
+                          VectorField.parse(field, "xy"))  # fmt: skip
+
+
 @pytest.mark.parametrize(("field", "holds"), [(["-x", "-y"], True), (["x", "y"], False)])
 def test_the_flow_condition_is_proven_or_refuted_where_the_barrier_is_non_negative(field, holds):
     """B = 1 - |x|^2 with alpha = 1: under x' = -x the margin 1 + |x|^2 holds; under x' = x
     it is 1 - 3|x|^2, negative in the ring 1/3 < |x|^2 <= 1 where B >= 0."""
-    system = BarrierProblem("disc", Box([-2.0, -2.0], [2.0, 2.0]), Ball([0.0, 0.0], 0.3),
-                            Ball([1.5, 1.5], 0.3), VectorField.parse(field, "xy"))  # fmt: skip
+    system = _disc_problem(field, Ball([1.5, 1.5], 0.3))
     x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
     barrier = PolynomialBarrier(1.0 - x**2 - y**2)
     proofs = prove_barrier(system, barrier, 1.0, 1e-3)
@@ -79,15 +84,21 @@ def test_a_budget_too_small_gives_undecided_not_proven(sos_barriers):
     assert proofs["flow"].status == "undecided" and not proofs["flow"].proven
 
 
-def test_inside_domain_is_proven_for_a_barrier_negative_on_the_boundary():
-    """x' = y, y' = -x - y + x^3/3 (barr_3) and B = 0.5 - |x - c|^2 around the initial disc:
-    negative on the whole boundary of the domain."""
-    system = problem("barr_3")
+@pytest.mark.parametrize(("radius2", "inside"), [(1.0, True), (5.0, False)])
+def test_inside_domain_is_proven_exactly_when_the_barrier_is_negative_on_the_boundary(
+    radius2, inside
+):
+    """x' = -x on [-2, 2]^2 with B = r^2 - |x|^2: every condition holds for both radii; the
+    disc {B >= 0} lies inside the domain for r^2 = 1 and reaches past its faces for r^2 = 5
+    (the unsafe disc is moved out of the way)."""
+    system = _disc_problem(["-x", "-y"], Ball([1.8, 1.8], 0.1))
     x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
-    barrier = PolynomialBarrier(0.5 - (x - 1.5) ** 2 - y**2)
-    proofs = prove_barrier(system, barrier, 1.0, 1e-3, check_inside_domain=True)
-    if "inside_domain" in proofs:
-        assert proofs["inside_domain"].proven
+    proofs = prove_barrier(system, PolynomialBarrier(radius2 - x**2 - y**2), 1.0, 1e-3)
+    assert all(proofs[c].proven for c in ("initial", "unsafe", "flow"))
+    assert proofs["inside_domain"].proven == inside
+    if not inside:  # a point of a face where B >= 0
+        point = proofs["inside_domain"].counterexample
+        assert np.isclose(np.abs(point).max(), 2.0) and radius2 - (point**2).sum() >= 0
 
 
 def _random_network(seed: int, activation: str) -> NetworkBarrier:

@@ -36,8 +36,14 @@ def test_every_problem_survives_the_round_trip_through_data(name):
     for part in ("initial", "unsafe"):
         np.testing.assert_array_equal(getattr(copy, part).contains(points),
                                       getattr(original, part).contains(points))  # fmt: skip
+    np.testing.assert_array_equal(copy.domain.low, original.domain.low)
+    np.testing.assert_array_equal(copy.domain.high, original.domain.high)
+    assert len(copy.inputs) == len(original.inputs)
+    for mine, theirs in zip(copy.inputs, original.inputs, strict=True):
+        np.testing.assert_allclose(mine(points), theirs(points), rtol=1e-12)
     if original.input_box is not None:
         np.testing.assert_array_equal(copy.input_box.low, original.input_box.low)
+        np.testing.assert_array_equal(copy.input_box.high, original.input_box.high)
 
 
 def test_a_yaml_problem_is_certified_like_a_shipped_one(tmp_path):
@@ -75,13 +81,17 @@ def test_a_problem_file_missing_fields_is_refused(tmp_path):
 
 def test_a_certificate_reloads_its_network_barrier_exactly():
     pytest.importorskip("torch")
+    from verifiers.cegis import synthesise
+
     data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
     assert data["certified"] and data["validated"]
     assert data["conditions"]["flow"]["status"] == "proven"
     assert data["recheck"]["violations"] == {"initial": 0, "unsafe": 0, "flow": 0}
     barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
+    original = synthesise(problem("jet_engine"), method="bounds", seed=0).barrier  # same seed
     points = problem("jet_engine").domain.sample(100, np.random.default_rng(0))
-    assert np.isfinite(barrier(points)).all()
+    np.testing.assert_array_equal(barrier(points), original(points))
+    np.testing.assert_array_equal(barrier.gradient(points), original.gradient(points))
     with pytest.raises(ValueError, match="unknown barrier kind"):
         barrier_from_data({"kind": "spline"})
 
@@ -100,3 +110,32 @@ def test_shield_verify_prints_the_table_and_writes_the_certificate(tmp_path, cap
 def test_shield_verify_refuses_an_unknown_problem(tmp_path, capsys):
     code = main(["verify", "--problem", "barr_9", "--out", str(tmp_path / "x.json")])
     assert code == 2 and "unknown problem" in capsys.readouterr().err
+
+
+def test_shield_verify_fails_when_the_one_method_asked_for_does_not_apply(tmp_path):
+    out = str(tmp_path / "x.json")
+    assert main(["verify", "--problem", "barr_2", "--method", "sos", "--out", out]) == 1
+    assert json.loads((tmp_path / "x.json").read_text())["applicable"] is False
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name: x\nvariables: [x, y\n", "not valid YAML"),
+        (PRAJNA_YAML.replace("high: [2.5, 1]", "top: [2.5, 1]"), "domain must be"),
+        (PRAJNA_YAML.replace("[x, y]", "[x, pi]"), "variables must be identifiers"),
+    ],
+)
+def test_broken_problem_files_are_refused_with_a_reason(tmp_path, capsys, text, message):
+    path = tmp_path / "broken.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_problem(path)
+    assert main(["verify", "--file", str(path), "--out", str(tmp_path / "x.json")]) == 2
+    assert message.split()[0] in capsys.readouterr().err
+
+
+def test_shield_verify_refuses_a_negative_time_limit(capsys):
+    with pytest.raises(SystemExit):
+        main(["verify", "--problem", "jet_engine", "--time-limit", "-5", "--out", "x.json"])
+    assert "must be > 0" in capsys.readouterr().err

@@ -116,7 +116,13 @@ def test_the_certificate_appears_in_the_report(tmp_path):
     assert report["summary"]["shielded"]["collisions"] == 0
 
 
-def test_uncertified_unsound_or_input_free_certificates_are_refused():
+def test_uncertified_malformed_or_input_free_certificates_are_refused():
+    with pytest.raises(ValueError, match="several certificates"):
+        load_certified_barrier({"certificates": [SHIPPED]})
+    with pytest.raises(ValueError, match="format"):
+        load_certified_barrier({**SHIPPED, "format": "something else"})
+    with pytest.raises(ValueError, match="lacks"):
+        load_certified_barrier({k: v for k, v in SHIPPED.items() if k != "barrier"})
     with pytest.raises(ValueError, match="not certified"):
         load_certified_barrier({**SHIPPED, "certified": False})
     sampled = {**SHIPPED, "certified": False, "method": "sampling"}

@@ -20,12 +20,12 @@ import torch
 
 from .barrier_models import BoundedBarrier, PolynomialBarrier
 from .branch_and_bound import ConditionProof, prove_barrier
+from .certificate import METHODS
 from .learner import LossWeights, make_model, train
 from .problems import BarrierProblem
 from .sos import SOSResult, sos_certify
 from .validation import SamplingReport, sampling_validate
 
-METHODS = ("sampling", "bounds", "sos")
 _REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain"}
 
 
@@ -110,6 +110,8 @@ def synthesise(
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if iterations < 1 or samples < 1 or epochs < 1 or time_limit <= 0:
+        raise ValueError("need iterations, samples and epochs >= 1 and a time_limit > 0 s")
     if method == "sos" and kind != "polynomial":
         raise ValueError("the sos method certifies polynomial barriers: use kind='polynomial'")
     weights = weights or LossWeights()

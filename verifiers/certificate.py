@@ -102,9 +102,10 @@ def certify(
         data.update(_learned(problem, method, seed, time_limit, **options))
     data["timings"].setdefault("total_seconds", time.perf_counter() - began)
     sampling = data.get("sampling") or {}
-    data["validated"] = bool(sampling) and all(
-        c["violation_bound"] is not None for c in sampling["conditions"].values()
-    )
+    refuted = any(c.get("status") == "refuted" for name, c in data["conditions"].items()
+                  if name != "inside_domain")  # fmt: skip
+    data["validated"] = (bool(sampling) and not refuted and all(
+        c["violation_bound"] is not None for c in sampling["conditions"].values()))  # fmt: skip
     data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
     if (data["certified"] or data["validated"]) and recheck_samples:
         barrier = barrier_from_data(data["barrier"])

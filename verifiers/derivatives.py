@@ -11,8 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .expressions import Expression, VectorField
-from .intervals import INTERVAL_OPS, Interval
+from .expressions import Expression, VectorField, interval_bounds
 
 _ZERO, _ONE = ast.Constant(0.0), ast.Constant(1.0)
 
@@ -111,9 +110,5 @@ def jacobian_bounds(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sound bounds of the Jacobian over boxes ``(N, n)``: lower and upper ``(N, n, n)``."""
     n = field.dim
-    columns = [Interval(low[:, i], high[:, i]) for i in range(n)]
-    values = [Interval._of(e.evaluate(columns, INTERVAL_OPS)) for e in jacobian(field)]
-    shape = (len(low),)
-    lower = np.stack([np.broadcast_to(v.lo, shape) for v in values], axis=1).reshape(-1, n, n)
-    upper = np.stack([np.broadcast_to(v.hi, shape) for v in values], axis=1).reshape(-1, n, n)
-    return lower, upper
+    lower, upper = interval_bounds(jacobian(field), low, high)
+    return lower.reshape(-1, n, n), upper.reshape(-1, n, n)

@@ -122,6 +122,19 @@ class Expression:
         return float(node.value)  # type: ignore[attr-defined]
 
 
+def interval_bounds(
+    expressions: Sequence[Expression], low: np.ndarray, high: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sound bounds of every expression over boxes ``(N, n)``: lower and upper ``(N, k)`` for
+    ``k`` expressions."""
+    low, high = np.atleast_2d(low), np.atleast_2d(high)
+    columns = [Interval(low[:, i], high[:, i]) for i in range(low.shape[1])]
+    values = [Interval._of(e.evaluate(columns, INTERVAL_OPS)) for e in expressions]
+    shape = (len(low),)
+    return (np.stack([np.broadcast_to(v.lo, shape) for v in values], axis=1),
+            np.stack([np.broadcast_to(v.hi, shape) for v in values], axis=1))  # fmt: skip
+
+
 @dataclass(frozen=True, eq=False)
 class VectorField:
     """``x' = f(x)`` from one expression per coordinate (module docstring)."""
@@ -134,6 +147,10 @@ class VectorField:
         if len(sources) != len(variables) or len(set(variables)) != len(variables):
             raise ValueError(f"need one expression per distinct variable, got {len(sources)} "
                              f"for {list(variables)}")  # fmt: skip
+        reserved = set(variables) & {"pi", *FUNCTIONS}
+        if reserved or not all(str(v).isidentifier() for v in variables):
+            raise ValueError(f"variables must be identifiers other than pi and {FUNCTIONS}, "
+                             f"got {list(variables)}")  # fmt: skip
         return cls(tuple(Expression(s, variables) for s in sources))
 
     @property
@@ -156,12 +173,7 @@ class VectorField:
 
     def bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Sound bounds of ``f`` over boxes ``(N, n)``: lower and upper ``(N, n)``."""
-        low, high = np.atleast_2d(low), np.atleast_2d(high)
-        columns = [Interval(low[:, i], high[:, i]) for i in range(self.dim)]
-        values = [Interval._of(e.evaluate(columns, INTERVAL_OPS)) for e in self.expressions]
-        shape = (len(low),)
-        return (np.stack([np.broadcast_to(v.lo, shape) for v in values], axis=1),
-                np.stack([np.broadcast_to(v.hi, shape) for v in values], axis=1))  # fmt: skip
+        return interval_bounds(self.expressions, low, high)
 
     def polynomials(self) -> tuple[Polynomial, ...] | None:
         """``f`` as polynomials, or None where an expression is not polynomial."""

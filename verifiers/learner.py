@@ -27,9 +27,8 @@ import torch
 from .barrier_models import NetworkBarrier, PolynomialBarrier
 from .bounds import MLP
 from .expressions import VectorField
-from .polynomial import Polynomial
+from .polynomial import Polynomial, monomials
 from .problems import BarrierProblem
-from .sos_program import monomials
 
 ACTIVATION_MODULES = {"tanh": torch.nn.Tanh, "softplus": torch.nn.Softplus}
 

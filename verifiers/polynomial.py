@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from itertools import combinations_with_replacement
 from typing import Any
 
 import numpy as np
@@ -153,3 +154,16 @@ class Polynomial:
         if single:
             return float(total.lo[0]), float(total.hi[0])
         return total.lo, total.hi
+
+
+def monomials(n_vars: int, degree: int, min_degree: int = 0) -> list[Exponents]:
+    """Every exponent tuple of ``n_vars`` variables with total degree in
+    ``[min_degree, degree]``, by degree then lexicographically."""
+    result: list[Exponents] = []
+    for total in range(min_degree, degree + 1):
+        for picks in combinations_with_replacement(range(n_vars), total):
+            exponents = [0] * n_vars
+            for i in picks:
+                exponents[i] += 1
+            result.append(tuple(exponents))
+    return result

@@ -91,6 +91,8 @@ def set_from_data(data: Any, variables: list[str]) -> StateSet:
             parts = tuple(set_from_data(p, variables) for p in value)
             return Union(parts) if kind == "union" else Intersection(parts)
         if kind == "difference":
+            if not (isinstance(value, list) and len(value) == 2):
+                raise ValueError(f"a difference is [kept, removed], got {value!r}")
             kept, removed = value
             return Difference(set_from_data(kept, variables), set_from_data(removed, variables))
     except (KeyError, TypeError) as error:
@@ -126,22 +128,31 @@ def problem_from_data(data: dict[str, Any]) -> BarrierProblem:
         raise ValueError(f"the problem lacks {sorted(missing)}")
     variables = [str(v) for v in data["variables"]]
     inputs = tuple(VectorField.parse(g, variables) for g in data.get("inputs", ()))
-    box = data.get("input_box")
     return BarrierProblem(
         str(data["name"]),
-        Box(data["domain"]["low"], data["domain"]["high"]),
+        _box(data["domain"], "domain"),
         set_from_data(data["initial"], variables),
         set_from_data(data["unsafe"], variables),
         VectorField.parse([str(s) for s in data["field"]], variables),
         inputs,
-        Box(box["low"], box["high"]) if box is not None else None,
+        _box(data["input_box"], "input_box") if data.get("input_box") is not None else None,
     )
+
+
+def _box(data: Any, field: str) -> Box:
+    """``{low: [...], high: [...]}`` as a Box; ``ValueError`` naming the field otherwise."""
+    if not (isinstance(data, dict) and {"low", "high"} <= set(data)):
+        raise ValueError(f"{field} must be {{low: [...], high: [...]}}, got {data!r}")
+    return Box(data["low"], data["high"])
 
 
 def load_problem(path: str | Path) -> BarrierProblem:
     """A user's problem from a YAML file (module docstring)."""
     with open(path, encoding="utf-8") as handle:
-        data = yaml.safe_load(handle)
+        try:
+            data = yaml.safe_load(handle)
+        except yaml.YAMLError as error:
+            raise ValueError(f"{path} is not valid YAML: {error}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{path}: a problem file is a YAML mapping")
     return problem_from_data(data)

@@ -20,26 +20,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from itertools import combinations_with_replacement
 
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from .polynomial import Exponents, Polynomial
-
-
-def monomials(n_vars: int, degree: int, min_degree: int = 0) -> list[Exponents]:
-    """Every exponent tuple of ``n_vars`` variables with total degree in
-    ``[min_degree, degree]``, by degree then lexicographically."""
-    result: list[Exponents] = []
-    for total in range(min_degree, degree + 1):
-        for picks in combinations_with_replacement(range(n_vars), total):
-            exponents = [0] * n_vars
-            for i in picks:
-                exponents[i] += 1
-            result.append(tuple(exponents))
-    return result
+from .polynomial import Exponents, Polynomial, monomials
 
 
 def _placement(source: list[Exponents], target: dict[Exponents, int]) -> sp.csr_matrix:
