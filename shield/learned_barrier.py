@@ -72,8 +72,10 @@ def _input_columns(problem: BarrierProblem, state: np.ndarray) -> np.ndarray:
 
 
 class LearnedBarrierMonitor:
-    """The certified CBF condition of a learned barrier, for continuous actions (module
-    docstring); its one constraint is named ``name``."""
+    """A learned barrier for continuous actions: two constraints, ``name`` the certified CBF
+    condition (module docstring, units of ``B`` per second) and ``name_value`` the margin
+    ``B(x)`` itself (a row ``0 u <= B(x)``: it never binds inside the certified set, and outside
+    it no action passes, so the safety controller drives)."""
 
     def __init__(
         self,
@@ -90,25 +92,23 @@ class LearnedBarrierMonitor:
                 f"got {barrier.n_inputs} states, alpha {alpha}"
             )
         self.problem, self.barrier, self.alpha = problem, barrier, float(alpha)
-        self.names = (name,)
+        self.names = (name, f"{name}_value")
 
     def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(A (1, m), b (1,))``: the margin ``b - A u`` of the CBF condition."""
+        """``(A (2, m), b (2,))``: the margins ``b - A u`` of the CBF condition and of
+        ``B(x)``."""
         x = np.asarray(state, dtype=float).reshape(1, -1)
         gradient = self.barrier.gradient(x)[0]
         drift = float(gradient @ self.problem.field(x)[0])
         along = gradient @ _input_columns(self.problem, x[0])
-        b = drift + self.alpha * float(self.barrier(x)[0])
-        return -along.reshape(1, -1), np.array([b])
+        value = float(self.barrier(x)[0])
+        rows = np.vstack([-along, np.zeros_like(along)])
+        return rows, np.array([drift + self.alpha * value, value])
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """``b - A u`` for the action ``u``."""
         A, b = self.rows(state)
         return b - A @ np.asarray(action, dtype=float).reshape(-1)
-
-    def barrier_value(self, state: np.ndarray) -> float:
-        """``B(x)``."""
-        return float(self.barrier(np.asarray(state, dtype=float).reshape(1, -1))[0])
 
 
 def best_input_controller(
@@ -139,7 +139,8 @@ def discrete_learned_monitor(
     name: str = "learned_barrier",
 ) -> DiscreteBarrierMonitor:
     """The discrete-time check for discrete actions: candidate ``k`` holds the input
-    ``inputs[k]`` for ``dt`` s (RK4 on the problem's dynamics)."""
+    ``inputs[k]`` for ``dt`` s (RK4 on the problem's dynamics); constraints ``name``
+    (``B(x+) - (1 - gamma) B(x)``) and ``name_value`` (the margin ``B(x+)`` itself)."""
     inputs = np.asarray(inputs, dtype=float).reshape(len(inputs), -1)
     box = problem.input_box
     if box is None or inputs.shape[1] != box.dim or not box.contains(inputs).all() or dt <= 0:
@@ -155,7 +156,8 @@ def discrete_learned_monitor(
         return values if np.ndim(x) == 2 else float(values[0])
 
     check = DiscreteTimeBarrier(value, gamma, name=name, vectorised=True)
-    return DiscreteBarrierMonitor([check], predict)
+    after = DiscreteTimeBarrier(value, 1.0, name=f"{name}_value", vectorised=True)  # B(x+)
+    return DiscreteBarrierMonitor([check, after], predict)
 
 
 def certificate_summary(certificate: dict[str, Any]) -> dict[str, Any]:

@@ -48,7 +48,9 @@ def test_the_row_is_the_certified_condition(state, turn):
     x = state[None]
     expected = (BARRIER.gradient(x)[0] @ PROBLEM.rate(state, np.array([turn]))
                 + ALPHA * BARRIER(x)[0])  # fmt: skip
-    assert monitor.margins(state, np.array([turn]))[0] == pytest.approx(expected, abs=1e-9)
+    margins = monitor.margins(state, np.array([turn]))
+    assert margins[0] == pytest.approx(expected, abs=1e-9)
+    assert margins[1] == pytest.approx(BARRIER(x)[0], abs=1e-12)  # the margin B(x) itself
 
 
 @given(states, st.floats(-2, 2))
@@ -61,11 +63,11 @@ def test_the_best_input_maximises_the_margin(state, turn):
 @given(states)
 def test_the_discrete_check_predicts_with_the_problems_dynamics(state):
     monitor = discrete_learned_monitor(PROBLEM, BARRIER, DISCRETE_TURN_RATES, 0.05, gamma=0.5)
-    margins = monitor.candidate_margins(state, np.arange(3))[:, 0]
+    margins = monitor.candidate_margins(state, np.arange(3))
     for k, turn in enumerate(DISCRETE_TURN_RATES):
-        after = PROBLEM.step(state, turn, 0.05)
-        expected = BARRIER(after[None])[0] - 0.5 * BARRIER(state[None])[0]
-        assert margins[k] == pytest.approx(expected, abs=1e-9)
+        after = BARRIER(PROBLEM.step(state, turn, 0.05)[None])[0]
+        assert margins[k, 0] == pytest.approx(after - 0.5 * BARRIER(state[None])[0], abs=1e-9)
+        assert margins[k, 1] == pytest.approx(after, abs=1e-12)
 
 
 @pytest.mark.parametrize("env_id", ["barrier_shield/UnicycleObstacle-v0",
