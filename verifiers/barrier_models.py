@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -115,9 +116,15 @@ class PolynomialBarrier(BoundedBarrier):
         """The state dimension."""
         return self.polynomial.n_vars
 
-    @property
+    @cached_property
     def _gradient(self) -> list[Polynomial]:
+        """The partial derivatives, taken once (the verifiers ask for them every batch)."""
         return [self.polynomial.derivative(i) for i in range(self.n_inputs)]
+
+    @cached_property
+    def _hessian(self) -> list[Polynomial]:
+        """The second partial derivatives, row-major, taken once."""
+        return [g.derivative(k) for g in self._gradient for k in range(self.n_inputs)]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return self.polynomial(x)
@@ -146,7 +153,7 @@ class PolynomialBarrier(BoundedBarrier):
     def hessian_bounds(self, low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         low, high = np.atleast_2d(low), np.atleast_2d(high)
         n = self.n_inputs
-        pairs = [g.derivative(k).interval(low, high) for g in self._gradient for k in range(n)]
+        pairs = [h.interval(low, high) for h in self._hessian]
         return (np.stack([p[0] for p in pairs], axis=1).reshape(-1, n, n),
                 np.stack([p[1] for p in pairs], axis=1).reshape(-1, n, n))  # fmt: skip
 

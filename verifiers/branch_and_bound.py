@@ -26,6 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -156,7 +157,18 @@ def _dot(slopes: list[Interval], low: np.ndarray, high: np.ndarray) -> Interval:
     return total
 
 
-def _lie_bounds(
+def _interval_lie(
+    phi: VectorField,
+    weight: float,
+    boxes: tuple[np.ndarray, np.ndarray],
+    value: Interval,
+    slopes: list[Interval],
+) -> Interval:
+    """An enclosure of ``L = grad B . phi + weight B`` over each box by interval products."""
+    return value * weight + _dot(slopes, *phi.bounds(*boxes))
+
+
+def _mean_value_lie(
     phi: VectorField,
     weight: float,
     boxes: tuple[np.ndarray, np.ndarray],
@@ -165,8 +177,8 @@ def _lie_bounds(
     hessian: tuple[np.ndarray, np.ndarray],
     centre: tuple[np.ndarray, Interval, list[Interval]],
 ) -> Interval:
-    """An enclosure of ``L = grad B . phi + weight B`` over each box: the interval product,
-    intersected with the mean-value form ``L(c) + sum_k dL/dx_k (box) [-r_k, r_k]``, where
+    """The interval enclosure of ``L`` (:func:`_interval_lie`) intersected with the mean-value
+    form ``L(c) + sum_k dL/dx_k (box) [-r_k, r_k]``, where
     ``dL/dx_k = sum_i H_ik phi_i + sum_i (grad B)_i d phi_i / d x_k + weight (grad B)_k``."""
     low, high = boxes
     n = len(slopes)
@@ -188,35 +200,56 @@ def _lie_bounds(
     return Interval(np.maximum(naive.lo, total.lo), np.minimum(naive.hi, total.hi))
 
 
+def _flow_lower(
+    problem: BarrierProblem, alpha: float, enclose: Callable[[VectorField, float], Interval]
+) -> np.ndarray:
+    """The lower bound of ``L_f + alpha B`` plus each input's best term ``max(u_lo L_j,
+    u_hi L_j)``, bounded below by the larger of its two lower bounds (``L_j = grad B . g_j``),
+    from an enclosure ``enclose(field, weight)`` of ``grad B . field + weight B``."""
+    total = Interval(enclose(problem.field, alpha).lo, np.inf)
+    if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
+        for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
+                                    problem.input_box.high, strict=True):  # fmt: skip
+            along = enclose(g, 0.0)
+            best = np.maximum((along * u_low).lo, (along * u_high).lo)
+            total = total + Interval(best, np.inf)  # rounded down
+    return total.lo
+
+
 def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
-    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (the tighter of interval
-    arithmetic and the mean-value form, :func:`_lie_bounds`; for a control-affine system,
-    plus each input's best term ``max(u_lo L_j, u_hi L_j)`` bounded below by the larger of
-    the two lower bounds, ``L_j = grad B . g_j``)."""
+    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (plus the best input's term for
+    a control-affine system, :func:`_flow_lower`): interval arithmetic first, and on the boxes it
+    does not prove, the tighter mean-value form (:func:`_mean_value_lie`, whose Hessian bounds
+    cost most of the time)."""
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
-        needed = ~(b_high < 0)  # the condition binds where B >= 0 only (and NaN is not < 0)
-        low, high, b_low, b_high = low[needed], high[needed], b_low[needed], b_high[needed]
-        g_low, g_high = g_low[needed], g_high[needed]
-        result = np.full(len(needed), np.inf)
-        if not len(low):
+        result = np.full(len(low), np.inf)
+        # the condition binds where B >= 0 only (and NaN is not < 0)
+        needed = np.flatnonzero(~(b_high < 0))
+        if not len(needed):
             return result
-        slopes = [Interval(g_low[:, i], g_high[:, i]) for i in range(problem.dim)]
-        points = 0.5 * (low + high)
+        boxes = (low[needed], high[needed])
+        value = Interval(b_low[needed], b_high[needed])
+        slopes = [Interval(g_low[needed, i], g_high[needed, i]) for i in range(problem.dim)]
+        naive = _flow_lower(problem, alpha, partial(_interval_lie, boxes=boxes, value=value,
+                                                    slopes=slopes))  # fmt: skip
+        result[needed] = naive
+        open_ = naive < 0
+        if not open_.any():
+            return result
+        picked = needed[open_]
+        boxes = (low[picked], high[picked])
+        value = Interval(b_low[picked], b_high[picked])
+        slopes = [Interval(g_low[picked, i], g_high[picked, i]) for i in range(problem.dim)]
+        points = 0.5 * (boxes[0] + boxes[1])
         c_low, c_high, cg_low, cg_high = barrier.value_and_gradient_bounds(points, points)
         centre = (points, Interval(c_low, c_high),
                   [Interval(cg_low[:, i], cg_high[:, i]) for i in range(problem.dim)])  # fmt: skip
-        parts = ((low, high), Interval(b_low, b_high), slopes,
-                 barrier.hessian_bounds(low, high), centre)  # fmt: skip
-        total = Interval(_lie_bounds(problem.field, alpha, *parts).lo, np.inf)
-        if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
-            for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
-                                        problem.input_box.high, strict=True):  # fmt: skip
-                along = _lie_bounds(g, 0.0, *parts)
-                best = np.maximum((along * u_low).lo, (along * u_high).lo)
-                total = total + Interval(best, np.inf)  # rounded down
-        result[needed] = total.lo
+        hessian = barrier.hessian_bounds(*boxes)
+        tighter = partial(_mean_value_lie, boxes=boxes, value=value, slopes=slopes,
+                          hessian=hessian, centre=centre)  # fmt: skip
+        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter))
         return result
 
     return bound

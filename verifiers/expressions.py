@@ -129,7 +129,7 @@ def interval_bounds(
     ``k`` expressions."""
     low, high = np.atleast_2d(low), np.atleast_2d(high)
     columns = [Interval(low[:, i], high[:, i]) for i in range(low.shape[1])]
-    values = [Interval._of(e.evaluate(columns, INTERVAL_OPS)) for e in expressions]
+    values = [Interval.of(e.evaluate(columns, INTERVAL_OPS)) for e in expressions]
     shape = (len(low),)
     return (np.stack([np.broadcast_to(v.lo, shape) for v in values], axis=1),
             np.stack([np.broadcast_to(v.hi, shape) for v in values], axis=1))  # fmt: skip

@@ -41,7 +41,8 @@ class Interval:
         self.lo, self.hi = np.broadcast_arrays(lo, hi)
 
     @staticmethod
-    def _of(value: Interval | float | np.ndarray) -> Interval:
+    def of(value: Interval | float | np.ndarray) -> Interval:
+        """``value`` as an interval (a number or array: the point interval)."""
         return value if isinstance(value, Interval) else Interval(value)
 
     def __repr__(self) -> str:
@@ -53,7 +54,7 @@ class Interval:
         return self.hi - self.lo
 
     def __add__(self, other: Interval | float) -> Interval:
-        other = self._of(other)
+        other = self.of(other)
         return Interval(*_widen(self.lo + other.lo, self.hi + other.hi))
 
     __radd__ = __add__
@@ -62,13 +63,13 @@ class Interval:
         return Interval(-self.hi, -self.lo)
 
     def __sub__(self, other: Interval | float) -> Interval:
-        return self + (-self._of(other))
+        return self + (-self.of(other))
 
     def __rsub__(self, other: float) -> Interval:
-        return self._of(other) - self
+        return self.of(other) - self
 
     def __mul__(self, other: Interval | float) -> Interval:
-        other = self._of(other)
+        other = self.of(other)
         with np.errstate(invalid="ignore", over="ignore"):
             products = np.stack([self.lo * other.lo, self.lo * other.hi,
                                  self.hi * other.lo, self.hi * other.hi])  # fmt: skip
@@ -86,10 +87,10 @@ class Interval:
         return Interval(*_widen(lo, hi))
 
     def __truediv__(self, other: Interval | float) -> Interval:
-        return self * self._of(other).reciprocal()
+        return self * self.of(other).reciprocal()
 
     def __rtruediv__(self, other: float) -> Interval:
-        return self._of(other) * self.reciprocal()
+        return self.of(other) * self.reciprocal()
 
     def __pow__(self, power: int) -> Interval:
         """An integer power ``>= 0``, exact up to rounding (even powers reach 0 inside)."""
