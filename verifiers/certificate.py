@@ -158,7 +158,10 @@ def _learned(
         conditions[name] = {
             "status": proof.status, "boxes_proven": proof.boxes_proven,
             "boxes_examined": proof.boxes_examined, "max_depth": proof.max_depth,
-            "smallest_lower_bound": proof.smallest_lower_bound, "seconds": proof.seconds,
+            # inf when every proven box was vacuous (B < 0): null, for strict JSON readers
+            "smallest_lower_bound": proof.smallest_lower_bound
+            if np.isfinite(proof.smallest_lower_bound) else None,
+            "seconds": proof.seconds,
             "counterexample": None if proof.counterexample is None
             else proof.counterexample.tolist(),
         }  # fmt: skip
