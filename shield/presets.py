@@ -24,7 +24,6 @@ from .adapters import ObservationState, StateAdapter
 from .core import STYLES, InterventionStyle, Shield, ShieldBase
 from .discrete import DiscreteShield
 from .envs import MultiAgentIntegrators, SingleIntegratorObstacles, action_velocity
-from .learned_barrier import LearnedBarrierMonitor
 from .monitors import BarrierMonitor, DiscreteBarrierMonitor
 from .multi_agent import MultiAgentShield
 from .unicycle_env import UnicycleObstacle
@@ -190,6 +189,7 @@ def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") 
     check for Discrete ones; the safety controller is the barrier's best input. The
     certificate's summary is the shield's evidence."""
     from .learned_barrier import (
+        LearnedBarrierMonitor,
         best_input_controller,
         certificate_summary,
         discrete_learned_monitor,
