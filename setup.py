@@ -1,8 +1,8 @@
 """Build the optional compiled kernels; everything else is configured in pyproject.toml.
 
 Both extensions are optional: where no C compiler is available the install still succeeds, the
-CBF-QP filter uses DAQP for every call (``verifiers.qp.kernel_available()`` says which) and the
-highway RSS monitor its numpy path.
+CBF-QP filter uses DAQP for every call (``verifiers.qp.kernel.kernel_available()`` says which)
+and the highway RSS monitor its numpy path.
 """
 
 from setuptools import Extension, setup

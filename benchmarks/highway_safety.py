@@ -20,12 +20,12 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from shield.evaluation import EvalConfig, run_evaluation
-from shield.report import write_reports
+from shield.evaluation.runner import EvalConfig, run_evaluation
+from shield.reports.report import write_reports
 
 POLICIES = {
     "random": "random",
-    "aggressive": "controllers.highway:aggressive_driver",
+    "aggressive": "controllers.highway.rule_based:aggressive_driver",
     "DQN (shipped)": "highway-dqn",
 }
 DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}

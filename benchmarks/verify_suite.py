@@ -1,13 +1,13 @@
 """Barrier certificate suite: every shipped problem x method x seed.
 
 For each problem and method (``sampling``, ``bounds``, ``sos``) and seeds 0..S-1, runs
-``verifiers.certificate.certify`` (60 s per run) and prints: success rate, the median and p99
-(the slowest, with 5 seeds) of the total time to a certificate, the median learner and verifier
+``verifiers.certify.certificate.certify`` (60 s per run) and prints: success rate, the median and
+p99 (the slowest, with 5 seeds) of the total time to a certificate, the median learner and verifier
 time, the verifier's work (boxes examined, or SDP Gram blocks), the fresh-sample re-check's
-violations (10^6 samples per condition by default), and the published reference figure beside
-our median with the ratio, all measured in this run. Targets: barr_1 to barr_4 and the jet
-engine certified soundly (bounds or SOS) in at most 60 s each at 100 % over 5 seeds; hi_ord_8
-certified in at most 60 s. The certificates are written to ``--out``.
+violations (10^6 samples per condition by default), and the published reference figure beside our
+median with the ratio, all measured in this run. Targets: barr_1 to barr_4 and the jet engine
+certified soundly (bounds or SOS) in at most 60 s each at 100 % over 5 seeds; hi_ord_8 certified in
+at most 60 s. The certificates are written to ``--out``.
 
 Reference figures (other machines; for scale only): FOSSIL 2.0 barr_1 7.11 s and barr_3
 29.35 s (mean, 100 % success); PRoTECT's SOS: jet engine 0.18 s, hi_ord_4 1.30 s, hi_ord_6
@@ -35,10 +35,10 @@ from rich.console import Console  # noqa: E402
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: E402
 from rich.table import Table  # noqa: E402
 
+from shield.cli.verify import certificate_size  # noqa: E402
 from shield.files import atomic_write  # noqa: E402
-from shield.verify_command import certificate_size  # noqa: E402
-from verifiers.certificate import METHODS  # noqa: E402
-from verifiers.problems import PROBLEMS  # noqa: E402
+from verifiers.certify.methods import METHODS  # noqa: E402
+from verifiers.certify.problems.catalogue import PROBLEMS  # noqa: E402
 
 REFERENCES = {  # (tool, seconds)
     ("barr_1", "bounds"): ("FOSSIL 2.0", 7.11),
@@ -56,8 +56,8 @@ def run_one(name: str, method: str, seed: int, time_limit: float, recheck: int) 
     """One certificate (in a worker process, one compute thread)."""
     import torch
 
-    from verifiers.certificate import certify
-    from verifiers.problems import problem
+    from verifiers.certify.certificate import certify
+    from verifiers.certify.problems.catalogue import problem
 
     torch.set_num_threads(1)
     return certify(problem(name), method, seed=seed, time_limit=time_limit,

@@ -36,9 +36,9 @@ os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false")
 import gymnasium as gym
 import numpy as np
 
-from shield.envs import SingleIntegratorObstacles
-from shield.presets import GAIN, integrator_obstacles
-from shield.wrapper import ShieldWrapper
+from shield.envs.integrators import SingleIntegratorObstacles
+from shield.presets.integrators import GAIN, integrator_obstacles
+from shield.runtime.wrapper import ShieldWrapper
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

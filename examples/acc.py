@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from shield.acc_demo import plot_acc_demo, run_acc_demo
+from shield.cli.acc_demo import plot_acc_demo, run_acc_demo
 
 
 def main() -> None:

@@ -15,11 +15,11 @@ import json
 
 from rich.console import Console
 
+from shield.cli.verify import certificate_row
+from shield.envs.unicycle import CERTIFICATE
 from shield.files import atomic_write
-from shield.unicycle_env import CERTIFICATE
-from shield.verify_command import certificate_row
-from verifiers.certificate import certify
-from verifiers.problems import problem
+from verifiers.certify.certificate import certify
+from verifiers.certify.problems.catalogue import problem
 
 
 def main() -> None:

@@ -9,11 +9,11 @@ Kinematics observation ``(5, 5)`` float32, output the five action values (LANE_L
 LANE_RIGHT, FASTER, SLOWER). Then a short evaluation prints the collision rate and mean speed.
 
 The DQN learns behind the ``highway-discrete`` shield (safe exploration:
-:class:`~shield.wrapper.ShieldWrapper`), each step where the shield changed its action costing
-``--penalty`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose what
-the shield lets through; ``--no-shield`` trains it alone. It is exported and evaluated alone.
-The shipped file is this script's output with its defaults (30,000 steps, penalty 0.3, seed 0;
-about 12 minutes on one core).
+:class:`~shield.runtime.wrapper.ShieldWrapper`), each step where the shield changed its action
+costing ``--penalty`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose
+what the shield lets through; ``--no-shield`` trains it alone. It is exported and evaluated alone.
+The shipped file is this script's output with its defaults (30,000 steps, penalty 0.3, seed 0; about
+12 minutes on one core).
 
     python examples/train_highway_dqn.py [--steps 30000] [--seed 0] [--penalty 0.3] \
         [--no-shield] [--out PATH]
@@ -92,8 +92,8 @@ def main() -> None:
     torch.set_num_threads(1)
     env = gym.make("highway-fast-v0")
     if not args.no_shield:
-        from shield.presets import make_preset
-        from shield.wrapper import ShieldWrapper
+        from shield.presets.registry import make_preset
+        from shield.runtime.wrapper import ShieldWrapper
 
         shield, adapter = make_preset(env)
         env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.penalty)

@@ -12,9 +12,9 @@ import argparse
 import numpy as np
 
 from controllers.nominal import unicycle_go_to
-from shield.plots import plot_run
+from shield.reports.plots import plot_run
 from verifiers import FilterConfig, SafetyFilter
-from verifiers.simulation import closed_loop
+from verifiers.cbf.simulation import closed_loop
 from verifiers.systems import CircularObstacle, obstacle_barriers, unicycle_system
 
 

@@ -16,8 +16,8 @@ import argparse
 
 from rich.console import Console
 
-from shield.evaluation import EvalConfig, run_evaluation
-from shield.report import write_reports
+from shield.evaluation.runner import EvalConfig, run_evaluation
+from shield.reports.report import write_reports
 
 
 def main() -> None:
@@ -28,7 +28,7 @@ def main() -> None:
     parser.add_argument("--out", default="unicycle-learned-barrier", help="report folder")
     args = parser.parse_args()
     env = "barrier_shield/UnicycleObstacle" + ("Discrete" if args.discrete else "") + "-v0"
-    policy = "shield.unicycle_env:" + ("discrete_" if args.discrete else "") + "obstacle_seeker"
+    policy = "shield.envs.unicycle:" + ("discrete_" if args.discrete else "") + "obstacle_seeker"
     console = Console()
     with console.status(f"{args.episodes} episodes raw and shielded..."):
         run_evaluation(EvalConfig(env, policy, episodes=args.episodes), args.out,

@@ -1,5 +1,5 @@
 """``python -m shield`` runs the command line."""
 
-from .cli import main
+from shield.cli.main import main
 
 raise SystemExit(main())

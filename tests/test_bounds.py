@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.bounds import MLP
+from verifiers.certify.bounds.network import MLP
 
 
 def random_mlp(sizes, rng, activation):

@@ -11,14 +11,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.barrier_models import NetworkBarrier, PolynomialBarrier
-from verifiers.bounds import MLP
-from verifiers.branch_and_bound import flow_lower_bound, prove_barrier
-from verifiers.expressions import VectorField
-from verifiers.polynomial import Polynomial
-from verifiers.problems import BarrierProblem, problem
-from verifiers.sets import Ball, Box
-from verifiers.sos import sos_certify
+from verifiers.certify.algebra.expressions import VectorField
+from verifiers.certify.algebra.polynomial import Polynomial
+from verifiers.certify.bounds.barrier_models import NetworkBarrier, PolynomialBarrier
+from verifiers.certify.bounds.branch_and_bound import flow_lower_bound, prove_barrier
+from verifiers.certify.bounds.network import MLP
+from verifiers.certify.problems.catalogue import problem
+from verifiers.certify.problems.problem import BarrierProblem
+from verifiers.certify.problems.sets import Ball, Box
+from verifiers.certify.sos.synthesis import sos_certify
 
 
 @pytest.fixture(scope="module")

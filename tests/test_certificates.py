@@ -9,10 +9,15 @@ import json
 import numpy as np
 import pytest
 
-from shield.cli import main
-from verifiers.certificate import barrier_from_data, certify
-from verifiers.problem_files import load_problem, problem_from_data, problem_to_data, set_from_data
-from verifiers.problems import PROBLEMS, problem
+from shield.cli.main import main
+from verifiers.certify.certificate import barrier_from_data, certify
+from verifiers.certify.problems.catalogue import PROBLEMS, problem
+from verifiers.certify.problems.files import (
+    load_problem,
+    problem_from_data,
+    problem_to_data,
+    set_from_data,
+)
 
 PRAJNA_YAML = """
 name: my_prajna
@@ -81,7 +86,7 @@ def test_a_problem_file_missing_fields_is_refused(tmp_path):
 
 def test_a_certificate_reloads_its_network_barrier_exactly():
     pytest.importorskip("torch")
-    from verifiers.cegis import synthesise
+    from verifiers.certify.cegis import synthesise
 
     data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
     assert data["certified"] and data["validated"]

@@ -12,13 +12,14 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.decision import ShieldFault
-from shield.discrete import DiscreteShield
-from shield.envs import SingleIntegratorObstacles, action_velocity
-from shield.meta_controller import Mode
-from shield.presets import make_preset
-from shield.testing import adversarial_action_sequences, assert_never_violates, states_in_box
-from shield.wrapper import ShieldWrapper
+from shield.envs.integrators import SingleIntegratorObstacles, action_velocity
+from shield.presets.registry import make_preset
+from shield.runtime.decision import ShieldFault
+from shield.runtime.discrete import DiscreteShield
+from shield.runtime.meta_controller import Mode
+from shield.runtime.wrapper import ShieldWrapper
+from shield.testing.assertions import assert_never_violates
+from shield.testing.strategies import adversarial_action_sequences, states_in_box
 
 KINDS = ("discrete", "multidiscrete")
 positions = states_in_box([-1.0, -1.5], [5.5, 1.5])

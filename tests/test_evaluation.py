@@ -7,9 +7,9 @@ import json
 
 import pytest
 
-from shield.cli import main
-from shield.evaluation import EvalConfig, run_evaluation
-from shield.report import write_reports
+from shield.cli.main import main
+from shield.evaluation.runner import EvalConfig, run_evaluation
+from shield.reports.report import write_reports
 
 ENV = "barrier_shield/IntegratorObstacles-v0"
 

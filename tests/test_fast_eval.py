@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.fast_eval import compile_sx
+from verifiers.cbf.fast_eval import compile_sx
 
 X = ca.SX.sym("x", 3)
 U = ca.SX.sym("u", 2)

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 from highway_env.vehicle.behavior import IDMVehicle
 
+from controllers.highway.scene import Scene
 from shield.highway.actuator import command_acceleration
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
-from shield.highway.scene import Scene, read_scene
-from shield.meta_controller import Mode
-from shield.presets import make_preset
-from shield.wrapper import ShieldWrapper
+from shield.highway.scene_reader import read_scene
+from shield.presets.registry import make_preset
+from shield.runtime.meta_controller import Mode
+from shield.runtime.wrapper import ShieldWrapper
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = range(5)
 
@@ -240,7 +241,7 @@ def test_a_cut_in_is_judged_by_the_motion_over_the_step_not_after_the_crash():
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_idm_safety_controller_drives_alone_as_a_baseline(seed):
-    from controllers.highway import IDMFollower
+    from controllers.highway.rule_based import IDMFollower
     from shield.highway.actuator import controller_action
 
     env = gym.make("highway-fast-v0")

@@ -16,12 +16,13 @@ from highway_env.vehicle.kinematics import Vehicle
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.nmpc import HighwayNMPC
+from controllers.highway.geometry import half_extents, worst_case_ahead
+from controllers.highway.nmpc import HighwayNMPC
+from controllers.highway.scene import Scene
 from shield.highway.actuator import controller_action
-from shield.highway.continuous import HighwayContinuousMonitor, worst_case_ahead
-from shield.highway.scene import Scene, half_extents
-from shield.presets import make_preset, preset_for
-from shield.wrapper import ShieldWrapper
+from shield.highway.continuous import HighwayContinuousMonitor
+from shield.presets.registry import make_preset, preset_for
+from shield.runtime.wrapper import ShieldWrapper
 from verifiers.rss import stated_braking_distance
 
 CONTINUOUS = {"action": {"type": "ContinuousAction"}}

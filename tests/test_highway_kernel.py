@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from controllers.highway.scene import HEADER, ROW
 from shield.highway import monitor as monitor_module
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
-from shield.highway.scene import HEADER, ROW
 
 pytestmark = pytest.mark.skipif(
     monitor_module._compiled_margins is None,
@@ -70,7 +70,7 @@ def test_the_kernel_gives_the_numpy_margins_on_generated_scenes(state, safety_br
 
 @pytest.mark.parametrize("env_id", ["highway-fast-v0", "merge-v0", "roundabout-v0"])
 def test_the_kernel_gives_the_numpy_margins_along_an_episode(env_id):
-    from shield.highway.scene import read_scene
+    from shield.highway.scene_reader import read_scene
 
     env = gym.make(env_id)
     env.reset(seed=5)

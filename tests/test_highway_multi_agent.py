@@ -7,11 +7,12 @@ import gymnasium as gym
 import highway_env  # noqa: F401 - registers the environments
 import numpy as np
 
+from controllers.highway.scene import Scene
 from shield.highway.multi_agent import agent_scene, read_joint_scene
-from shield.highway.scene import Scene, read_scene
-from shield.multi_agent import MultiAgentShield
-from shield.presets import make_preset, preset_for
-from shield.wrapper import ShieldWrapper
+from shield.highway.scene_reader import read_scene
+from shield.presets.registry import make_preset, preset_for
+from shield.runtime.multi_agent import MultiAgentShield
+from shield.runtime.wrapper import ShieldWrapper
 
 LANE_LEFT, IDLE, LANE_RIGHT, FASTER, SLOWER = range(5)
 MULTI = {

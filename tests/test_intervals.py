@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers import intervals
-from verifiers.derivatives import derivative, jacobian, jacobian_bounds
-from verifiers.expressions import Expression, VectorField
-from verifiers.intervals import Interval
-from verifiers.problems import PROBLEMS, problem
+from verifiers.certify.algebra import intervals
+from verifiers.certify.algebra.derivatives import derivative, jacobian, jacobian_bounds
+from verifiers.certify.algebra.expressions import Expression, VectorField
+from verifiers.certify.algebra.intervals import Interval
+from verifiers.certify.problems.catalogue import PROBLEMS, problem
 
 ends = st.tuples(st.floats(-20, 20), st.floats(0, 15)).map(lambda t: (t[0], t[0] + t[1]))
 

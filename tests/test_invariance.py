@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from controllers.nominal import cruise_force, double_integrator_track, unicycle_go_to
 from verifiers import FilterConfig, SafetyFilter
-from verifiers.simulation import closed_loop
+from verifiers.cbf.simulation import closed_loop
 from verifiers.systems import (
     ACCParameters,
     CircularObstacle,

@@ -14,22 +14,22 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.evaluation import EvalConfig, run_evaluation
-from shield.learned_barrier import (
-    LearnedBarrierMonitor,
-    best_input_controller,
-    discrete_learned_monitor,
-    load_certified_barrier,
-)
-from shield.presets import make_preset
-from shield.report import write_reports
-from shield.testing import assert_never_violates
-from shield.unicycle_env import (
+from shield.envs.unicycle import (
     CERTIFICATE,
     DISCRETE_TURN_RATES,
     discrete_obstacle_seeker,
     obstacle_seeker,
 )
+from shield.evaluation.runner import EvalConfig, run_evaluation
+from shield.presets.registry import make_preset
+from shield.reports.report import write_reports
+from shield.runtime.learned_barrier import (
+    LearnedBarrierMonitor,
+    best_input_controller,
+    discrete_learned_monitor,
+    load_certified_barrier,
+)
+from shield.testing.assertions import assert_never_violates
 
 SHIPPED = json.loads(CERTIFICATE.read_text())
 PROBLEM, BARRIER, ALPHA = load_certified_barrier(SHIPPED)
@@ -107,8 +107,9 @@ def test_shielded_the_adversary_never_collides_and_b_stays_non_negative(env_id, 
 
 
 def test_the_certificate_appears_in_the_report(tmp_path):
-    config = EvalConfig("barrier_shield/UnicycleObstacle-v0", "shield.unicycle_env:obstacle_seeker",
-                        episodes=2)  # fmt: skip
+    config = EvalConfig(
+        "barrier_shield/UnicycleObstacle-v0", "shield.envs.unicycle:obstacle_seeker", episodes=2
+    )
     run_evaluation(config, tmp_path, ("raw", "shielded"))
     report = write_reports(tmp_path)
     assert report["evidence"][0]["problem"] == "unicycle_obstacle"

@@ -9,14 +9,14 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from verifiers.cegis import synthesise  # noqa: E402
-from verifiers.learner import (  # noqa: E402
+from verifiers.certify.cegis import synthesise  # noqa: E402
+from verifiers.certify.learner import (  # noqa: E402
     LossWeights,
     NetworkBarrierModel,
     PolynomialBarrierModel,
     barrier_losses,
 )
-from verifiers.problems import problem  # noqa: E402
+from verifiers.certify.problems.catalogue import problem  # noqa: E402
 
 
 @pytest.mark.parametrize("kind", ["network", "polynomial"])

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.meta_controller import MetaController, Mode, SwitchEvent, SwitchingConfig
+from shield.runtime.meta_controller import MetaController, Mode, SwitchEvent, SwitchingConfig
 
 margin = st.one_of(st.floats(-5, 5), st.just(math.nan))
 step = st.tuples(

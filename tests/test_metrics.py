@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.metrics import episode_metrics, summarize, violation_events
+from shield.reports.metrics import episode_metrics, summarize, violation_events
 
 margin = st.none() | st.floats(-2, 2, allow_nan=False)
 

@@ -11,12 +11,13 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from shield.envs import MultiAgentIntegrators, action_velocity
-from shield.meta_controller import Mode
-from shield.presets import make_preset
-from shield.recorder import json_safe
-from shield.testing import actions, adversarial_action_sequences, assert_never_violates
-from shield.wrapper import ShieldWrapper
+from shield.envs.integrators import MultiAgentIntegrators, action_velocity
+from shield.evaluation.recorder import json_safe
+from shield.presets.registry import make_preset
+from shield.runtime.meta_controller import Mode
+from shield.runtime.wrapper import ShieldWrapper
+from shield.testing.assertions import assert_never_violates
+from shield.testing.strategies import actions, adversarial_action_sequences
 
 N = 3
 joint_positions = st.lists(st.floats(-2.5, 2.5), min_size=2 * N, max_size=2 * N).map(np.array)

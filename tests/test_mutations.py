@@ -7,13 +7,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from verifiers.barrier_models import BoundedBarrier, NetworkBarrier, PolynomialBarrier
-from verifiers.bounds import MLP
-from verifiers.branch_and_bound import prove_barrier
-from verifiers.polynomial import Polynomial
-from verifiers.problems import problem
-from verifiers.sos import sos_certify
-from verifiers.validation import sampling_validate
+from verifiers.certify.algebra.polynomial import Polynomial
+from verifiers.certify.bounds.barrier_models import (
+    BoundedBarrier,
+    NetworkBarrier,
+    PolynomialBarrier,
+)
+from verifiers.certify.bounds.branch_and_bound import prove_barrier
+from verifiers.certify.bounds.network import MLP
+from verifiers.certify.problems.catalogue import problem
+from verifiers.certify.sampling import sampling_validate
+from verifiers.certify.sos.synthesis import sos_certify
 
 EPSILON = 1e-3
 
@@ -27,7 +31,7 @@ def _base_barriers() -> list[tuple[str, BoundedBarrier, float]]:
         assert result.certified
         bases.append((name, PolynomialBarrier(result.barrier), result.alpha))
     pytest.importorskip("torch")
-    from verifiers.cegis import synthesise
+    from verifiers.certify.cegis import synthesise
 
     for name in ("jet_engine", "barr_2"):
         result = synthesise(problem(name), kind="network", method="bounds", seed=0)

@@ -14,9 +14,9 @@ from controllers.policies import (
     as_policy,
     load_policy,
 )
-from shield.deployment import ShieldedPolicy
-from shield.envs import SingleIntegratorObstacles
-from shield.meta_controller import Mode
+from shield.envs.integrators import SingleIntegratorObstacles
+from shield.runtime.deployment import ShieldedPolicy
+from shield.runtime.meta_controller import Mode
 
 
 def straight_ahead(observation):

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.polynomial import Polynomial
+from verifiers.certify.algebra.polynomial import Polynomial
 
 x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from verifiers.problems import PROBLEMS, problem
+from verifiers.certify.problems.catalogue import PROBLEMS, problem
 
 
 @pytest.mark.parametrize("name", sorted(PROBLEMS))

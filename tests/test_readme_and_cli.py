@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from shield.cli import main
+from shield.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 

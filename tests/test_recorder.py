@@ -10,9 +10,9 @@ import sys
 import numpy as np
 import pytest
 
-from shield.core import Shield
-from shield.monitors import BarrierMonitor
-from shield.recorder import EpisodeRecorder, read_episodes
+from shield.evaluation.recorder import EpisodeRecorder, read_episodes
+from shield.runtime.core import Shield
+from shield.runtime.monitors import BarrierMonitor
 from verifiers import FilterConfig, SafetyFilter
 from verifiers.systems import CircularObstacle, obstacle_barriers, unicycle_system
 
@@ -50,7 +50,7 @@ def test_episodes_keep_every_step_as_columns(tmp_path):
 
 WRITER = """
 import sys, time
-from shield.recorder import EpisodeRecorder
+from shield.evaluation.recorder import EpisodeRecorder
 recorder = EpisodeRecorder(sys.argv[1])
 for episode in range(3):
     recorder.begin(episode)

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shield.deployment import ShieldedPolicy
-from shield.envs import SingleIntegratorObstacles
-from shield.presets import make_preset
-from shield.wrapper import ShieldWrapper
+from shield.envs.integrators import SingleIntegratorObstacles
+from shield.presets.registry import make_preset
+from shield.runtime.deployment import ShieldedPolicy
+from shield.runtime.wrapper import ShieldWrapper
 
 sb3 = pytest.importorskip("stable_baselines3")
 

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.polynomial import Polynomial
-from verifiers.sets import Ball, Box, HalfSpace, PolynomialSet
+from verifiers.certify.algebra.polynomial import Polynomial
+from verifiers.certify.problems.sets import Ball, Box, HalfSpace, PolynomialSet
 
 DOMAIN = Box([-2.0, -2.0], [2.0, 2.0])
 X, Y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.core import Shield
-from shield.decision import ShieldFault
-from shield.meta_controller import MetaController, Mode, SwitchingConfig
-from shield.monitors import BarrierMonitor
+from shield.runtime.core import Shield
+from shield.runtime.decision import ShieldFault
+from shield.runtime.meta_controller import MetaController, Mode, SwitchingConfig
+from shield.runtime.monitors import BarrierMonitor
 from verifiers import FilterConfig, SafetyFilter
 from verifiers.systems import CircularObstacle, obstacle_barriers, unicycle_system
 

@@ -9,15 +9,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from shield.core import Shield
-from shield.decision import ShieldFault
-from shield.discrete import DiscreteShield
-from shield.envs import MultiAgentIntegrators, SingleIntegratorObstacles
-from shield.evaluation import EvalConfig, run_evaluation
-from shield.meta_controller import Mode, SwitchDecision
-from shield.multi_agent import MultiAgentShield
-from shield.presets import make_preset
-from shield.report import write_reports
+from shield.envs.integrators import MultiAgentIntegrators, SingleIntegratorObstacles
+from shield.evaluation.runner import EvalConfig, run_evaluation
+from shield.presets.registry import make_preset
+from shield.reports.report import write_reports
+from shield.runtime.core import Shield
+from shield.runtime.decision import ShieldFault
+from shield.runtime.discrete import DiscreteShield
+from shield.runtime.meta_controller import Mode, SwitchDecision
+from shield.runtime.multi_agent import MultiAgentShield
 
 
 class AlwaysAC:

@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from verifiers.polynomial import Polynomial
-from verifiers.problems import problem
-from verifiers.sos import sos_certify
-from verifiers.sos_program import DecisionPolynomial, SOSProgram, monomials, s_procedure
+from verifiers.certify.algebra.polynomial import Polynomial
+from verifiers.certify.problems.catalogue import problem
+from verifiers.certify.sos.program import DecisionPolynomial, SOSProgram, monomials, s_procedure
+from verifiers.certify.sos.synthesis import sos_certify
 
 X, Y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
 

@@ -8,14 +8,10 @@ import pytest
 from hypothesis import given
 from test_wrapper import make_shield
 
-from shield.envs import SingleIntegratorObstacles
-from shield.meta_controller import MetaController, SwitchingConfig
-from shield.testing import (
-    actions,
-    adversarial_action_sequences,
-    assert_never_violates,
-    states_in_box,
-)
+from shield.envs.integrators import SingleIntegratorObstacles
+from shield.runtime.meta_controller import MetaController, SwitchingConfig
+from shield.testing.assertions import assert_never_violates
+from shield.testing.strategies import actions, adversarial_action_sequences, states_in_box
 
 SPACE = SingleIntegratorObstacles().action_space
 

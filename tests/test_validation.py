@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from verifiers.expressions import VectorField
-from verifiers.problems import BarrierProblem
-from verifiers.sets import Ball, Box
-from verifiers.validation import condition_margins, sampling_validate
+from verifiers.certify.algebra.expressions import VectorField
+from verifiers.certify.problems.problem import BarrierProblem
+from verifiers.certify.problems.sets import Ball, Box
+from verifiers.certify.sampling import condition_margins, sampling_validate
 
 # x' = -x in the plane: every trajectory shrinks towards the origin
 CONTRACTION = BarrierProblem(

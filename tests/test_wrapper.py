@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from shield.core import Shield
-from shield.envs import SingleIntegratorObstacles
-from shield.monitors import BarrierMonitor
-from shield.wrapper import ShieldWrapper
+from shield.envs.integrators import SingleIntegratorObstacles
+from shield.runtime.core import Shield
+from shield.runtime.monitors import BarrierMonitor
+from shield.runtime.wrapper import ShieldWrapper
 from verifiers import ControlAffineSystem, FilterConfig, HighOrderCBF, SafetyFilter
 
 

@@ -1,1 +1,12 @@
-"""Driving safety on highway-env: the scene adapter, the RSS monitor, the shields' presets."""
+"""Driving safety on highway-env: the one adapter module family for this environment.
+
+:mod:`~shield.highway.scene_reader` (the true scene from the simulator),
+:mod:`~shield.highway.adapter` (the state adapter), :mod:`~shield.highway.actuator` (the safety
+controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor of the
+meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
+ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicles),
+:mod:`~shield.highway.outcomes` (lane, time to collision and fault for the report) and
+:mod:`~shield.highway.presets` (``highway-discrete``, ``highway-continuous``).
+
+May import: :mod:`shield.runtime`, :mod:`controllers`, :mod:`verifiers`.
+"""

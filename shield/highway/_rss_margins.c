@@ -1,6 +1,6 @@
 /*
  * The highway RSS monitor's margins, compiled: the same computation as
- * shield.highway.monitor.HighwayRSSMonitor.margins_python (which documents it and which the
+ * shield.highway.monitor.HighwayRSSMonitor._margins_python (which documents it and which the
  * tests check this against), for N candidate actions and M other vehicles in one call, with no
  * allocation.
  *

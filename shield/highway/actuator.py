@@ -41,13 +41,14 @@ def command_acceleration(vehicle: Any, acceleration: float | None, sim_dt: float
 def controller_action(env: Any, controller: Any) -> Any:
     """Drive with a safety controller alone, as a baseline: its action for the scene of the
     env's ego, with the pedal handed to it for the step when it commands an acceleration
-    (:class:`~controllers.highway.RSSBrake`, :class:`~controllers.highway.IDMFollower`; a
-    controller without ``acceleration``, such as the NMPC, acts through its action only)::
+    (:class:`~controllers.highway.rule_based.RSSBrake`,
+    :class:`~controllers.highway.rule_based.IDMFollower`; a controller without ``acceleration``,
+    such as the NMPC, acts through its action only)::
 
         action = controller_action(env, IDMFollower(env.unwrapped.action_type.actions))
         env.step(action)
     """
-    from .scene import read_scene
+    from .scene_reader import read_scene
 
     state = read_scene(env)
     vehicle = env.unwrapped.vehicle

@@ -43,10 +43,15 @@ import math
 
 import numpy as np
 
+from controllers.highway.geometry import (
+    half_extents,
+    in_lateral_conflict,
+    worst_case_ahead,
+)
+from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import stated_braking_distance
 
-from .monitor import CROSSING_HEADING, highway_rss_parameters
-from .scene import RANGE, Scene, half_extents
+from .monitor import highway_rss_parameters
 
 GRID = 81  # steering values rolled out per acceleration
 MAX_SPEED = 40.0  # m/s, highway-env's Vehicle.MAX_SPEED: no acceleration above it
@@ -57,38 +62,11 @@ def affine_map(low: float, high: float) -> tuple[float, float]:
     return 0.5 * (low + high), 0.5 * (high - low)
 
 
-def in_lateral_conflict(scene: Scene, horizon: float, mu: float) -> np.ndarray:
-    """``(M,)`` bools: the other vehicles whose lateral interval over ``horizon`` s comes within
-    ``mu`` m of the ego's box where it is now (each box's span across the lane, turned by its
-    heading), and crossing traffic (conservatively)."""
-    ego, others = scene.ego, scene.others
-    low = np.minimum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
-    high = np.maximum(others[:, 1], others[:, 1] + others[:, 3] * horizon)
-    half = (
-        half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
-        + half_extents(ego[5], ego[6], ego[4])[1]
-        + mu
-    )
-    apart = np.maximum(low - ego[1], ego[1] - high) > half
-    return ~apart | (np.abs(others[:, 4]) > CROSSING_HEADING)
-
-
 def turn_back(speed: np.ndarray, heading: np.ndarray, period: float) -> np.ndarray:
     """Lateral distance (m) covered while the heading (rad, >= 0 towards the side) falls
     linearly to zero over one ``period`` (s) at ``speed`` (m/s): ``v T (1 - cos psi) / psi``."""
     safe = np.where(heading > 1e-9, heading, 1.0)
     return np.where(heading > 1e-9, speed * period * (1 - np.cos(heading)) / safe, 0.0)
-
-
-def worst_case_ahead(
-    s: np.ndarray, v: np.ndarray, brake: float, t: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Positions ``(len(t), M)`` and speeds of vehicles at ``s`` (m) and ``v >= 0`` (m/s)
-    braking at ``brake`` (m/s^2) to a stop, at the times ``t`` (s)."""
-    t = np.asarray(t, dtype=float)[:, None]
-    stop = v / brake
-    travelled = np.where(t < stop, v * t - 0.5 * brake * t**2, 0.5 * v * stop)
-    return s + travelled, np.maximum(v - brake * t, 0.0)
 
 
 class HighwayContinuousMonitor:

@@ -13,7 +13,7 @@ that centre, reached at the step's end (it may be merging into the same lane: hi
 vehicles start a lane change within a step), unless its motion is known (the scene's
 ``known_intents``: AVs already decided this step).
 
-Constraints (metres, > 0 safe, capped at :data:`~shield.highway.scene.RANGE`):
+Constraints (metres, > 0 safe, capped at :data:`~controllers.highway.scene.RANGE`):
 
 - ``rss_ahead``: for every vehicle ahead, the RSS situation margin ``max(lon, lat)`` at the end
   of the period, with the ego responding then (response time one simulation step, braking at
@@ -38,9 +38,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from controllers.highway.geometry import CROSSING_HEADING, half_extents
+from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
-
-from .scene import RANGE, Scene, half_extents
 
 try:
     from ._rss_margins import candidate_margins as _compiled_margins
@@ -51,7 +51,6 @@ KERNEL_MAX_STEPS = 255  # simulation steps per policy step the compiled kernel h
 KERNEL_MAX_CANDIDATES = 64  # candidates per call the compiled kernel holds
 ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4, "BRAKE": 5}
 BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
-CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
 def steering_command(

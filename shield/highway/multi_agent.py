@@ -2,14 +2,14 @@
 MultiAgentAction of DiscreteMetaAction, the action a Tuple with one meta-action per AV.
 
 Every AV has its own RSS shield (:class:`~shield.highway.monitor.HighwayRSSMonitor` on its own
-scene) inside a :class:`~shield.multi_agent.MultiAgentShield`, decided in AV order. The joint
-state holds every AV's scene (:func:`read_joint_scene`); in AV ``j``'s scene the other AVs take
-the rows right after its own, in AV order. The commit model (:func:`commit_lane_change`) tells
-the later AVs what an earlier one was cleared to do: AV ``i``'s executed meta-action is rolled
-out with its own controller law, and its row in every later AV's scene is adjusted so that the
-later AVs' monitors, which draw the others' worst-case envelopes, see it wherever that path
-takes it (a lane change: anywhere between its lane and its target lane over the step); so no two
-AVs are cleared into the same gap.
+scene) inside a :class:`~shield.runtime.multi_agent.MultiAgentShield`, decided in AV order. The
+joint state holds every AV's scene (:func:`read_joint_scene`); in AV ``j``'s scene the other AVs
+take the rows right after its own, in AV order. The commit model (:func:`commit_lane_change`) tells
+the later AVs what an earlier one was cleared to do: AV ``i``'s executed meta-action is rolled out
+with its own controller law, and its row in every later AV's scene is adjusted so that the later
+AVs' monitors, which draw the others' worst-case envelopes, see it wherever that path takes it (a
+lane change: anywhere between its lane and its target lane over the step); so no two AVs are cleared
+into the same gap.
 
 Layout of the joint state: ``[n, len_0, ..., len_{n-1}, scene_0, ..., scene_{n-1}]``.
 """
@@ -21,9 +21,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from controllers.highway.scene import HEADER, ROW, Scene
+
 from .actuator import command_acceleration
+from .adapter import HighwayAdapter
 from .monitor import HighwayRSSMonitor, highway_rss_parameters
-from .scene import HEADER, ROW, HighwayAdapter, Scene, read_scene
+from .scene_reader import read_scene
 
 
 def read_joint_scene(env: gym.Env) -> np.ndarray:
@@ -126,7 +129,7 @@ def commit_rollout(monitor: HighwayRSSMonitor) -> Any:
 
 class MultiAgentHighwayAdapter(HighwayAdapter):
     """The state adapter for several AVs: the joint scene; each AV's pedal to its safety
-    controller on the steps where it drives (as :class:`~shield.highway.scene.HighwayAdapter`
+    controller on the steps where it drives (as :class:`~shield.highway.adapter.HighwayAdapter`
     does for one)."""
 
     def __init__(self, controllers: list[AgentController]) -> None:

@@ -17,7 +17,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .scene import Scene, read_scene
+from controllers.highway.scene import Scene
+
+from .scene_reader import read_scene
 
 LATERAL_MOTION = 0.3  # m/s: the ego is changing lanes above this lateral speed
 

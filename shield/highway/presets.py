@@ -2,11 +2,12 @@
 
 ``highway-discrete`` fits any highway-env environment whose action type is DiscreteMetaAction
 (highway-v0, highway-fast-v0, merge-v0, roundabout-v0, ...): a
-:class:`~shield.discrete.DiscreteShield` over :class:`~shield.highway.monitor.HighwayRSSMonitor`,
-the :class:`~controllers.highway.RSSBrake` safety controller (6 m/s^2, in lane) and the
-:class:`~shield.highway.scene.HighwayAdapter` that gives it the pedal. Switching: the SC takes
-over when no meta-action is safe, and hands back after two calm policy steps with every margin
-at least 0.5 m.
+:class:`~shield.runtime.discrete.DiscreteShield` over
+:class:`~shield.highway.monitor.HighwayRSSMonitor`, the
+:class:`~controllers.highway.rule_based.RSSBrake` safety controller (6 m/s^2, in lane) and the
+:class:`~shield.highway.adapter.HighwayAdapter` that gives it the pedal. Switching: the SC takes
+over when no meta-action is safe, and hands back after two calm policy steps with every margin at
+least 0.5 m.
 """
 
 from __future__ import annotations
@@ -14,22 +15,17 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from controllers.highway import LaneKeepingBrake, RSSBrake
-from controllers.nmpc import HighwayNMPC
+from controllers.highway.nmpc import HighwayNMPC
+from controllers.highway.rule_based import LaneKeepingBrake, RSSBrake
+from shield.runtime.core import InterventionStyle, Shield
+from shield.runtime.discrete import DiscreteShield
+from shield.runtime.meta_controller import MetaController, SwitchingConfig
+from shield.runtime.multi_agent import MultiAgentShield
 
-from ..core import InterventionStyle, Shield
-from ..discrete import DiscreteShield
-from ..meta_controller import MetaController, SwitchingConfig
-from ..multi_agent import MultiAgentShield
+from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
 from .monitor import HighwayRSSMonitor
-from .multi_agent import (
-    AgentController,
-    AgentMonitor,
-    MultiAgentHighwayAdapter,
-    commit_rollout,
-)
-from .scene import HighwayAdapter
+from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
 CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)

@@ -2,8 +2,8 @@
 
     min_u (u - u_nom)^T H (u - u_nom)   s.t.   A u <= b,   lower <= u <= upper
 
-Rows usually come from barrier functions (see :mod:`verifiers.barriers`) but any linear row may be
-added. The backend ``auto`` chooses, per call, the fastest answer that is exact:
+Rows usually come from barrier functions (see :mod:`verifiers.cbf.barriers`) but any linear row may
+be added. The backend ``auto`` chooses, per call, the fastest answer that is exact:
 
 1. ``u_nom`` itself when it already satisfies every row and bound (then it is the minimiser and it
    is returned unchanged, bit for bit);

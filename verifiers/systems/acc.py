@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..barriers import ControlBarrierFunction
-from ..class_k import ClassK
-from ..dynamics import ControlAffineSystem
+from verifiers.cbf.barriers import ControlBarrierFunction
+from verifiers.cbf.class_k import ClassK
+from verifiers.cbf.dynamics import ControlAffineSystem
 
 
 @dataclass(frozen=True)

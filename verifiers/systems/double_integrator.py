@@ -10,9 +10,9 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-from ..barriers import HighOrderCBF
-from ..class_k import ClassK
-from ..dynamics import ControlAffineSystem
+from verifiers.cbf.barriers import HighOrderCBF
+from verifiers.cbf.class_k import ClassK
+from verifiers.cbf.dynamics import ControlAffineSystem
 
 
 def double_integrator_system() -> ControlAffineSystem:

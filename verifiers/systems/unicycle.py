@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from ..barriers import HighOrderCBF
-from ..class_k import ClassK
-from ..dynamics import ControlAffineSystem
+from verifiers.cbf.barriers import HighOrderCBF
+from verifiers.cbf.class_k import ClassK
+from verifiers.cbf.dynamics import ControlAffineSystem
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kernel import (
+from verifiers.qp.kernel import (
     KERNEL_INFEASIBLE,
     KERNEL_NONFINITE,
     KERNEL_TOO_LARGE,
     filter_hard_function,
 )
+
 from .base import BackendOutcome, QPBackend
 
 

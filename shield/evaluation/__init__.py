@@ -1,0 +1,8 @@
+"""Evaluation runs: :mod:`~shield.evaluation.runner` (episodes of a policy, raw and shielded, in a
+process pool, with the same results for a seed whatever the number of workers) and
+:mod:`~shield.evaluation.recorder` (the run log: one JSON line per episode, appended and flushed
+as it ends).
+
+May import: :mod:`shield.runtime`, :mod:`shield.presets`, :mod:`shield.envs`, :mod:`shield.files`,
+:mod:`controllers`, :mod:`verifiers`.
+"""

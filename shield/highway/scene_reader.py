@@ -1,0 +1,68 @@
+"""The highway adapter's eyes: the true traffic scene from ``env.unwrapped``, in the flat layout
+of :mod:`controllers.highway.scene`.
+
+The observation hides vehicles behind the ego and saturates at long range, so the scene is read
+from the simulator itself: every vehicle within :data:`~controllers.highway.scene.RANGE` m, in
+the ego's current lane's coordinates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from controllers.highway.scene import RANGE
+
+
+def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
+    s, d = lane.local_coordinates(vehicle.position)
+    heading = float((vehicle.heading - lane.heading_at(s) + np.pi) % (2 * np.pi) - np.pi)
+    speed = float(vehicle.speed)
+    return [
+        float(s) - ego_s, float(d), speed * np.cos(heading), speed * np.sin(heading), heading,
+        float(vehicle.LENGTH), float(vehicle.WIDTH), float(vehicle.crashed),
+    ]  # fmt: skip
+
+
+def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> np.ndarray:
+    """The flat scene around ``vehicle`` (default: the env's first controlled vehicle).
+
+    The vehicles in ``first`` (other than ``vehicle``) take the rows right after the ego's, in
+    their order, whatever their distance; the rest follow within :data:`RANGE`."""
+    base = env.unwrapped
+    ego = vehicle if vehicle is not None else base.vehicle
+    road = base.road
+    lane = road.network.get_lane(ego.lane_index)
+    ego_s = float(lane.local_coordinates(ego.position)[0])
+    side = road.network.all_side_lanes(ego.lane_index)
+    lane_id = int(ego.lane_index[2])
+    target = getattr(ego, "target_lane_index", ego.lane_index)
+    same_road = target[:2] == ego.lane_index[:2]
+    grid = np.asarray(getattr(ego, "target_speeds", [ego.speed]), dtype=float)
+    config = base.config
+    header = [
+        1.0 / config["simulation_frequency"],
+        1.0 / config["policy_frequency"],
+        float(lane.width_at(ego_s)),
+        lane_id,
+        len(side) - 1 - lane_id,
+        float(getattr(ego, "target_speed", ego.speed)),
+        (int(target[2]) - lane_id) if same_road else 0,
+        float(grid[0]),
+        float(grid[-1]),
+        len(grid),
+        0,
+    ]
+    rows = [_vehicle_row(lane, ego, ego_s)]
+    placed = [v for v in first if v is not ego]
+    rows.extend(_vehicle_row(lane, v, ego_s) for v in placed)
+    for other in road.vehicles:
+        if other is ego or any(other is v for v in placed):
+            continue
+        row = _vehicle_row(lane, other, ego_s)
+        if abs(row[0]) <= RANGE:
+            rows.append(row)
+    return np.array(header + [value for row in rows for value in row], dtype=float)

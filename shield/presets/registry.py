@@ -1,0 +1,123 @@
+"""Ready-made shields for known environments, by name; chosen automatically from the env.
+
+A preset builds, for an environment instance, the shield and the state adapter that protect it:
+``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
+``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete`` and
+``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction or
+ContinuousAction).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium as gym
+
+from shield.envs.integrators import MultiAgentIntegrators, SingleIntegratorObstacles
+from shield.envs.unicycle import UnicycleObstacle
+from shield.runtime.adapters import ObservationState, StateAdapter
+from shield.runtime.core import STYLES, InterventionStyle, ShieldBase
+from shield.runtime.multi_agent import MultiAgentShield
+
+from .integrators import integrator_agents, integrator_obstacles
+from .unicycle import unicycle_learned_barrier
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A ready-made shield: which environments it is for, and how to build it for one.
+
+    Attributes:
+        kind: what it is for, for messages ("SingleIntegratorObstacles", ...).
+        matches: ``env -> bool``, whether it fits an environment.
+        build: ``(env, style) -> (shield, state adapter)``.
+    """
+
+    kind: str
+    matches: Callable[[gym.Env], bool]
+    build: Callable[
+        [gym.Env, InterventionStyle], tuple[ShieldBase | MultiAgentShield, StateAdapter]
+    ]
+
+
+def _observation_state(
+    build: Callable[[gym.Env, InterventionStyle], ShieldBase | MultiAgentShield],
+) -> Callable[[gym.Env, InterventionStyle], tuple[ShieldBase | MultiAgentShield, StateAdapter]]:
+    return lambda env, style: (build(env, style), ObservationState())
+
+
+def _is(kind: type) -> Callable[[gym.Env], bool]:
+    return lambda env: isinstance(env.unwrapped, kind)
+
+
+def _highway(name: str) -> Preset:
+    """A highway-env preset, imported only when asked about (highway-env is slow to import)."""
+
+    def matches(env: gym.Env) -> bool:
+        from shield.highway.presets import fits
+
+        return fits(env, name)
+
+    def build(env: gym.Env, style: InterventionStyle):
+        from shield.highway.presets import build_highway
+
+        return build_highway(env, name, style)
+
+    kind = (
+        "highway-env (DiscreteMetaAction)"
+        if name == "highway-discrete"
+        else "highway-env (ContinuousAction)"
+    )
+    return Preset(kind, matches, build)
+
+
+PRESETS: dict[str, Preset] = {
+    "integrator-obstacles": Preset(
+        "SingleIntegratorObstacles",
+        _is(SingleIntegratorObstacles),
+        _observation_state(integrator_obstacles),
+    ),
+    "integrator-agents": Preset(
+        "MultiAgentIntegrators", _is(MultiAgentIntegrators), _observation_state(integrator_agents)
+    ),
+    "unicycle-learned-barrier": Preset(
+        "UnicycleObstacle", _is(UnicycleObstacle), _observation_state(unicycle_learned_barrier)
+    ),
+    "highway-discrete": _highway("highway-discrete"),
+    "highway-continuous": _highway("highway-continuous"),
+}
+
+
+def preset_for(env: gym.Env) -> str:
+    """The preset name for ``env``; ``ValueError`` listing the presets when none fits."""
+    name = next((n for n, preset in PRESETS.items() if preset.matches(env)), None)
+    if name is None:
+        raise ValueError(
+            f"no preset knows {type(env.unwrapped).__name__}; presets: {sorted(PRESETS)}. "
+            "Build a Shield for it (see the README), or pass --preset NAME"
+        )
+    return name
+
+
+def make_preset(
+    env: gym.Env, name: str | None = None, style: InterventionStyle = "hybrid"
+) -> tuple[ShieldBase | MultiAgentShield, StateAdapter]:
+    """The shield and state adapter of preset ``name`` (default: chosen from ``env``)."""
+    name = name or preset_for(env)
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
+    preset = PRESETS[name]
+    if not preset.matches(env):
+        raise ValueError(
+            f"preset {name!r} is for {preset.kind} environments, not "
+            f"{type(env.unwrapped).__name__}; leave --preset out to choose one automatically"
+        )
+    if style not in STYLES:
+        raise ValueError(f"style must be one of {STYLES}, got {style!r}")
+    return preset.build(env, style)
+
+
+def has_preset(env: gym.Env) -> bool:
+    """Whether some preset knows ``env``."""
+    return any(preset.matches(env) for preset in PRESETS.values())

@@ -1,0 +1,7 @@
+"""What a run is shown as: :mod:`~shield.reports.report` (the safety-violation report,
+``report.json``, ``report.md`` and a self-contained ``report.html``),
+:mod:`~shield.reports.metrics` (the seed papers' per-episode metrics, summaries and violation
+events) and :mod:`~shield.reports.plots` (closed-loop plots of h(t) and u(t)).
+
+May import: :mod:`shield.evaluation` (the run logs), :mod:`shield.files`, :mod:`verifiers`.
+"""

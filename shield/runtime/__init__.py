@@ -1,0 +1,15 @@
+"""The step: what runs every time the policy acts.
+
+:mod:`~shield.runtime.core` (the step itself, and :class:`~shield.runtime.core.Shield` for Box
+actions), :mod:`~shield.runtime.discrete` (Discrete and MultiDiscrete actions),
+:mod:`~shield.runtime.multi_agent` (Tuple actions, agent by agent),
+:mod:`~shield.runtime.monitors` (named margins and QP rows from barriers),
+:mod:`~shield.runtime.learned_barrier` (a certified learned barrier as a monitor),
+:mod:`~shield.runtime.meta_controller` (who drives: the learned controller or the safety
+controller), :mod:`~shield.runtime.decision` (the record of one step),
+:mod:`~shield.runtime.adapters` (where the state comes from), :mod:`~shield.runtime.wrapper`
+(the Gymnasium wrapper) and :mod:`~shield.runtime.deployment` (``ShieldedPolicy``).
+
+May import: :mod:`controllers` (policy adapters), :mod:`verifiers`; nothing else of
+:mod:`shield`.
+"""

@@ -1,0 +1,324 @@
+"""Sound verification of a barrier certificate by bound propagation and branch and bound.
+
+Each condition (see :mod:`verifiers.certify.sampling`) is a margin that must be ``>= 0`` on a set.
+Branch and bound starts from the set's bounding box within the domain and, batch by batch:
+drops the boxes the set's sound classification puts outside it; proves the boxes on which a
+sound lower bound of the margin is ``>= 0``; evaluates the margin at the centre of every other
+box that lies in the set, a negative value being a counterexample that ends the search; and
+bisects the rest across their longest side. A condition is proven when no box is left, refuted
+at a counterexample, and undecided when the box budget or the time runs out.
+
+Sound lower bounds of the margins over a box, from the barrier's value and gradient bounds and
+the field's interval bounds:
+
+- ``initial``: ``B - epsilon`` (lower bound of ``B``);
+- ``unsafe``: ``-B - epsilon`` (upper bound of ``B``);
+- ``flow``: ``grad B . f + alpha B`` in interval arithmetic, on the domain where ``B >= 0``
+  (boxes on which ``B < 0`` throughout are vacuous): with ``B >= epsilon > 0`` initially,
+  ``B`` cannot reach zero, since on ``B >= 0`` it decays no faster than ``exp(-alpha t)``;
+- ``inside_domain`` (optional, reported beside the certificate): ``-B`` on every face of the
+  domain, so that ``{B >= 0}`` lies inside it and the proof holds for all time, not only while
+  trajectories stay in the domain.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
+
+import numpy as np
+
+from verifiers.certify.algebra.derivatives import jacobian_bounds
+from verifiers.certify.algebra.expressions import VectorField
+from verifiers.certify.algebra.intervals import Interval
+from verifiers.certify.problems.problem import BarrierProblem
+from verifiers.certify.problems.sets import Box, StateSet
+
+from .barrier_models import BoundedBarrier
+
+LowerBound = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Margin = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ConditionProof:
+    """The branch and bound of one condition.
+
+    Attributes:
+        name: the condition.
+        status: ``proven``, ``refuted`` or ``undecided``.
+        boxes_proven: the leaf boxes proven; boxes_examined: every box bounded.
+        max_depth: the most bisections of a leaf box.
+        smallest_lower_bound: the least lower bound among the proven boxes.
+        counterexample: the point refuting the condition (status ``refuted``), else None.
+        seconds: the time taken.
+    """
+
+    name: str
+    status: str
+    boxes_proven: int
+    boxes_examined: int
+    max_depth: int
+    smallest_lower_bound: float
+    counterexample: np.ndarray | None
+    seconds: float
+
+    @property
+    def proven(self) -> bool:
+        """Every box was proven."""
+        return self.status == "proven"
+
+
+def _bisect(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both halves of every box across its longest side: ``(2N, n)`` lows and highs."""
+    axis = np.argmax(high - low, axis=1)
+    rows = np.arange(len(low))
+    middle = 0.5 * (low[rows, axis] + high[rows, axis])
+    first_high, second_low = high.copy(), low.copy()
+    first_high[rows, axis] = middle
+    second_low[rows, axis] = middle
+    return np.vstack([low, second_low]), np.vstack([first_high, high])
+
+
+def _classify(region: StateSet, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The region's place (``in``, ``out``, ``partial``) for every box."""
+    return np.array([region.classify(Box(lo, hi)) for lo, hi in zip(low, high, strict=True)])
+
+
+def prove_condition(
+    name: str,
+    region: StateSet,
+    start: Box,
+    lower_bound: LowerBound,
+    margin: Margin,
+    max_boxes: int = 2_000_000,
+    time_limit: float = 60.0,
+    batch: int = 8192,
+) -> ConditionProof:
+    """Branch and bound of ``margin >= 0`` on ``region`` from the box ``start`` (module
+    docstring).
+
+    Args:
+        lower_bound: ``(low, high) -> (N,)`` sound lower bounds of the margin on boxes
+            (``inf`` on a box where the condition need not hold, such as ``B < 0`` for flow).
+        margin: ``(N, n) -> (N,)`` the margin at points.
+        max_boxes: the most boxes bounded before the search gives up (``undecided``).
+        time_limit: seconds before it gives up.
+    """
+    began = time.perf_counter()
+    whole = region is start  # the region is the start box itself: no classification needed
+    low, high = start.low[None].copy(), start.high[None].copy()
+    depth = np.zeros(1, dtype=int)
+    proven = examined = max_depth = 0
+    smallest = np.inf
+    while len(low):
+        if examined >= max_boxes or time.perf_counter() - began > time_limit:
+            return ConditionProof(name, "undecided", proven, examined, max_depth, smallest,
+                                  None, time.perf_counter() - began)  # fmt: skip
+        take = slice(0, batch)
+        b_low, b_high, b_depth = low[take], high[take], depth[take]
+        low, high, depth = low[batch:], high[batch:], depth[batch:]
+        examined += len(b_low)
+        places = np.full(len(b_low), "in") if whole else _classify(region, b_low, b_high)
+        keep = places != "out"
+        b_low, b_high, b_depth, places = b_low[keep], b_high[keep], b_depth[keep], places[keep]
+        if not len(b_low):
+            continue
+        bounds = lower_bound(b_low, b_high)
+        done = bounds >= 0
+        proven += int(done.sum())
+        if done.any():
+            smallest = min(smallest, float(bounds[done].min()))  # inf: vacuous boxes only
+            max_depth = max(max_depth, int(b_depth[done].max()))
+        b_low, b_high, b_depth = b_low[~done], b_high[~done], b_depth[~done]
+        centres = 0.5 * (b_low + b_high)
+        inside = region.contains(centres) if not whole else np.ones(len(centres), bool)
+        values = margin(centres)
+        bad = inside & (values < 0)
+        if bad.any():
+            worst = centres[bad][np.argmin(values[bad])]
+            return ConditionProof(name, "refuted", proven, examined, max_depth, smallest,
+                                  worst, time.perf_counter() - began)  # fmt: skip
+        if len(b_low):
+            split_low, split_high = _bisect(b_low, b_high)
+            # depth-first: the children go before the other pending boxes, bounding memory
+            low, high = np.vstack([split_low, low]), np.vstack([split_high, high])
+            depth = np.concatenate([b_depth + 1, b_depth + 1, depth])
+    return ConditionProof(name, "proven", proven, examined, max_depth,
+                          smallest, None, time.perf_counter() - began)  # fmt: skip
+
+
+def _dot(slopes: list[Interval], low: np.ndarray, high: np.ndarray) -> Interval:
+    """``sum_i slope_i * [low_i, high_i]`` over boxes (columns of ``(N, n)`` bounds)."""
+    total = Interval(np.zeros(len(low)))
+    for i, slope in enumerate(slopes):
+        total = total + slope * Interval(low[:, i], high[:, i])
+    return total
+
+
+def _interval_lie(
+    phi: VectorField,
+    weight: float,
+    boxes: tuple[np.ndarray, np.ndarray],
+    value: Interval,
+    slopes: list[Interval],
+) -> Interval:
+    """An enclosure of ``L = grad B . phi + weight B`` over each box by interval products."""
+    return value * weight + _dot(slopes, *phi.bounds(*boxes))
+
+
+def _mean_value_lie(
+    phi: VectorField,
+    weight: float,
+    boxes: tuple[np.ndarray, np.ndarray],
+    value: Interval,
+    slopes: list[Interval],
+    hessian: tuple[np.ndarray, np.ndarray],
+    centre: tuple[np.ndarray, Interval, list[Interval]],
+) -> Interval:
+    """The interval enclosure of ``L`` (:func:`_interval_lie`) intersected with the mean-value
+    form ``L(c) + sum_k dL/dx_k (box) [-r_k, r_k]``, where
+    ``dL/dx_k = sum_i H_ik phi_i + sum_i (grad B)_i d phi_i / d x_k + weight (grad B)_k``."""
+    low, high = boxes
+    n = len(slopes)
+    phi_low, phi_high = phi.bounds(low, high)
+    naive = value * weight + _dot(slopes, phi_low, phi_high)
+    points, centre_value, centre_slopes = centre
+    at_centre = centre_value * weight + _dot(centre_slopes, *phi.bounds(points, points))
+    j_low, j_high = jacobian_bounds(phi, low, high)
+    h_low, h_high = hessian
+    radius = np.nextafter(np.maximum(high - points, points - low), np.inf)
+    total = at_centre
+    for k in range(n):
+        rate = slopes[k] * weight
+        for i in range(n):
+            curvature = Interval(h_low[:, i, k], h_high[:, i, k])
+            rate = rate + curvature * Interval(phi_low[:, i], phi_high[:, i])
+            rate = rate + slopes[i] * Interval(j_low[:, i, k], j_high[:, i, k])
+        total = total + rate * Interval(-radius[:, k], radius[:, k])
+    return Interval(np.maximum(naive.lo, total.lo), np.minimum(naive.hi, total.hi))
+
+
+def _flow_lower(
+    problem: BarrierProblem, alpha: float, enclose: Callable[[VectorField, float], Interval]
+) -> np.ndarray:
+    """The lower bound of ``L_f + alpha B`` plus each input's best term ``max(u_lo L_j,
+    u_hi L_j)``, bounded below by the larger of its two lower bounds (``L_j = grad B . g_j``),
+    from an enclosure ``enclose(field, weight)`` of ``grad B . field + weight B``."""
+    total = Interval(enclose(problem.field, alpha).lo, np.inf)
+    if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
+        for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
+                                    problem.input_box.high, strict=True):  # fmt: skip
+            along = enclose(g, 0.0)
+            best = np.maximum((along * u_low).lo, (along * u_high).lo)
+            total = total + Interval(best, np.inf)  # rounded down
+    return total.lo
+
+
+def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
+    """Sound lower bounds of ``grad B . f + alpha B`` over boxes (plus the best input's term for
+    a control-affine system, :func:`_flow_lower`): interval arithmetic first, and on the boxes it
+    does not prove, the tighter mean-value form (:func:`_mean_value_lie`, whose Hessian bounds
+    cost most of the time)."""
+
+    def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
+        result = np.full(len(low), np.inf)
+        # the condition binds where B >= 0 only (and NaN is not < 0)
+        needed = np.flatnonzero(~(b_high < 0))
+        if not len(needed):
+            return result
+        boxes = (low[needed], high[needed])
+        value = Interval(b_low[needed], b_high[needed])
+        slopes = [Interval(g_low[needed, i], g_high[needed, i]) for i in range(problem.dim)]
+        naive = _flow_lower(problem, alpha, partial(_interval_lie, boxes=boxes, value=value,
+                                                    slopes=slopes))  # fmt: skip
+        result[needed] = naive
+        open_ = naive < 0
+        if not open_.any():
+            return result
+        picked = needed[open_]
+        boxes = (low[picked], high[picked])
+        value = Interval(b_low[picked], b_high[picked])
+        slopes = [Interval(g_low[picked, i], g_high[picked, i]) for i in range(problem.dim)]
+        points = 0.5 * (boxes[0] + boxes[1])
+        c_low, c_high, cg_low, cg_high = barrier.value_and_gradient_bounds(points, points)
+        centre = (points, Interval(c_low, c_high),
+                  [Interval(cg_low[:, i], cg_high[:, i]) for i in range(problem.dim)])  # fmt: skip
+        hessian = barrier.hessian_bounds(*boxes)
+        tighter = partial(_mean_value_lie, boxes=boxes, value=value, slopes=slopes,
+                          hessian=hessian, centre=centre)  # fmt: skip
+        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter))
+        return result
+
+    return bound
+
+
+def _faces(domain: Box) -> list[Box]:
+    """The ``2n`` faces of a box, as flat boxes."""
+    faces = []
+    for i in range(domain.dim):
+        for end in (domain.low[i], domain.high[i]):
+            low, high = domain.low.copy(), domain.high.copy()
+            low[i] = high[i] = end
+            faces.append(Box(low, high))
+    return faces
+
+
+def prove_barrier(
+    problem: BarrierProblem,
+    barrier: BoundedBarrier,
+    alpha: float,
+    epsilon: float,
+    check_inside_domain: bool = True,
+    max_boxes: int = 2_000_000,
+    time_limit: float = 60.0,
+) -> dict[str, ConditionProof]:
+    """Branch and bound of every condition (module docstring); stops at the first condition
+    that is not proven. ``time_limit`` is shared by all of them."""
+    if alpha < 0 or epsilon <= 0:
+        raise ValueError("the bounds method needs alpha >= 0 and epsilon > 0")
+    began = time.perf_counter()
+
+    def remaining() -> float:
+        return max(time_limit - (time.perf_counter() - began), 0.0)
+
+    def value_low(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return barrier.value_bounds(low, high)[0]
+
+    def value_high(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return barrier.value_bounds(low, high)[1]
+
+    def flow_margin(x: np.ndarray) -> np.ndarray:  # as the sampling validator's: max(m, -B)
+        value = barrier(x)
+        return np.maximum(problem.lie_derivative(barrier.gradient(x), x) + alpha * value, -value)
+
+    domain = problem.domain
+    plan = [
+        ("initial", problem.initial, lambda lo, hi: value_low(lo, hi) - epsilon,
+         lambda x: barrier(x) - epsilon),
+        ("unsafe", problem.unsafe, lambda lo, hi: -value_high(lo, hi) - epsilon,
+         lambda x: -barrier(x) - epsilon),
+        ("flow", domain, flow_lower_bound(problem, barrier, alpha), flow_margin),
+    ]  # fmt: skip
+    proofs: dict[str, ConditionProof] = {}
+    for name, region, lower, margin in plan:
+        start = domain if region is domain else region.bounded_region(domain)
+        proofs[name] = prove_condition(name, region, start, lower, margin, max_boxes,
+                                       remaining())  # fmt: skip
+        if not proofs[name].proven:
+            return proofs
+    if check_inside_domain:
+        faces = [prove_condition("inside_domain", face, face, lambda lo, hi: -value_high(lo, hi),
+                                 lambda x: -barrier(x), max_boxes, remaining())
+                 for face in _faces(domain)]  # fmt: skip
+        worst = next((f for f in faces if not f.proven), faces[0])
+        proofs["inside_domain"] = ConditionProof(
+            "inside_domain", worst.status, sum(f.boxes_proven for f in faces),
+            sum(f.boxes_examined for f in faces), max(f.max_depth for f in faces),
+            min(f.smallest_lower_bound for f in faces), worst.counterexample,
+            sum(f.seconds for f in faces),
+        )  # fmt: skip
+    return proofs

@@ -1,0 +1,420 @@
+"""Sets of states for barrier certificates: boxes, balls, half-spaces, polynomial
+inequalities, and their unions, intersections and differences.
+
+Every set answers membership for a batch of points, samples points of itself (within an
+optional bounding ``domain``, needed for unbounded sets), and covers itself with boxes: an
+**outer** cover, a list of boxes whose union contains every point of the set (within the domain),
+found by bisection with a sound classification of each box as inside the set, outside it, or
+straddling its boundary (``classify``). The verifiers split the boxes further where a condition
+cannot be proven.
+
+Every set also describes itself by polynomials for sum-of-squares certificates
+(``description``): a list of conjunctions, the set being the union over the conjunctions of the
+points where every polynomial of it is ``>= 0`` (the closure, for a difference).
+
+Points are rows: arrays of shape ``(N, dim)`` (a single point ``(dim,)`` is taken as one row).
+Boundaries belong to the sets (all sets are closed), except the subtracted set of a difference.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from verifiers.certify.algebra.polynomial import Polynomial
+
+Place = Literal["in", "out", "partial"]
+# a relative margin far above the float error of the classifications' sums, so that rounding
+# never puts a box wholly in or out of a set when it is not
+_ROUNDING = 1e-12
+
+
+def _points(x: np.ndarray, dim: int) -> np.ndarray:
+    """``x`` as rows of ``dim`` coordinates; ``ValueError`` for another width."""
+    x = np.asarray(x, dtype=float)
+    x = x.reshape(1, -1) if x.ndim == 1 else x
+    if x.ndim != 2 or x.shape[1] != dim:
+        raise ValueError(f"points must have shape (N, {dim}) or ({dim},), got {x.shape}")
+    return x
+
+
+class StateSet(ABC):
+    """A closed set of states in ``R^dim`` (see the module docstring)."""
+
+    dim: int
+
+    @abstractmethod
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        """``(N,)`` bools: which points lie in the set."""
+
+    @abstractmethod
+    def classify(self, box: Box) -> Place:
+        """Soundly, where ``box`` lies: ``in`` only if every point of it is in the set,
+        ``out`` only if none is, else ``partial``."""
+
+    @abstractmethod
+    def bounding_box(self) -> Box | None:
+        """A box containing the set, or None when it is unbounded."""
+
+    @abstractmethod
+    def description(self) -> list[list[Polynomial]]:
+        """The set as a union of conjunctions of ``g(x) >= 0`` (see the module docstring)."""
+
+    def bounded_region(self, domain: Box | None) -> Box:
+        """The box to sample and cover in: the set's bounding box within ``domain``;
+        ``ValueError`` for an unbounded set without a domain."""
+        bounds = self.bounding_box()
+        if domain is not None:
+            if domain.dim != self.dim:
+                raise ValueError(f"the domain has dimension {domain.dim}, the set {self.dim}")
+            bounds = domain if bounds is None else bounds.intersect(domain)
+        if bounds is None:
+            raise ValueError(f"{type(self).__name__} is unbounded: give a bounding domain Box")
+        return bounds
+
+    def sample(
+        self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
+    ) -> np.ndarray:
+        """``(n, dim)`` points drawn uniformly from the set (within ``domain``), by rejection
+        from its bounding box; ``ValueError`` when too few draws land in it (a set of small
+        volume in its box: sample its parts instead)."""
+        region = self.bounded_region(domain)
+        found: list[np.ndarray] = []
+        count = 0
+        for _ in range(max_tries):
+            draws = region.sample(max(n, 64), rng)
+            keep = draws[self.contains(draws)]
+            found.append(keep)
+            count += len(keep)
+            if count >= n:
+                return np.concatenate(found)[:n]
+        raise ValueError(
+            f"only {count} of {max_tries * max(n, 64)} draws from the bounding box fell in the "
+            f"{type(self).__name__}; sample its parts instead"
+        )
+
+    def cover(self, domain: Box | None = None, depth: int = 8) -> list[Box]:
+        """Boxes whose union contains every point of the set within ``domain``: the bounding
+        region bisected (longest side first) ``depth`` times where a box straddles the
+        boundary; boxes classified ``out`` are dropped, the rest kept."""
+        if depth < 0:
+            raise ValueError(f"depth must be >= 0, got {depth}")
+        pending = [(self.bounded_region(domain), 0)]
+        kept: list[Box] = []
+        while pending:
+            box, level = pending.pop()
+            place = self.classify(box)
+            if place == "out":
+                continue
+            if place == "in" or level >= depth:
+                kept.append(box)
+            else:
+                pending.extend((half, level + 1) for half in box.bisect())
+        return kept
+
+    def __or__(self, other: StateSet) -> Union:
+        return Union((self, other))
+
+    def __and__(self, other: StateSet) -> Intersection:
+        return Intersection((self, other))
+
+    def __sub__(self, other: StateSet) -> Difference:
+        return Difference(self, other)
+
+
+@dataclass(frozen=True, eq=False)
+class Box(StateSet):
+    """``{x : low <= x <= high}`` (per coordinate; ``low <= high``, finite)."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+    def __post_init__(self) -> None:
+        low = np.asarray(self.low, dtype=float).reshape(-1)
+        high = np.asarray(self.high, dtype=float).reshape(-1)
+        if low.shape != high.shape or not (np.isfinite(low).all() and np.isfinite(high).all()):
+            raise ValueError("a Box needs finite low and high bounds of one shape")
+        if (low > high).any():
+            raise ValueError(f"a Box needs low <= high, got {low} and {high}")
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        """The dimension."""
+        return self.low.size
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        x = _points(x, self.dim)
+        return ((x >= self.low) & (x <= self.high)).all(axis=1)
+
+    def classify(self, box: Box) -> Place:
+        if (box.low >= self.low).all() and (box.high <= self.high).all():
+            return "in"
+        if (box.high < self.low).any() or (box.low > self.high).any():
+            return "out"
+        return "partial"
+
+    def bounding_box(self) -> Box:
+        return self
+
+    def description(self) -> list[list[Polynomial]]:
+        """``(x_i - low_i)(high_i - x_i) >= 0`` for every coordinate."""
+        return [[
+            (Polynomial.variable(i, self.dim) - lo) * (hi - Polynomial.variable(i, self.dim))
+            for i, (lo, hi) in enumerate(zip(self.low.tolist(), self.high.tolist(), strict=True))
+        ]]  # fmt: skip
+
+    def sample(
+        self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
+    ) -> np.ndarray:
+        """``(n, dim)`` uniform points (within ``domain``)."""
+        region = self.bounded_region(domain) if domain is not None else self
+        return rng.uniform(region.low, region.high, size=(n, self.dim))
+
+    def intersect(self, other: Box) -> Box:
+        """The common box; ``ValueError`` when they do not meet."""
+        low, high = np.maximum(self.low, other.low), np.minimum(self.high, other.high)
+        if (low > high).any():
+            raise ValueError("the boxes do not intersect")
+        return Box(low, high)
+
+    def bisect(self) -> tuple[Box, Box]:
+        """The two halves across the longest side."""
+        axis = int(np.argmax(self.high - self.low))
+        middle = 0.5 * (self.low[axis] + self.high[axis])
+        upper, lower = self.high.copy(), self.low.copy()
+        upper[axis], lower[axis] = middle, middle
+        return Box(self.low, upper), Box(lower, self.high)
+
+
+@dataclass(frozen=True, eq=False)
+class Ball(StateSet):
+    """``{x : |x - centre| <= radius}`` (Euclidean; ``radius > 0``)."""
+
+    centre: np.ndarray
+    radius: float
+
+    def __post_init__(self) -> None:
+        centre = np.asarray(self.centre, dtype=float).reshape(-1)
+        if not (np.isfinite(centre).all() and np.isfinite(self.radius) and self.radius > 0):
+            raise ValueError("a Ball needs a finite centre and a finite radius > 0")
+        object.__setattr__(self, "centre", centre)
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        """The dimension."""
+        return self.centre.size
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        x = _points(x, self.dim)
+        return ((x - self.centre) ** 2).sum(axis=1) <= self.radius**2
+
+    def classify(self, box: Box) -> Place:
+        nearest = np.clip(self.centre, box.low, box.high)
+        farthest = np.where(
+            np.abs(box.low - self.centre) > np.abs(box.high - self.centre), box.low, box.high
+        )
+        r2 = self.radius**2
+        far2, near2 = ((farthest - self.centre) ** 2).sum(), ((nearest - self.centre) ** 2).sum()
+        slack = _ROUNDING * (r2 + far2 + ((np.abs(self.centre) + np.abs(farthest)) ** 2).sum())
+        if far2 + slack <= r2:
+            return "in"
+        if near2 - slack > r2:
+            return "out"
+        return "partial"
+
+    def bounding_box(self) -> Box:
+        return Box(self.centre - self.radius, self.centre + self.radius)
+
+    def description(self) -> list[list[Polynomial]]:
+        """``radius^2 - |x - centre|^2 >= 0``."""
+        square = sum(
+            ((Polynomial.variable(i, self.dim) - c) ** 2 for i, c in enumerate(self.centre)),
+            Polynomial.constant(0.0, self.dim),
+        )
+        return [[self.radius**2 - square]]
+
+    def sample(
+        self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
+    ) -> np.ndarray:
+        """``(n, dim)`` uniform points: a uniform direction, a radius ``R U^(1/dim)``; with a
+        ``domain``, by rejection as for any set."""
+        if domain is not None:
+            return super().sample(n, rng, domain, max_tries)
+        direction = rng.normal(size=(n, self.dim))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        radius = self.radius * rng.uniform(size=(n, 1)) ** (1.0 / self.dim)
+        return self.centre + radius * direction
+
+
+@dataclass(frozen=True, eq=False)
+class HalfSpace(StateSet):
+    """``{x : normal . x <= offset}`` (unbounded: sampling and covers need a domain)."""
+
+    normal: np.ndarray
+    offset: float
+
+    def __post_init__(self) -> None:
+        normal = np.asarray(self.normal, dtype=float).reshape(-1)
+        if not (np.isfinite(normal).all() and np.any(normal != 0) and np.isfinite(self.offset)):
+            raise ValueError("a HalfSpace needs a finite, non-zero normal and a finite offset")
+        object.__setattr__(self, "normal", normal)
+        object.__setattr__(self, "offset", float(self.offset))
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        """The dimension."""
+        return self.normal.size
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return _points(x, self.dim) @ self.normal <= self.offset
+
+    def classify(self, box: Box) -> Place:
+        low = np.where(self.normal > 0, box.low, box.high) @ self.normal
+        high = np.where(self.normal > 0, box.high, box.low) @ self.normal
+        slack = _ROUNDING * (np.abs(self.normal) @ np.maximum(np.abs(box.low), np.abs(box.high))
+                             + abs(self.offset))  # fmt: skip
+        if high + slack <= self.offset:
+            return "in"
+        if low - slack > self.offset:
+            return "out"
+        return "partial"
+
+    def bounding_box(self) -> None:
+        return None
+
+    def description(self) -> list[list[Polynomial]]:
+        """``offset - normal . x >= 0``."""
+        linear = sum(
+            (a * Polynomial.variable(i, self.dim) for i, a in enumerate(self.normal.tolist())),
+            Polynomial.constant(0.0, self.dim),
+        )
+        return [[self.offset - linear]]
+
+
+@dataclass(frozen=True, eq=False)
+class PolynomialSet(StateSet):
+    """``{x : polynomial(x) >= 0}`` (unbounded in general: sampling and covers need a
+    domain); boxes are classified by the polynomial's interval bounds on them."""
+
+    polynomial: Polynomial
+
+    @property
+    def dim(self) -> int:  # type: ignore[override]
+        """The dimension."""
+        return self.polynomial.n_vars
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return self.polynomial(_points(x, self.dim)) >= 0
+
+    def classify(self, box: Box) -> Place:
+        lower, upper = self.polynomial.interval(box.low, box.high)
+        if lower >= 0:
+            return "in"
+        return "out" if upper < 0 else "partial"
+
+    def bounding_box(self) -> None:
+        return None
+
+    def description(self) -> list[list[Polynomial]]:
+        """The polynomial itself."""
+        return [[self.polynomial]]
+
+
+class _Combination(StateSet):
+    """A set made of others of one dimension."""
+
+    def __init__(self, parts: tuple[StateSet, ...]) -> None:
+        if len(parts) < 2 or len({p.dim for p in parts}) != 1:
+            raise ValueError("combine at least two sets of one dimension")
+        self.parts = parts
+        self.dim = parts[0].dim
+
+
+class Union(_Combination):
+    """The points in any of ``parts``."""
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return np.any([p.contains(x) for p in self.parts], axis=0)
+
+    def classify(self, box: Box) -> Place:
+        places = [p.classify(box) for p in self.parts]
+        if "in" in places:
+            return "in"
+        return "out" if all(p == "out" for p in places) else "partial"
+
+    def bounding_box(self) -> Box | None:
+        boxes = [p.bounding_box() for p in self.parts]
+        if any(b is None for b in boxes):
+            return None
+        return Box(np.min([b.low for b in boxes], axis=0), np.max([b.high for b in boxes], axis=0))
+
+    def description(self) -> list[list[Polynomial]]:
+        """Every part's conjunctions."""
+        return [conjunction for part in self.parts for conjunction in part.description()]
+
+
+class Intersection(_Combination):
+    """The points in every one of ``parts``."""
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return np.all([p.contains(x) for p in self.parts], axis=0)
+
+    def classify(self, box: Box) -> Place:
+        places = [p.classify(box) for p in self.parts]
+        if "out" in places:
+            return "out"
+        return "in" if all(p == "in" for p in places) else "partial"
+
+    def bounding_box(self) -> Box | None:
+        boxes = [b for b in (p.bounding_box() for p in self.parts) if b is not None]
+        if not boxes:
+            return None
+        low, high = np.max([b.low for b in boxes], axis=0), np.min([b.high for b in boxes], axis=0)
+        return Box(low, np.maximum(low, high))  # empty: a degenerate box, classified out
+
+    def description(self) -> list[list[Polynomial]]:
+        """Every choice of one conjunction per part, joined."""
+        return _conjoin([part.description() for part in self.parts])
+
+
+class Difference(StateSet):
+    """The points of ``kept`` not in ``removed`` (nor on its boundary: the one set here that
+    is not closed)."""
+
+    def __init__(self, kept: StateSet, removed: StateSet) -> None:
+        if kept.dim != removed.dim:
+            raise ValueError("subtract a set of the same dimension")
+        self.kept, self.removed = kept, removed
+        self.dim = kept.dim
+
+    def contains(self, x: np.ndarray) -> np.ndarray:
+        return self.kept.contains(x) & ~self.removed.contains(x)
+
+    def classify(self, box: Box) -> Place:
+        kept, removed = self.kept.classify(box), self.removed.classify(box)
+        if kept == "out" or removed == "in":
+            return "out"
+        return "in" if kept == "in" and removed == "out" else "partial"
+
+    def bounding_box(self) -> Box | None:
+        return self.kept.bounding_box()
+
+    def description(self) -> list[list[Polynomial]]:
+        """The closure: ``kept``, and for every conjunction of ``removed`` one of its
+        polynomials ``<= 0`` (``-g >= 0``)."""
+        outside = [[[-g] for g in conjunction] for conjunction in self.removed.description()]
+        return _conjoin([self.kept.description(), *outside])
+
+
+def _conjoin(alternatives: list[list[list[Polynomial]]]) -> list[list[Polynomial]]:
+    """Distribute a conjunction of unions: every choice of one conjunction from each union."""
+    result: list[list[Polynomial]] = [[]]
+    for union in alternatives:
+        result = [chosen + conjunction for chosen in result for conjunction in union]
+    return result
