@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .scene_reader import read_scene
+
 _FLAG = "_barrier_shield_acceleration"
 
 
@@ -48,8 +50,6 @@ def controller_action(env: Any, controller: Any) -> Any:
         action = controller_action(env, IDMFollower(env.unwrapped.action_type.actions))
         env.step(action)
     """
-    from .scene_reader import read_scene
-
     state = read_scene(env)
     vehicle = env.unwrapped.vehicle
     sim_dt = 1.0 / env.unwrapped.config["simulation_frequency"]
