@@ -57,6 +57,16 @@ PLANTED = {
         "from shield.presets import registry",
         ["shield.runtime is not allowed to import shield.presets"],
     ),
+    "the QP imports the CBF mathematics above it": (
+        "verifiers/qp/result.py",
+        "from verifiers.cbf import class_k",
+        ["verifiers.qp is not allowed to import verifiers.cbf"],
+    ),
+    "the runtime mathematics imports certification": (
+        "verifiers/rss/distances.py",
+        "from verifiers.certify import methods",
+        ["verifiers.rss is not allowed to import verifiers.certify"],
+    ),
     "certification imports the runtime mathematics": (
         "verifiers/certify/sampling.py",
         "from verifiers.cbf import dynamics",

@@ -17,6 +17,8 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from .scene import Scene
+
 
 def _index(action_names: Mapping[int, str], name: str, fallback: str = "IDLE") -> int:
     by_name = {v: k for k, v in action_names.items()}
@@ -25,12 +27,6 @@ def _index(action_names: Mapping[int, str], name: str, fallback: str = "IDLE") -
     if fallback in by_name:
         return int(by_name[fallback])
     raise ValueError(f"the action space has neither {name} nor {fallback}: {dict(action_names)}")
-
-
-def _scene(state: np.ndarray):
-    from .scene import Scene
-
-    return Scene.from_state(state)
 
 
 class RSSBrake:
@@ -63,7 +59,7 @@ class RSSBrake:
 
     def acceleration(self, state: np.ndarray) -> float:
         """``-deceleration`` while moving, 0 at a stop."""
-        speed = _scene(state).ego[2]
+        speed = Scene.from_state(state).ego[2]
         return -self.deceleration if speed > 0 else 0.0
 
 
@@ -89,7 +85,7 @@ class IDMFollower:
 
     def acceleration(self, state: np.ndarray) -> float:
         """The IDM acceleration (m/s^2)."""
-        scene = _scene(state)
+        scene = Scene.from_state(state)
         v = max(float(scene.ego[2]), 0.0)
         a = self.comfort_accel * (1 - (v / self.desired_speed) ** self.delta)
         others = scene.others
@@ -158,7 +154,7 @@ class LaneKeepingBrake:
 
     def physical(self, state: np.ndarray) -> tuple[float, float]:
         """``(acceleration m/s^2, steering rad)`` of the action."""
-        scene = _scene(state)
+        scene = Scene.from_state(state)
         ego = scene.ego
         speed = float(np.hypot(ego[2], ego[3]))
         period = max(1, round(scene.policy_dt / scene.sim_dt)) * scene.sim_dt

@@ -1,6 +1,6 @@
 """The highway's safety state: the ego and its neighbours in lane coordinates, as one flat array.
 
-The highway adapter (:mod:`shield.highway.scene_reader`) reads it from the simulator itself,
+The highway adapter reads it from the simulator itself (:mod:`shield.highway.scene_reader`),
 since the observation hides vehicles behind the ego and saturates at long range. Coordinates are
 those of the ego's current lane: ``s`` along it (m, forwards), ``d`` across it (m, **> 0 to the
 right**, towards higher lane ids, the side the ego's ``LANE_RIGHT`` moves to), the ego's centre

@@ -9,6 +9,7 @@ guards). May import: :mod:`controllers`, :mod:`verifiers`; nothing else of :mod:
 import gymnasium as gym
 
 from shield.envs.integrators import (
+    DEFAULT_OBSTACLES,
     MultiAgentIntegrators,
     SingleIntegratorObstacles,
     action_velocity,
@@ -36,6 +37,7 @@ for _id, (_entry, _action_type) in REGISTERED.items():
         gym.register(_id, f"shield.envs.{_entry}", kwargs={"action_type": _action_type})
 
 __all__ = [
+    "DEFAULT_OBSTACLES",
     "REGISTERED",
     "MultiAgentIntegrators",
     "SingleIntegratorObstacles",

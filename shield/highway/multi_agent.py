@@ -4,7 +4,7 @@ MultiAgentAction of DiscreteMetaAction, the action a Tuple with one meta-action 
 Every AV has its own RSS shield (:class:`~shield.highway.monitor.HighwayRSSMonitor` on its own
 scene) inside a :class:`~shield.runtime.multi_agent.MultiAgentShield`, decided in AV order. The
 joint state holds every AV's scene (:func:`read_joint_scene`); in AV ``j``'s scene the other AVs
-take the rows right after its own, in AV order. The commit model (:func:`commit_lane_change`) tells
+take the rows right after its own, in AV order. The commit model (:func:`commit_rollout`) tells
 the later AVs what an earlier one was cleared to do: AV ``i``'s executed meta-action is rolled out
 with its own controller law, and its row in every later AV's scene is adjusted so that the later
 AVs' monitors, which draw the others' worst-case envelopes, see it wherever that path takes it (a

@@ -72,7 +72,7 @@ def _column(x, i: int):
 
 
 def integrator_obstacles(env: gym.Env, style: InterventionStyle = "hybrid") -> ShieldBase:
-    """The shield of :class:`~shield.envs.SingleIntegratorObstacles` (any action type)."""
+    """The shield of :class:`~shield.envs.integrators.SingleIntegratorObstacles` (all actions)."""
     base = env.unwrapped
     barriers = [
         (
@@ -85,7 +85,7 @@ def integrator_obstacles(env: gym.Env, style: InterventionStyle = "hybrid") -> S
 
 
 def integrator_agents(env: gym.Env, style: InterventionStyle = "hybrid") -> MultiAgentShield:
-    """The shield of :class:`~shield.envs.MultiAgentIntegrators`.
+    """The shield of :class:`~shield.envs.integrators.MultiAgentIntegrators`.
 
     Box actions: reciprocal barriers, each agent of a pair takes half the class-K term, so the
     pair's condition holds when both are shielded. Discrete actions: the agents are decided in

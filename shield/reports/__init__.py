@@ -3,5 +3,6 @@
 :mod:`~shield.reports.metrics` (the seed papers' per-episode metrics, summaries and violation
 events) and :mod:`~shield.reports.plots` (closed-loop plots of h(t) and u(t)).
 
-May import: :mod:`shield.evaluation` (the run logs), :mod:`shield.files`, :mod:`verifiers`.
+May import: :mod:`shield.evaluation` (the run logs and the runs' names), :mod:`shield.files`,
+:mod:`verifiers`, and :mod:`shield` itself for the version the report names.
 """

@@ -22,6 +22,7 @@ Modules: :mod:`~verifiers.rss.parameters` (one vehicle's RSS dynamics),
 """
 
 from .distances import (
+    ArrayLike,
     accelerated_limited_movement,
     lateral_reach,
     safe_distance_opposite_direction,
@@ -34,6 +35,7 @@ from .response import AccelerationBounds, PairState, ProperResponse, dangerous, 
 
 __all__ = [
     "AccelerationBounds",
+    "ArrayLike",
     "PairState",
     "ProperResponse",
     "RSSConfig",
