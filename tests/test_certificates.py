@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from shield.cli.main import main
-from verifiers.certify.certificate import barrier_from_data, certify
+from verifiers.certify.certificate import certify
+from verifiers.certify.check import read_barrier
 from verifiers.certify.problems.catalogue import PROBLEMS, problem
 from verifiers.certify.problems.files import (
     load_problem,
@@ -58,7 +59,7 @@ def test_a_yaml_problem_is_certified_like_a_shipped_one(tmp_path):
     assert system.name == "my_prajna" and system.polynomial_field is not None
     data = certify(system, "sos", recheck_samples=20_000)
     assert data["certified"] and data["validated"] and data["recheck"]["holds"]
-    barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
+    barrier = read_barrier(json.loads(json.dumps(data))["barrier"], system.dim)
     points = system.unsafe.sample(2000, np.random.default_rng(1), system.domain)
     assert (barrier(points) <= -data["epsilon"]).all()
 
@@ -92,13 +93,13 @@ def test_a_certificate_reloads_its_network_barrier_exactly():
     assert data["certified"] and data["validated"]
     assert data["conditions"]["flow"]["status"] == "proven"
     assert data["recheck"]["violations"] == {"initial": 0, "unsafe": 0, "flow": 0}
-    barrier = barrier_from_data(json.loads(json.dumps(data))["barrier"])
+    barrier = read_barrier(json.loads(json.dumps(data))["barrier"], 2)
     original = synthesise(problem("jet_engine"), method="bounds", seed=0).barrier  # same seed
     points = problem("jet_engine").domain.sample(100, np.random.default_rng(0))
     np.testing.assert_array_equal(barrier(points), original(points))
     np.testing.assert_array_equal(barrier.gradient(points), original.gradient(points))
     with pytest.raises(ValueError, match="unknown barrier kind"):
-        barrier_from_data({"kind": "spline"})
+        read_barrier({"kind": "spline"}, 2)
 
 
 def test_shield_verify_prints_the_table_and_writes_the_certificate(tmp_path, capsys):

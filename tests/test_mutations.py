@@ -115,7 +115,7 @@ def test_the_battery_has_at_least_100_invalid_barriers_of_every_kind(battery):
 def test_no_invalid_barrier_is_certified_by_branch_and_bound(battery):
     for name, kind, mutant, alpha in battery:
         proofs = prove_barrier(problem(name), mutant, alpha, EPSILON, check_inside_domain=False,
-                               max_boxes=100_000, time_limit=5.0)  # fmt: skip
+                               max_boxes=100_000)  # fmt: skip
         certified = all(c in proofs and proofs[c].proven for c in ("initial", "unsafe", "flow"))
         assert not certified, (name, kind)
 

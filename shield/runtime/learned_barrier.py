@@ -28,41 +28,32 @@ import numpy as np
 
 from verifiers import DiscreteTimeBarrier
 from verifiers.certify.bounds.barrier_models import BoundedBarrier
-from verifiers.certify.certificate import FORMAT, barrier_from_data
-from verifiers.certify.problems.files import problem_from_data
+from verifiers.certify.check import check_certificate
 from verifiers.certify.problems.problem import BarrierProblem
 
 from .monitors import DiscreteBarrierMonitor
 
 
 def load_certified_barrier(
-    certificate: dict[str, Any], allow_validated: bool = False
+    certificate: dict[str, Any],
+    allow_validated: bool = False,
+    problem: BarrierProblem | None = None,
+    require_invariant: bool = False,
 ) -> tuple[BarrierProblem, BoundedBarrier, float]:
-    """``(problem, barrier, alpha)`` of a certificate; ``ValueError`` for a barrier that was not
-    certified (unless ``allow_validated`` and sampling validated it), or a problem without
-    inputs (nothing to shield)."""
-    if "certificates" in certificate:
-        raise ValueError("this file holds several certificates (shield verify --method all): "
-                         "pass one of its 'certificates'")  # fmt: skip
-    if certificate.get("format") != FORMAT:
-        raise ValueError(f"not a certificate of format {FORMAT!r}: {certificate.get('format')!r}")
-    if not certificate.get("certified") and not (allow_validated and certificate.get("validated")):
-        raise ValueError(
-            "the certificate's barrier was not certified (proven by bounds or SOS); pass "
-            "allow_validated=True to use one that sampling only validated"
-        )
-    missing = {"problem", "barrier", "alpha"} - set(certificate)
-    if missing:
-        raise ValueError(f"the certificate lacks {sorted(missing)}")
-    problem = problem_from_data(certificate["problem"])
-    if problem.input_box is None:
-        raise ValueError(f"problem {problem.name!r} has no inputs: a shield needs a "
-                         "control-affine problem (inputs and input_box)")  # fmt: skip
-    barrier = barrier_from_data(certificate["barrier"])
-    if barrier.n_inputs != problem.dim:
-        raise ValueError(f"the barrier takes {barrier.n_inputs} states, the problem has "
-                         f"{problem.dim}")  # fmt: skip
-    return problem, barrier, float(certificate["alpha"])
+    """``(problem, barrier, alpha)`` of a certificate, re-proven on load
+    (:func:`verifiers.certify.check.check_certificate`: strict types, the proof redone).
+
+    Args:
+        problem: the problem the environment poses; a certificate of another problem is refused.
+        allow_validated: accept a barrier that sampling only validated.
+        require_invariant: refuse a certificate that does not prove ``{B >= 0}`` inside the
+            domain.
+
+    Raises :class:`~verifiers.certify.check.CertificateError` (a ``ValueError``) naming what
+    failed, a problem without inputs (nothing to shield) included."""
+    checked = check_certificate(certificate, problem, allow_validated, require_invariant,
+                                controlled=True)  # fmt: skip
+    return checked.problem, checked.barrier, checked.alpha
 
 
 def _input_columns(problem: BarrierProblem, state: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ copies around them, so that the learner sees their neighbourhood.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,7 @@ from verifiers.certify.sos.synthesis import SOSResult, sos_certify
 from .learner import LossWeights, make_model, train
 from .methods import METHODS
 from .sampling import SamplingReport, sampling_validate
+from .threads import single_threaded
 
 _REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain"}
 
@@ -45,6 +47,8 @@ class CEGISResult:
         proofs: the branch and bound's proofs (method ``bounds``), else None.
         sos: the SOS result (method ``sos``), else None.
         counterexamples: ``(condition, point)`` of every counterexample added, in order.
+        time_limit_hit: the safety stop ended the loop before a verdict (the barrier is the
+            last one trained; what was reached is in ``iterations`` and ``proofs``).
     """
 
     barrier: BoundedBarrier
@@ -60,6 +64,7 @@ class CEGISResult:
     proofs: dict[str, ConditionProof] | None = None
     sos: SOSResult | None = None
     counterexamples: list[tuple[str, list[float]]] = field(default_factory=list)
+    time_limit_hit: bool = False
 
 
 def _sample_data(
@@ -81,6 +86,7 @@ def _neighbourhood(
     return np.vstack([point, np.clip(copies, problem.domain.low, problem.domain.high)])
 
 
+@single_threaded()
 def synthesise(
     problem: BarrierProblem,
     kind: str = "network",
@@ -92,31 +98,42 @@ def synthesise(
     weights: LossWeights | None = None,
     epsilon: float = 1e-3,
     verify_samples: int = 20_000,
+    verify_boxes: int = 400_000,
     time_limit: float = 60.0,
+    progress: Callable[[str], None] | None = None,
     **model_options: object,
 ) -> CEGISResult:
     """Run the loop (module docstring).
+
+    Every decision counts (rounds, epochs, samples, boxes), so a seed gives the same verdict
+    and barrier on any machine under any load; ``time_limit`` is a safety stop only: when it is
+    hit, the loop ends with what it had reached and says so (``time_limit_hit``).
 
     Args:
         kind: ``network`` or ``polynomial`` (with ``model_options``: ``hidden`` and
             ``activation``, or ``degree``).
         method: ``bounds``, ``sos`` (polynomial barriers of autonomous polynomial systems) or
             ``sampling``.
+        iterations: the most rounds of training and verification.
         samples: training points per set (twice as many on the domain) at the start.
-        epochs: Adam steps per iteration.
+        epochs: Adam steps per round.
         weights: the losses' margins and the rate ``alpha``.
         epsilon: the strict margin the certificate states on the initial and unsafe sets.
         verify_samples: the sampling validator's samples per condition.
-        time_limit: seconds for the whole loop (the verifier gets what is left).
+        verify_boxes: the branch and bound's box budget per condition and round (``bounds``).
+        time_limit: seconds before the safety stop.
+        progress: called with a one-line description of each stage.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if iterations < 1 or samples < 1 or epochs < 1 or time_limit <= 0:
-        raise ValueError("need iterations, samples and epochs >= 1 and a time_limit > 0 s")
+    if iterations < 1 or samples < 1 or epochs < 1 or verify_boxes < 1 or not time_limit > 0:
+        raise ValueError("need iterations, samples, epochs and verify_boxes >= 1 and a "
+                         "time_limit > 0 s")  # fmt: skip
     if method == "sos" and kind != "polynomial":
         raise ValueError("the sos method certifies polynomial barriers: use kind='polynomial'")
     weights = weights or LossWeights()
-    began = time.perf_counter()
+    deadline = time.perf_counter() + time_limit
+    say = progress or (lambda _: None)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     model = make_model(problem, kind, **model_options)
@@ -126,36 +143,46 @@ def synthesise(
     result = None
     for iteration in range(1, iterations + 1):
         started = time.perf_counter()
+        say(f"round {iteration} of {iterations}: training ({epochs} epochs)")
         tensors = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in data.items()}
-        train(model, problem, tensors, weights, epochs)
+        stopped = train(model, problem, tensors, weights, epochs, deadline=deadline).stopped
         barrier = model.export()
         learner += time.perf_counter() - started
         started = time.perf_counter()
-        sampling = sampling_validate(problem, barrier, barrier.gradient, rng, verify_samples,
-                                     epsilon, weights.alpha)  # fmt: skip
-        bad = {n: c.counterexamples[:5] for n, c in sampling.conditions.items() if not c.holds}
         proofs, sos = None, None
         certified = False
-        if not bad and method == "sampling":
+        sampling = SamplingReport()
+        bad: dict[str, np.ndarray] = {}
+        if not stopped:
+            say(f"round {iteration} of {iterations}: searching for counterexamples")
+            sampling = sampling_validate(problem, barrier, barrier.gradient, rng, verify_samples,
+                                         epsilon, weights.alpha)  # fmt: skip
+            bad = {n: c.counterexamples[:5] for n, c in sampling.conditions.items() if not c.holds}
+        if not stopped and not bad and method == "sampling":
             certified = True
-        elif not bad and method == "bounds":
-            remaining = max(time_limit - (time.perf_counter() - began), 1.0)
+        elif not stopped and not bad and method == "bounds":
             proofs = prove_barrier(problem, barrier, weights.alpha, epsilon,
-                                   time_limit=remaining)  # fmt: skip
-            certified = all(p.proven for n, p in proofs.items() if n != "inside_domain") and (
-                {"initial", "unsafe", "flow"} <= set(proofs)
-            )
+                                   max_boxes=verify_boxes, deadline=deadline,
+                                   progress=lambda text: say(f"round {iteration}: {text}"))  # fmt: skip
+            stopped = any(p.time_limit_hit for p in proofs.values())
+            certified = not stopped and {"initial", "unsafe", "flow"} <= set(proofs) and all(
+                p.proven for n, p in proofs.items() if n != "inside_domain")  # fmt: skip
             bad = {n: p.counterexample[None] for n, p in proofs.items()
                    if p.counterexample is not None and n != "inside_domain"}  # fmt: skip
-        elif not bad and method == "sos":
+        elif not stopped and not bad and method == "sos":
             assert isinstance(barrier, PolynomialBarrier)
             sos = sos_certify(problem, barrier.polynomial, rates=(weights.alpha,),
-                              epsilon=epsilon, samples=verify_samples, seed=seed)  # fmt: skip
+                              epsilon=epsilon, samples=verify_samples, seed=seed,
+                              time_limit=max(deadline - time.perf_counter(), 0.0),
+                              progress=say)  # fmt: skip
+            stopped = sos.time_limit_hit
             certified = sos.certified
         verifier += time.perf_counter() - started
+        stopped = stopped or time.perf_counter() > deadline
         result = CEGISResult(barrier, certified, method, kind, iteration, learner, verifier,
-                             sampling, weights.alpha, epsilon, proofs, sos, found)  # fmt: skip
-        if certified or time.perf_counter() - began > time_limit:
+                             sampling, weights.alpha, epsilon, proofs, sos, found,
+                             time_limit_hit=stopped and not certified)  # fmt: skip
+        if certified or stopped:
             break
         for name, points in bad.items():
             for point in points:

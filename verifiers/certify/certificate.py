@@ -5,51 +5,40 @@ Methods: ``sos`` synthesises a polynomial barrier by sum of squares (autonomous 
 systems); ``bounds`` learns a network barrier and proves it by branch and bound; ``sampling``
 learns one and only searches for counterexamples: evidence, not proof, so its barriers are
 ``validated`` but never ``certified``. Every certified or validated barrier is re-checked
-afterwards by ``recheck_samples`` fresh uniform samples per condition.
+afterwards by ``recheck_samples`` fresh uniform samples per condition; a certified barrier
+that fails it is a verifier's bug, and stops the run (:class:`UnsoundCertificateError`).
+A reader re-proves a certificate with :func:`verifiers.certify.check.check_certificate`.
 
 The dict: ``format``, ``problem`` (the YAML form), ``method``, ``seed``, ``certified`` (proven
 by a sound method: bounds or SOS), ``validated`` (the sampling search found no counterexample),
-``alpha``, ``epsilon``, ``barrier`` (its kind and
-parameters), ``conditions`` (per condition: status and margins, with boxes or SOS checks),
-``sos`` (degree, Gram sizes, attempts), ``sampling`` (the validator's bounds), ``recheck``,
-``timings`` (learner and verifier seconds) and ``counterexamples``; ``applicable`` is False
-when the method cannot treat the problem (SOS on a non-polynomial or controlled system).
+``alpha``, ``epsilon``, ``barrier`` (its kind and parameters), ``conditions`` (per condition:
+status and margins, with boxes or SOS checks; ``inside_domain`` says whether ``{B >= 0}`` was
+proven inside the domain), ``sos`` (degree, every Gram matrix with its basis, attempts),
+``sampling`` (the validator's bounds), ``recheck``, ``iterations`` and ``time_limit_hit`` (the
+learner loop's rounds, and whether its safety stop ended it), ``timings`` (learner and verifier
+seconds) and ``counterexamples``; ``applicable`` is False when the method cannot treat the
+problem (SOS on a non-polynomial or controlled system).
 """
 
 from __future__ import annotations
 
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from verifiers.certify.algebra.polynomial import Polynomial
-from verifiers.certify.bounds.barrier_models import (
-    BoundedBarrier,
-    NetworkBarrier,
-    PolynomialBarrier,
-)
-from verifiers.certify.bounds.network import MLP
+from verifiers.certify.bounds.barrier_models import BoundedBarrier, PolynomialBarrier
 from verifiers.certify.problems.files import problem_to_data
 from verifiers.certify.problems.problem import BarrierProblem
 
+from .check import FORMAT, read_barrier
 from .methods import METHODS, SOUND_METHODS
 from .sampling import SamplingReport, sampling_validate
+from .threads import single_threaded
 
-FORMAT = "barrier-shield certificate 1"
-
-
-def barrier_from_data(data: dict[str, Any]) -> BoundedBarrier:
-    """The barrier a certificate's ``barrier`` entry describes."""
-    if data.get("kind") == "network":
-        layers = tuple((np.array(layer["weight"]), np.array(layer["bias"]))
-                       for layer in data["layers"])  # fmt: skip
-        return NetworkBarrier(MLP(layers, data["activation"]))
-    if data.get("kind") == "polynomial":
-        terms = {tuple(e): float(c) for e, c in data["terms"]}
-        return PolynomialBarrier(Polynomial(int(data["n_vars"]), terms))
-    raise ValueError(f"unknown barrier kind {data.get('kind')!r}: network or polynomial")
-
+if TYPE_CHECKING:
+    from .cegis import CEGISResult
 
 def _sampling_data(report: SamplingReport) -> dict[str, Any]:
     return {
@@ -82,43 +71,117 @@ def recheck(
     }
 
 
+class UnsoundCertificateError(RuntimeError):
+    """A barrier a sound method certified failed its fresh-sample re-check: that can only be a
+    bug in a verifier, and the run must stop rather than write the certificate."""
+
+
 def certify(
     problem: BarrierProblem,
     method: str,
     seed: int = 0,
     time_limit: float = 60.0,
     recheck_samples: int = 1_000_000,
+    progress: Callable[[str], None] | None = None,
     **options: Any,
 ) -> dict[str, Any]:
     """Run ``method`` on ``problem`` and return the certificate (module docstring).
 
     ``options`` go to the learner loop (:func:`verifiers.certify.cegis.synthesise`) for ``bounds``
-    and ``sampling``, and to :func:`verifiers.certify.sos.synthesis.sos_certify` for ``sos``.
+    and ``sampling``, and to :func:`verifiers.certify.sos.synthesis.sos_certify` for ``sos``;
+    ``time_limit`` is their safety stop (seconds), ``progress`` gets one-line descriptions of
+    each stage. Raises :class:`UnsoundCertificateError` when a certified barrier fails the
+    re-check.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    data: dict[str, Any] = {"format": FORMAT, "problem": problem_to_data(problem),
-                            "method": method, "seed": seed}  # fmt: skip
-    began = time.perf_counter()
-    if method == "sos":
-        data.update(_sos(problem, seed, time_limit, **options))
-    else:
-        data.update(_learned(problem, method, seed, time_limit, **options))
+    with single_threaded():
+        began = time.perf_counter()
+        if method == "sos":
+            data = _sos(problem, seed, time_limit, progress, **options)
+        else:
+            from .cegis import synthesise  # torch: imported only when a barrier is learned
+
+            result = synthesise(problem, method=method, seed=seed, time_limit=time_limit,
+                                progress=progress, **options)  # fmt: skip
+            data = _learned(result, method)
+        return _finish(problem, method, seed, data, began, recheck_samples, progress)
+
+
+def certify_all(
+    problem: BarrierProblem,
+    seed: int = 0,
+    time_limit: float = 60.0,
+    recheck_samples: int = 1_000_000,
+    progress: Callable[[str], None] | None = None,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """The ``sampling``, ``bounds`` and ``sos`` certificates of ``problem``, with the network
+    barrier learned once: the learner loop runs with the bounds verifier, and its last barrier
+    goes to both the sampling validator and the branch and bound (its ``timings`` say the
+    learning is shared); SOS runs its own polynomial search. ``time_limit`` is each loop's
+    safety stop."""
+    from .cegis import synthesise
+
+    with single_threaded():
+        began = time.perf_counter()
+        result = synthesise(problem, method="bounds", seed=seed, time_limit=time_limit,
+                            progress=progress, **options)  # fmt: skip
+        learned = [
+            _finish(problem, method, seed, _learned(result, method), began, recheck_samples,
+                    progress)
+            for method in ("sampling", "bounds")
+        ]  # fmt: skip
+        for data in learned:
+            data["timings"]["learning_shared"] = True
+        sos = certify(problem, "sos", seed, time_limit, recheck_samples, progress)
+    return [*learned, sos]
+
+
+def _finish(
+    problem: BarrierProblem,
+    method: str,
+    seed: int,
+    data: dict[str, Any],
+    began: float,
+    recheck_samples: int,
+    progress: Callable[[str], None] | None,
+) -> dict[str, Any]:
+    """The certificate's common entries, its verdicts and the fresh-sample re-check."""
+    data = {"format": FORMAT, "problem": problem_to_data(problem), "method": method,
+            "seed": seed, **data}  # fmt: skip
     data["timings"].setdefault("total_seconds", time.perf_counter() - began)
-    sampling = data.get("sampling") or {}
+    conditions = (data.get("sampling") or {}).get("conditions") or {}
     refuted = any(c.get("status") == "refuted" for name, c in data["conditions"].items()
                   if name != "inside_domain")  # fmt: skip
-    data["validated"] = (bool(sampling) and not refuted and all(
-        c["violation_bound"] is not None for c in sampling["conditions"].values()))  # fmt: skip
+    data["validated"] = bool(conditions) and not refuted and all(
+        c["violation_bound"] is not None for c in conditions.values())  # fmt: skip
     data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
     if (data["certified"] or data["validated"]) and recheck_samples:
-        barrier = barrier_from_data(data["barrier"])
+        if progress:
+            progress(f"{method}: re-checking with {recheck_samples:,} fresh samples per condition")
+        barrier = read_barrier(data["barrier"], problem.dim)
         data["recheck"] = recheck(problem, barrier, data["alpha"], data["epsilon"],
                                   recheck_samples, seed)  # fmt: skip
+        if not data["recheck"]["holds"]:
+            data["validated"] = False
+            if data["certified"]:
+                raise UnsoundCertificateError(
+                    f"BUG: the {method} verifier certified a barrier for {problem.name!r} "
+                    f"(seed {seed}) that {recheck_samples:,} fresh samples refute: violations "
+                    f"{data['recheck']['violations']}; no certificate was written. Please "
+                    "report it with the problem and the seed."
+                )
     return data
 
 
-def _sos(problem: BarrierProblem, seed: int, time_limit: float, **options: Any) -> dict:
+def _sos(
+    problem: BarrierProblem,
+    seed: int,
+    time_limit: float,
+    progress: Callable[[str], None] | None,
+    **options: Any,
+) -> dict:
     from verifiers.certify.sos.synthesis import sos_certify
 
     if problem.inputs or problem.polynomial_field is None:
@@ -127,23 +190,29 @@ def _sos(problem: BarrierProblem, seed: int, time_limit: float, **options: Any) 
                 "reason": "SOS needs an autonomous system with a polynomial field",
                 "timings": {"learner_seconds": 0.0, "verifier_seconds": 0.0},
                 "conditions": {}, "counterexamples": []}  # fmt: skip
-    result = sos_certify(problem, seed=seed, time_limit=time_limit, **options)
-    checks = {c.name: {"min_eigenvalue": c.min_eigenvalue, "residual": c.residual,
-                       "proven": c.proven} for c in result.checks}  # fmt: skip
+    result = sos_certify(problem, seed=seed, time_limit=time_limit, progress=progress, **options)
+    conditions: dict[str, Any] = {
+        c.name: {"status": "proven" if c.proven else "not proven", "proven": c.proven,
+                 "min_eigenvalue": c.min_eigenvalue, "residual": c.residual}
+        for c in result.checks + result.inside_checks
+    }  # fmt: skip
+    if result.inside_domain is not None:
+        proven = bool(result.inside_domain)
+        conditions["inside_domain"] = {"status": "proven" if proven else "not proven",
+                                       "proven": proven}  # fmt: skip
     return {
         "certified": result.certified,
         "alpha": result.alpha,
         "epsilon": result.epsilon,
         "barrier": PolynomialBarrier(result.barrier).describe() if result.barrier else None,
-        "conditions": checks,
+        "conditions": conditions,
         "sos": {
             "degree": result.degree,
             "gram_sizes": result.gram_sizes,
-            "multipliers": {
-                name: PolynomialBarrier(p).describe()["terms"]
-                for name, p in result.multipliers.items()
-            },
+            "grams": {name: {"basis": [list(m) for m in basis], "matrix": matrix.tolist()}
+                      for name, (basis, matrix) in result.grams.items()},  # fmt: skip
             "attempts": [vars(a) for a in result.attempts],
+            "time_limit_hit": result.time_limit_hit,
         },
         "sampling": _sampling_data(result.sampling) if result.sampling else None,
         "timings": {"learner_seconds": 0.0, "verifier_seconds": result.seconds},
@@ -151,14 +220,12 @@ def _sos(problem: BarrierProblem, seed: int, time_limit: float, **options: Any) 
     }
 
 
-def _learned(
-    problem: BarrierProblem, method: str, seed: int, time_limit: float, **options: Any
-) -> dict:
-    from .cegis import synthesise  # torch: imported only when a barrier is learned
-
-    result = synthesise(problem, method=method, seed=seed, time_limit=time_limit, **options)
+def _learned(result: CEGISResult, method: str) -> dict[str, Any]:
+    """The certificate entries of the learner loop's result, for ``method``: ``bounds`` keeps
+    the branch and bound's proofs; ``sampling`` only the sampling search (evidence)."""
     conditions = {}
-    for name, proof in (result.proofs or {}).items():
+    proofs = result.proofs if method == "bounds" else None
+    for name, proof in (proofs or {}).items():
         conditions[name] = {
             "status": proof.status, "boxes_proven": proof.boxes_proven,
             "boxes_examined": proof.boxes_examined, "max_depth": proof.max_depth,
@@ -169,12 +236,15 @@ def _learned(
             "counterexample": None if proof.counterexample is None
             else proof.counterexample.tolist(),
         }  # fmt: skip
+    certified = result.certified if method == result.method else bool(proofs) and all(
+        p.proven for n, p in proofs.items() if n != "inside_domain")  # fmt: skip
     return {
-        "certified": result.certified,
+        "certified": certified,
         "alpha": result.alpha,
         "epsilon": result.epsilon,
         "barrier": result.barrier.describe(),
         "iterations": result.iterations,
+        "time_limit_hit": result.time_limit_hit,
         "conditions": conditions,
         "sampling": _sampling_data(result.sampling),
         "timings": {

@@ -20,6 +20,7 @@ The field is evaluated from its text with torch, so gradients flow through it.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,6 +171,16 @@ def barrier_losses(
     return {"initial": initial, "unsafe": unsafe, "flow": flow}
 
 
+@dataclass(frozen=True)
+class TrainingResult:
+    """The training's end: the final total loss, the epochs run, and whether the deadline
+    stopped it before its epochs were done."""
+
+    loss: float
+    epochs: int
+    stopped: bool
+
+
 def train(
     model: torch.nn.Module,
     problem: BarrierProblem,
@@ -177,19 +188,23 @@ def train(
     weights: LossWeights,
     epochs: int = 500,
     learning_rate: float = 1e-2,
-) -> float:
-    """Full-batch Adam on the summed losses; the final total loss."""
+    deadline: float | None = None,
+) -> TrainingResult:
+    """Full-batch Adam on the summed losses, for ``epochs`` steps (fewer only when the loss
+    reaches zero, or at the safety stop ``deadline``, a ``time.perf_counter()`` value)."""
     optimiser = torch.optim.Adam(model.parameters(), lr=learning_rate)
     total = torch.tensor(0.0)
-    for _ in range(epochs):
+    for epoch in range(epochs):
+        if deadline is not None and time.perf_counter() > deadline:
+            return TrainingResult(float(total.detach()), epoch, True)
         optimiser.zero_grad()
         losses = barrier_losses(model, problem, data, weights)
         total = sum(losses.values())
         if float(total.detach()) == 0.0:
-            break
+            return TrainingResult(0.0, epoch, False)
         total.backward()
         optimiser.step()
-    return float(total.detach())
+    return TrainingResult(float(total.detach()), epochs, False)
 
 
 def make_model(problem: BarrierProblem, kind: str, **options) -> torch.nn.Module:

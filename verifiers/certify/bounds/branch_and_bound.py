@@ -54,6 +54,7 @@ class ConditionProof:
         smallest_lower_bound: the least lower bound among the proven boxes.
         counterexample: the point refuting the condition (status ``refuted``), else None.
         seconds: the time taken.
+        time_limit_hit: the safety stop, not the box budget, left it ``undecided``.
     """
 
     name: str
@@ -64,6 +65,7 @@ class ConditionProof:
     smallest_lower_bound: float
     counterexample: np.ndarray | None
     seconds: float
+    time_limit_hit: bool = False
 
     @property
     def proven(self) -> bool:
@@ -94,18 +96,22 @@ def prove_condition(
     lower_bound: LowerBound,
     margin: Margin,
     max_boxes: int = 2_000_000,
-    time_limit: float = 60.0,
+    deadline: float | None = None,
     batch: int = 8192,
+    progress: Callable[[str], None] | None = None,
 ) -> ConditionProof:
     """Branch and bound of ``margin >= 0`` on ``region`` from the box ``start`` (module
-    docstring).
+    docstring). The search is the same on any machine: it works in batches of boxes, in a
+    fixed order, up to a box budget; the deadline is a safety stop that says it was hit.
 
     Args:
         lower_bound: ``(low, high) -> (N,)`` sound lower bounds of the margin on boxes
             (``inf`` on a box where the condition need not hold, such as ``B < 0`` for flow).
         margin: ``(N, n) -> (N,)`` the margin at points.
         max_boxes: the most boxes bounded before the search gives up (``undecided``).
-        time_limit: seconds before it gives up.
+        deadline: a ``time.perf_counter()`` value after which it stops (``undecided``,
+            ``time_limit_hit``).
+        progress: called after each batch with the boxes examined and open.
     """
     began = time.perf_counter()
     whole = region is start  # the region is the start box itself: no classification needed
@@ -114,9 +120,12 @@ def prove_condition(
     proven = examined = max_depth = 0
     smallest = np.inf
     while len(low):
-        if examined >= max_boxes or time.perf_counter() - began > time_limit:
+        late = deadline is not None and time.perf_counter() > deadline
+        if examined >= max_boxes or late:
             return ConditionProof(name, "undecided", proven, examined, max_depth, smallest,
-                                  None, time.perf_counter() - began)  # fmt: skip
+                                  None, time.perf_counter() - began, late)  # fmt: skip
+        if progress:
+            progress(f"{name}: {examined:,} boxes bounded, {len(low):,} open")
         take = slice(0, batch)
         b_low, b_high, b_depth = low[take], high[take], depth[take]
         low, high, depth = low[batch:], high[batch:], depth[batch:]
@@ -274,16 +283,14 @@ def prove_barrier(
     epsilon: float,
     check_inside_domain: bool = True,
     max_boxes: int = 2_000_000,
-    time_limit: float = 60.0,
+    deadline: float | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, ConditionProof]:
-    """Branch and bound of every condition (module docstring); stops at the first condition
-    that is not proven. ``time_limit`` is shared by all of them."""
+    """Branch and bound of every condition (module docstring), each with the box budget
+    ``max_boxes``; stops at the first condition that is not proven. ``deadline`` (a
+    ``time.perf_counter()`` value) is a safety stop shared by all of them."""
     if alpha < 0 or epsilon <= 0:
         raise ValueError("the bounds method needs alpha >= 0 and epsilon > 0")
-    began = time.perf_counter()
-
-    def remaining() -> float:
-        return max(time_limit - (time.perf_counter() - began), 0.0)
 
     def value_low(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         return barrier.value_bounds(low, high)[0]
@@ -306,19 +313,19 @@ def prove_barrier(
     proofs: dict[str, ConditionProof] = {}
     for name, region, lower, margin in plan:
         start = domain if region is domain else region.bounded_region(domain)
-        proofs[name] = prove_condition(name, region, start, lower, margin, max_boxes,
-                                       remaining())  # fmt: skip
+        proofs[name] = prove_condition(name, region, start, lower, margin, max_boxes, deadline,
+                                       progress=progress)  # fmt: skip
         if not proofs[name].proven:
             return proofs
     if check_inside_domain:
         faces = [prove_condition("inside_domain", face, face, lambda lo, hi: -value_high(lo, hi),
-                                 lambda x: -barrier(x), max_boxes, remaining())
+                                 lambda x: -barrier(x), max_boxes, deadline, progress=progress)
                  for face in _faces(domain)]  # fmt: skip
         worst = next((f for f in faces if not f.proven), faces[0])
         proofs["inside_domain"] = ConditionProof(
             "inside_domain", worst.status, sum(f.boxes_proven for f in faces),
             sum(f.boxes_examined for f in faces), max(f.max_depth for f in faces),
             min(f.smallest_lower_bound for f in faces), worst.counterexample,
-            sum(f.seconds for f in faces),
+            sum(f.seconds for f in faces), any(f.time_limit_hit for f in faces),
         )  # fmt: skip
     return proofs

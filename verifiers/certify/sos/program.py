@@ -10,11 +10,8 @@ solve.
 ``require_sos(p)`` adds a Gram matrix ``Q`` (PSD, ``Q >= gram_margin * I``) over the monomials
 of at most half the degree of ``p`` and matches ``z' Q z`` to ``p`` coefficient by coefficient.
 After the solve, :meth:`SOSProgram.check` re-proves every SOS constraint from the numbers the
-solver returned, because conic solvers report "optimal" on slightly violated constraints: with
-``r`` the coefficients of ``p - z' Q z`` (``p`` evaluated from the solved values), the matrix
-``Q + E`` with ``E`` spreading ``r`` over the Gram entries has ``z' (Q + E) z = p`` exactly, and
-``|E|_2 <= |r|_2``, so ``lambda_min(Q) > |r|_2`` (plus the eigenvalue's own float error)
-proves ``p`` SOS.
+solver returned (:mod:`verifiers.certify.sos.gram`), because conic solvers report "optimal" on
+slightly violated constraints.
 """
 
 from __future__ import annotations
@@ -27,6 +24,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from verifiers.certify.algebra.polynomial import Exponents, Polynomial, monomials
+
+from .conditions import multiplier_name
+from .gram import SOSCheck, gram_check
 
 
 def _placement(source: list[Exponents], target: dict[Exponents, int]) -> sp.csr_matrix:
@@ -145,23 +145,6 @@ class SOSConstraint:
     gram: cp.Variable
 
 
-@dataclass(frozen=True)
-class SOSCheck:
-    """The re-proof of one SOS constraint from the solved numbers (module docstring).
-
-    Attributes:
-        name: the constraint's name.
-        min_eigenvalue: ``lambda_min(Q)``.
-        residual: ``|r|_2``, the coefficient mismatch of ``p - z' Q z``.
-        proven: ``min_eigenvalue > residual + the eigenvalue's float error``.
-    """
-
-    name: str
-    min_eigenvalue: float
-    residual: float
-    proven: bool
-
-
 class SOSProgram:
     """A feasibility (or minimisation) program over decision polynomials and SOS constraints.
 
@@ -224,31 +207,20 @@ class SOSProgram:
         return str(problem.status)
 
     def check(self) -> list[SOSCheck]:
-        """Re-prove every SOS constraint from the solved numbers (module docstring)."""
-        checks = []
-        for constraint in self.sos:
-            gram = np.asarray(constraint.gram.value)
-            gram = 0.5 * (gram + gram.T)
-            target = constraint.polynomial.value()
-            square = _gram_polynomial(list(constraint.basis), gram, self.n_vars)
-            residual = float(np.linalg.norm(list((target - square).terms.values()) or [0.0]))
-            eigenvalue = float(np.linalg.eigvalsh(gram)[0])
-            # an allowance for the eigenvalue's float error (Weyl: |E|_2 <= n max|E_ij|, and
-            # each entry of the product errs by about n eps max|Q|), generous by a factor 10
-            float_error = 10 * len(gram) ** 2 * np.finfo(float).eps * float(np.abs(gram).max())
-            proven = bool(eigenvalue > residual + float_error)
-            checks.append(SOSCheck(constraint.name, eigenvalue, residual, proven))
-        return checks
+        """Re-prove every SOS constraint from the solved numbers
+        (:func:`~verifiers.certify.sos.gram.gram_check`)."""
+        return [gram_check(c.name, c.polynomial.value(), c.basis, self._gram_value(c))
+                for c in self.sos]  # fmt: skip
 
+    def grams(self) -> dict[str, tuple[list[Exponents], np.ndarray]]:
+        """Every SOS constraint's basis and solved (symmetrised) Gram matrix, by name: what a
+        certificate stores so that anyone can re-check it with numpy alone."""
+        return {c.name: (list(c.basis), self._gram_value(c)) for c in self.sos}
 
-def _gram_polynomial(basis: list[Exponents], gram: np.ndarray, n_vars: int) -> Polynomial:
-    """``z' Q z`` as a polynomial."""
-    terms: dict[Exponents, float] = {}
-    for i in range(len(basis)):
-        for j in range(len(basis)):
-            key = tuple(a + b for a, b in zip(basis[i], basis[j], strict=True))
-            terms[key] = terms.get(key, 0.0) + float(gram[i, j])
-    return Polynomial(n_vars, terms)
+    @staticmethod
+    def _gram_value(constraint: SOSConstraint) -> np.ndarray:
+        gram = np.asarray(constraint.gram.value, dtype=float)
+        return 0.5 * (gram + gram.T)
 
 
 def multiplier_degree(target_degree: int, constraint: Polynomial) -> int:
@@ -269,6 +241,6 @@ def s_procedure(
     target = polynomial.degree + (polynomial.degree % 2)
     remainder = polynomial
     for j, g in enumerate(constraints):
-        sigma = program.sos_polynomial(multiplier_degree(target, g), f"{name}: sigma_{j}")
+        sigma = program.sos_polynomial(multiplier_degree(target, g), multiplier_name(name, j))
         remainder = remainder - sigma * g
     program.require_sos(remainder, name)
