@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 import torch
@@ -84,6 +85,10 @@ def _neighbourhood(
     span = problem.domain.high - problem.domain.low
     copies = point + rng.normal(scale=0.02 * span, size=(count, problem.dim))
     return np.vstack([point, np.clip(copies, problem.domain.low, problem.domain.high)])
+
+
+def _prefixed(say: Callable[[str], None], prefix: str, text: str) -> None:
+    say(prefix + text)
 
 
 @single_threaded()
@@ -161,9 +166,10 @@ def synthesise(
         if not stopped and not bad and method == "sampling":
             certified = True
         elif not stopped and not bad and method == "bounds":
+            tell = partial(_prefixed, say, f"round {iteration}: ")
             proofs = prove_barrier(problem, barrier, weights.alpha, epsilon,
                                    max_boxes=verify_boxes, deadline=deadline,
-                                   progress=lambda text: say(f"round {iteration}: {text}"))  # fmt: skip
+                                   progress=tell)  # fmt: skip
             stopped = any(p.time_limit_hit for p in proofs.values())
             certified = not stopped and {"initial", "unsafe", "flow"} <= set(proofs) and all(
                 p.proven for n, p in proofs.items() if n != "inside_domain")  # fmt: skip

@@ -40,6 +40,7 @@ from .threads import single_threaded
 if TYPE_CHECKING:
     from .cegis import CEGISResult
 
+
 def _sampling_data(report: SamplingReport) -> dict[str, Any]:
     return {
         "delta": report.delta,
@@ -209,8 +210,10 @@ def _sos(
         "sos": {
             "degree": result.degree,
             "gram_sizes": result.gram_sizes,
-            "grams": {name: {"basis": [list(m) for m in basis], "matrix": matrix.tolist()}
-                      for name, (basis, matrix) in result.grams.items()},  # fmt: skip
+            "grams": {
+                name: {"basis": [list(m) for m in basis], "matrix": matrix.tolist()}
+                for name, (basis, matrix) in result.grams.items()
+            },
             "attempts": [vars(a) for a in result.attempts],
             "time_limit_hit": result.time_limit_hit,
         },

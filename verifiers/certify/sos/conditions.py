@@ -99,8 +99,8 @@ def _gram(
         matrix = np.asarray(matrix, dtype=float)
     except (TypeError, ValueError):
         return None
-    if (not basis or any(len(m) != n_vars or min(m) < 0 for m in basis)
-            or matrix.shape != (len(basis), len(basis)) or not np.isfinite(matrix).all()):  # fmt: skip
+    exponents_ok = bool(basis) and all(len(m) == n_vars and min(m) >= 0 for m in basis)
+    if not exponents_ok or matrix.shape != (len(basis),) * 2 or not np.isfinite(matrix).all():
         return None
     return basis, matrix
 
