@@ -1,44 +1,39 @@
 """Barrier certificate suite: every shipped problem x method x seed.
 
-For each problem and method (``sampling``, ``bounds``, ``sos``) and seeds 0..S-1, runs
+For each problem and method (``sampling``, ``bounds``, ``sos``) and seed, runs
 ``verifiers.certify.certificate.certify`` (60 s per run) and prints: success rate, the median and
 p99 (the slowest, with 5 seeds) of the total time to a certificate, the median learner and verifier
 time, the verifier's work (boxes examined, or SDP Gram blocks), the fresh-sample re-check's
 violations (10^6 samples per condition by default), and the published reference figure beside our
 median with the ratio, all measured in this run. Targets: barr_1 to barr_4 and the jet engine
-certified soundly (bounds or SOS) in at most 60 s each at 100 % over 5 seeds; hi_ord_8 certified in
-at most 60 s. The certificates are written to ``--out``.
+certified soundly (bounds or SOS) in at most 60 s each at 100 % over the suite's seeds (0-4) and
+over 10 fresh ones (``--seeds 100-109``); hi_ord_8 certified in at most 60 s. The certificates are
+written to ``--out``. The library sets its own thread counts (one thread for its small models),
+so the suite runs as the CLI and the Python API do.
 
 Reference figures (other machines; for scale only): FOSSIL 2.0 barr_1 7.11 s and barr_3
 29.35 s (mean, 100 % success); PRoTECT's SOS: jet engine 0.18 s, hi_ord_4 1.30 s, hi_ord_6
 17.0 s, hi_ord_8 172 s.
 
-    python benchmarks/verify_suite.py [--seeds 5] [--workers 2] [--out runs/verify]
+    python benchmarks/verify_suite.py [--seeds 5 | --seeds 100-109] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
 
-import os
+import argparse
+import json
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
 
-# one BLAS thread per worker process, set before numpy starts its thread pool: the workers are
-# the parallelism, and two BLAS threads per worker on two cores spin against each other
-for _variable in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_variable, "1")
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
 
-import argparse  # noqa: E402
-import json  # noqa: E402
-from concurrent.futures import ProcessPoolExecutor, as_completed  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-from rich.console import Console  # noqa: E402
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn  # noqa: E402
-from rich.table import Table  # noqa: E402
-
-from shield.cli.verify import certificate_size  # noqa: E402
-from shield.files import atomic_write  # noqa: E402
-from verifiers.certify.methods import METHODS  # noqa: E402
-from verifiers.certify.problems.catalogue import PROBLEMS  # noqa: E402
+from shield.cli.verify import certificate_size
+from shield.files import atomic_write
+from verifiers.certify.methods import METHODS
+from verifiers.certify.problems.catalogue import PROBLEMS
 
 REFERENCES = {  # (tool, seconds)
     ("barr_1", "bounds"): ("FOSSIL 2.0", 7.11),
@@ -52,14 +47,28 @@ BENCHMARK_PROBLEMS = ("barr_1", "barr_2", "barr_3", "barr_4", "jet_engine",
                       "hi_ord_4", "hi_ord_6", "hi_ord_8")  # fmt: skip
 
 
-def run_one(name: str, method: str, seed: int, time_limit: float, recheck: int) -> dict:
-    """One certificate (in a worker process, one compute thread)."""
-    import torch
+def seed_list(text: str) -> list[int]:
+    """``N`` (seeds 0 to N-1), ``A-B`` (A to B) or ``A,B,...``."""
+    try:
+        if "-" in text:
+            first, last = (int(part) for part in text.split("-"))
+            seeds = list(range(first, last + 1))
+        elif "," in text:
+            seeds = [int(part) for part in text.split(",")]
+        else:
+            seeds = list(range(int(text)))
+    except ValueError:
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"seeds are N, A-B or A,B,... (non-negative), got {text}")
+    return seeds
 
+
+def run_one(name: str, method: str, seed: int, time_limit: float, recheck: int) -> dict:
+    """One certificate (in a worker process)."""
     from verifiers.certify.certificate import certify
     from verifiers.certify.problems.catalogue import problem
 
-    torch.set_num_threads(1)
     return certify(problem(name), method, seed=seed, time_limit=time_limit,
                    recheck_samples=recheck)  # fmt: skip
 
@@ -96,7 +105,8 @@ def summarise(name: str, method: str, runs: list[dict]) -> list[str]:
 def main() -> None:
     """Run the suite and print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=seed_list, default=seed_list("5"),
+                        help="N (0 to N-1), A-B or A,B,... (5)")  # fmt: skip
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--problems", nargs="*", default=list(BENCHMARK_PROBLEMS),
                         choices=sorted(PROBLEMS))  # fmt: skip
@@ -105,7 +115,7 @@ def main() -> None:
     parser.add_argument("--recheck-samples", type=int, default=1_000_000)
     parser.add_argument("--out", default="runs/verify")
     args = parser.parse_args()
-    jobs = [(p, m, s) for p in args.problems for m in args.methods for s in range(args.seeds)]
+    jobs = [(p, m, s) for p in args.problems for m in args.methods for s in args.seeds]
     results: dict[tuple[str, str], list[dict]] = {}
     console = Console(width=160)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -120,7 +130,7 @@ def main() -> None:
             results.setdefault((name, method), []).append(data)
             atomic_write(Path(args.out) / f"{name}-{method}-{seed}.json", json.dumps(data))
             progress.advance(task)
-    table = Table(title=f"barrier certificates: {len(jobs)} runs, {args.seeds} seeds, "
+    table = Table(title=f"barrier certificates: {len(jobs)} runs, seeds {args.seeds}, "
                         f"{args.time_limit:g} s limit, {args.workers} workers")  # fmt: skip
     for column in ("problem", "method", "certified*", "median s", "p99 s", "learner s",
                    "verifier s", "work (seed 0)", "re-check violations", "reference"):  # fmt: skip
@@ -135,7 +145,7 @@ def main() -> None:
         sound = [r for m in args.methods for r in results[(name, m)] if r["certified"]]
         seeds = {r["seed"] for r in sound}
         fastest = min((r["timings"]["total_seconds"] for r in sound), default=float("nan"))
-        console.print(f"{name}: certified soundly for {len(seeds)}/{args.seeds} seeds "
+        console.print(f"{name}: certified soundly for {len(seeds)}/{len(args.seeds)} seeds "
                       f"(fastest {fastest:.2f} s)")  # fmt: skip
 
 

@@ -9,6 +9,7 @@ from typing import Any
 
 from shield.files import atomic_write
 from verifiers.certify.methods import METHODS
+from verifiers.certify.problems.problem import BarrierProblem
 
 COLUMNS = ("problem", "method", "certified", "validated", "learn s", "verify s", "size",
            "re-check")  # fmt: skip
@@ -60,35 +61,66 @@ def run_verify(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from verifiers.certify.certificate import certify
+    from verifiers.certify.certificate import UnsoundCertificateError
     from verifiers.certify.problems.catalogue import problem
     from verifiers.certify.problems.files import load_problem
+    from verifiers.certify.problems.trajectories import unsafe_trajectory
 
     try:
         system = load_problem(args.file) if args.file else problem(args.problem)
     except (ValueError, OSError) as exc:
         print(f"shield verify: {exc}", file=sys.stderr)
         return 2
-    methods = METHODS if args.method == "all" else (args.method,)
     console = Console()
     if not console.is_terminal:
         console = Console(width=110)  # a log or a pipe: room for the whole table
-    certificates = []
-    for method in methods:
-        with console.status(f"{system.name}: {method}..."):
-            certificates.append(certify(system, method, seed=args.seed,
-                                        time_limit=args.time_limit,
-                                        recheck_samples=args.recheck_samples))  # fmt: skip
+    try:
+        certificates = _certify(system, args, console)
+    except UnsoundCertificateError as error:
+        console.print(f"[bold red]{error}[/]")
+        return 1
     table = Table(title=f"barrier certificates for {system.name} (seed {args.seed})")
     for column in COLUMNS:
         table.add_column(column, justify="left" if column in ("problem", "method") else "right")
     for data in certificates:
         table.add_row(*certificate_row(data))
     console.print(table)
+    several = len(certificates) > 1
+    failed = [c for c in certificates if not _succeeded(c, several)]
+    for data in certificates:
+        if data.get("time_limit_hit"):
+            console.print(f"{data['method']}: the time limit ({args.time_limit:g} s) was hit "
+                          f"after {data.get('iterations', 0)} rounds; the verdict is the last "
+                          "round's")  # fmt: skip
+    if failed and not system.inputs:
+        witness = unsafe_trajectory(system, seed=args.seed)
+        if witness is not None:
+            console.print(witness.describe())
+            found = {"start": witness.start.tolist(), "end": witness.end.tolist(),
+                     "time": witness.time}  # fmt: skip
+            for data in failed:
+                data["unsafe_trajectory"] = found
     payload = certificates[0] if len(certificates) == 1 else {"certificates": certificates}
     atomic_write(args.out, json.dumps(payload, indent=1))
     console.print(f"certificate written to {args.out}")
-    return 0 if all(_succeeded(c, len(certificates) > 1) for c in certificates) else 1
+    return 1 if failed else 0
+
+
+def _certify(system: BarrierProblem, args: argparse.Namespace, console: Any) -> list[dict]:
+    """The certificates ``args.method`` asks for, with a status line that follows every stage
+    (learner rounds, boxes bounded and open, SOS solves)."""
+    from verifiers.certify.certificate import certify, certify_all
+
+    with console.status(f"{system.name}: {args.method}...") as status:
+
+        def show(text: str) -> None:
+            status.update(f"{system.name} {args.method}: {text}")
+
+        options = dict(seed=args.seed, time_limit=args.time_limit,
+                       recheck_samples=args.recheck_samples, progress=show)  # fmt: skip
+        if args.method == "all":
+            return certify_all(system, **options)
+        return [certify(system, args.method, **options)]
 
 
 def _positive(kind: type, zero: bool = False) -> Any:

@@ -29,7 +29,8 @@ def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") 
     from shield.runtime.monitors import Monitor
 
     certificate = json.loads(CERTIFICATE.read_text())
-    problem, barrier, alpha = load_certified_barrier(certificate)
+    posed = env.unwrapped.problem  # the shield guards this problem, and no other
+    problem, barrier, alpha = load_certified_barrier(certificate, problem=posed)
     best = best_input_controller(problem, barrier)
     space = env.action_space
     shield: ShieldBase

@@ -30,7 +30,7 @@ from .methods import METHODS
 from .sampling import SamplingReport, sampling_validate
 from .threads import single_threaded
 
-_REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain"}
+_REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain", "inside_domain": "faces"}
 
 
 @dataclass
@@ -69,13 +69,20 @@ class CEGISResult:
 
 
 def _sample_data(
-    problem: BarrierProblem, rng: np.random.Generator, samples: int
+    problem: BarrierProblem, rng: np.random.Generator, samples: int, faces: bool
 ) -> dict[str, np.ndarray]:
-    return {
+    data = {
         "initial": problem.initial.sample(samples, rng, problem.domain),
         "unsafe": problem.unsafe.sample(samples, rng, problem.domain),
         "domain": problem.domain.sample(2 * samples, rng),
     }
+    if faces:  # points on the domain's faces: one coordinate at one of its ends
+        points = problem.domain.sample(samples, rng)
+        rows, axis = np.arange(samples), rng.integers(problem.dim, size=samples)
+        low = rng.random(samples) < 0.5
+        points[rows, axis] = np.where(low, problem.domain.low[axis], problem.domain.high[axis])
+        data["faces"] = points
+    return data
 
 
 def _neighbourhood(
@@ -106,6 +113,7 @@ def synthesise(
     verify_boxes: int = 400_000,
     time_limit: float = 60.0,
     progress: Callable[[str], None] | None = None,
+    require_invariant: bool = False,
     **model_options: object,
 ) -> CEGISResult:
     """Run the loop (module docstring).
@@ -128,6 +136,9 @@ def synthesise(
         verify_boxes: the branch and bound's box budget per condition and round (``bounds``).
         time_limit: seconds before the safety stop.
         progress: called with a one-line description of each stage.
+        require_invariant: certify only a barrier whose ``{B >= 0}`` is proven inside the
+            domain (``bounds``): the learner is also trained to ``B <= -margin`` on the
+            domain's faces, and the faces' counterexamples are fed back like the others'.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -142,7 +153,8 @@ def synthesise(
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     model = make_model(problem, kind, **model_options)
-    data = _sample_data(problem, rng, samples)
+    data = _sample_data(problem, rng, samples, require_invariant)
+    needed = {"initial", "unsafe", "flow"} | ({"inside_domain"} if require_invariant else set())
     learner = verifier = 0.0
     found: list[tuple[str, list[float]]] = []
     result = None
@@ -171,10 +183,10 @@ def synthesise(
                                    max_boxes=verify_boxes, deadline=deadline,
                                    progress=tell)  # fmt: skip
             stopped = any(p.time_limit_hit for p in proofs.values())
-            certified = not stopped and {"initial", "unsafe", "flow"} <= set(proofs) and all(
-                p.proven for n, p in proofs.items() if n != "inside_domain")  # fmt: skip
+            certified = not stopped and needed <= set(proofs) and all(
+                proofs[n].proven for n in needed)  # fmt: skip
             bad = {n: p.counterexample[None] for n, p in proofs.items()
-                   if p.counterexample is not None and n != "inside_domain"}  # fmt: skip
+                   if p.counterexample is not None and n in needed}  # fmt: skip
         elif not stopped and not bad and method == "sos":
             assert isinstance(barrier, PolynomialBarrier)
             sos = sos_certify(problem, barrier.polynomial, rates=(weights.alpha,),
@@ -196,7 +208,7 @@ def synthesise(
                 region = _REGIONS[name]
                 data[region] = np.vstack([data[region], _neighbourhood(problem, point, rng)])
         # fresh samples every round, so the learner does not overfit the first draw
-        fresh = _sample_data(problem, rng, samples // 4)
+        fresh = _sample_data(problem, rng, samples // 4, require_invariant)
         data = {k: np.vstack([v, fresh[k]]) for k, v in data.items()}
     assert result is not None
     return result

@@ -10,7 +10,8 @@ the polynomial by substitution
 Losses, each a mean hinge (``relu``) over its samples, with margins larger than the ones the
 certificate states so that the verifiers have room (``B >= 0`` safe):
 
-- initial: ``B >= margin``; unsafe: ``B <= -margin``;
+- initial: ``B >= margin``; unsafe: ``B <= -margin``; faces (when the data has points on the
+  domain's faces, to keep ``{B >= 0}`` inside the domain): ``B <= -margin``;
 - flow: ``grad B . f + best input + alpha B >= flow_margin`` on domain samples where
   ``B >= -belt`` (the condition is required where ``B >= 0``; the belt trains it a little
   beyond), with the best input of a control-affine system in closed form.
@@ -159,16 +160,19 @@ def barrier_losses(
     data: dict[str, torch.Tensor],
     weights: LossWeights,
 ) -> dict[str, torch.Tensor]:
-    """The three losses on ``data`` (``initial``, ``unsafe``, ``domain`` points)."""
+    """The losses on ``data`` (``initial``, ``unsafe``, ``domain`` and, optionally, ``faces``
+    points)."""
     initial = torch.relu(weights.margin - model(data["initial"])).mean()
     unsafe = torch.relu(model(data["unsafe"]) + weights.margin).mean()
+    faces = {"faces": torch.relu(model(data["faces"]) + weights.margin).mean()} if (
+        "faces" in data) else {}  # fmt: skip
     x = data["domain"].clone().requires_grad_(True)
     value = model(x)
     (gradient,) = torch.autograd.grad(value.sum(), x, create_graph=True)
     flow_margin = lie_derivative_torch(problem, gradient, x) + weights.alpha * value
     relevant = (value.detach() >= -weights.belt).double()
     flow = (torch.relu(weights.flow_margin - flow_margin) * relevant).sum() / (relevant.sum() + 1.0)
-    return {"initial": initial, "unsafe": unsafe, "flow": flow}
+    return {"initial": initial, "unsafe": unsafe, "flow": flow, **faces}
 
 
 @dataclass(frozen=True)
