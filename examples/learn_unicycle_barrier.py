@@ -3,7 +3,7 @@
 Learns a network barrier for the ``unicycle_obstacle`` problem (barr_4's vehicle with its turn
 rate as the input), proves it by branch and bound, re-checks it with 10^6 fresh samples per
 condition, and writes the certificate to ``controllers/models/unicycle_barrier.json``, where the
-``unicycle-learned-barrier`` preset reads it.
+``unicycle-learned-barrier`` preset reads it (and re-proves it on load).
 
     python examples/learn_unicycle_barrier.py [--seed 0] [--out controllers/models/...]
 """
@@ -29,8 +29,12 @@ def main() -> None:
     parser.add_argument("--out", default=str(CERTIFICATE), help="the certificate's JSON file")
     args = parser.parse_args()
     console = Console()
-    with console.status("learning and proving the unicycle barrier..."):
-        certificate = certify(problem("unicycle_obstacle"), "bounds", seed=args.seed)
+    with console.status("learning and proving the unicycle barrier...") as status:
+
+        def show(text: str) -> None:
+            status.update(f"unicycle barrier: {text}")
+
+        certificate = certify(problem("unicycle_obstacle"), "bounds", seed=args.seed, progress=show)
     if not certificate["certified"]:
         raise SystemExit("no certificate found; try another --seed")
     console.print(" | ".join(certificate_row(certificate)))

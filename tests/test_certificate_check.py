@@ -45,9 +45,11 @@ def _refused(data, match, **options):
         check_certificate(data, **options)
 
 
-def test_the_shipped_certificate_re_proves_and_proves_inside_domain():
-    checked = check_certificate(SHIPPED, problem("unicycle_obstacle"), require_invariant=True)
-    assert checked.certified and checked.inside_domain and checked.method == "bounds"
+def test_the_shipped_certificate_re_proves():
+    checked = check_certificate(SHIPPED, problem("unicycle_obstacle"))
+    assert checked.certified and checked.method == "bounds"
+    assert not checked.inside_domain  # this problem's domain holds no invariant set
+    _refused(SHIPPED, "inside the domain", require_invariant=True)
 
 
 def test_a_shifted_bias_is_refuted_by_the_re_proof():
@@ -72,8 +74,7 @@ def test_refuted_conditions_under_a_certified_flag_are_refused():
 
 def test_an_unsafe_set_moved_onto_the_initial_set_is_refuted():
     data = copy.deepcopy(SHIPPED)
-    data["problem"]["unsafe"] = {"box": {"low": [-0.1, -1.6, -1.1, -1.1],
-                                         "high": [0.1, -1.4, 1.1, 1.1]}}  # fmt: skip
+    data["problem"]["unsafe"] = {"box": {"low": [-0.1, -2.0, -0.52], "high": [0.1, -1.8, 0.52]}}
     _refused(data, "re-proof of condition 'unsafe' failed")
 
 
@@ -88,7 +89,7 @@ def test_a_widened_input_box_is_refused_against_the_environment(tmp_path, monkey
     forged.write_text(json.dumps(data))
     monkeypatch.setattr("shield.envs.unicycle.CERTIFICATE", forged)
     with pytest.raises(CertificateError, match="input_box"):
-        make_preset("unicycle-learned-barrier", UnicycleObstacle())
+        make_preset(UnicycleObstacle(), "unicycle-learned-barrier")
 
 
 @pytest.mark.parametrize(
@@ -103,7 +104,7 @@ def test_a_widened_input_box_is_refused_against_the_environment(tmp_path, monkey
         (lambda d: d.__setitem__("alpha", -1.0), "alpha must be >= 0"),
         (lambda d: d.__setitem__("epsilon", 0.0), "epsilon must be > 0"),
         (lambda d: d.__setitem__("recheck", {"violations": {"flow": 3}}), "violations"),
-        (lambda d: d["problem"]["domain"].__setitem__("low", [-2.0, -2.0, -1.1]), "problem"),
+        (lambda d: d["problem"]["domain"].__setitem__("low", [-2.0, -2.0]), "problem"),
     ],
 )  # fmt: skip
 def test_malformed_numbers_and_shapes_are_refused(edit, match):

@@ -1,17 +1,17 @@
 """The unicycle obstacle problem as a Gymnasium environment: barr_4's vehicle, steered.
 
 The vehicle moves at 1 m/s along its heading ``phi`` (rad, measured from the +y axis towards
-+x), and the action is its turn rate ``phi' = u`` (rad/s, ``|u| <= 2``), held for ``dt`` seconds
-(RK4 on the problem's dynamics). State = observation = ``(x, y, sin phi, cos phi)`` (m, m, 1,
-1): the heading as a point on the unit circle, so that it wraps around (the problem
-``unicycle_obstacle``). A disc of radius 0.2 m at the origin is the obstacle; starts are drawn
-with ``|x| <= 0.1``, ``-1.6 <= y <= -1.4`` and ``|phi| <= 0.52``, heading towards it.
++x): ``x' = sin phi``, ``y' = cos phi``, and the action is its turn rate ``phi' = u`` (rad/s,
+``|u| <= 2``), held for ``dt`` seconds (RK4). State = observation = ``(x, y, phi)``. A disc of
+radius 0.2 m at the origin is the obstacle; starts are drawn from the problem's initial set
+(``|x| <= 0.1``, ``-2 <= y <= -1.8``, ``|phi| <= 0.52``), heading towards it.
 
 Reward: progress along +y (m) per step. The episode terminates on a collision (inside the disc,
-``info["collision"]``), past the obstacle (``y >= 1``, ``info["success"]``) or on leaving the
-arena ``|x|, |y| <= 2`` (``info["left_domain"]``: the certificate's guarantee ends there), and
-is truncated after ``max_steps``. ``action_type="discrete"`` offers ``Discrete(3)``: turn rate
-``-2``, ``0`` or ``+2`` rad/s.
+``info["collision"]``), past the obstacle (``y >= 2``, ``info["success"]``) or on leaving the
+problem's domain any other way (``|x| > 2``, ``y < -2`` or ``|phi| > 1.57``,
+``info["left_domain"]``: the certificate's guarantee ends there), and is truncated
+after ``max_steps``. ``action_type="discrete"`` offers ``Discrete(3)``: turn rate ``-2``, ``0``
+or ``+2`` rad/s.
 """
 
 from __future__ import annotations
@@ -29,8 +29,6 @@ from verifiers.certify.problems.catalogue import problem
 CERTIFICATE = Path(controllers.__file__).parent / "models" / "unicycle_barrier.json"
 DISCRETE_TURN_RATES = np.array([[-2.0], [0.0], [2.0]])  # rad/s
 OBSTACLE_RADIUS = 0.2  # m
-GOAL_Y = 1.0  # m: past the obstacle
-START_HEADING = 0.52  # rad: the largest heading of a start, either side of +y
 
 
 class UnicycleObstacle(gym.Env):
@@ -51,8 +49,8 @@ class UnicycleObstacle(gym.Env):
             if action_type == "box"
             else gym.spaces.Discrete(len(DISCRETE_TURN_RATES))
         )
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
-        self._state = np.zeros(4)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
+        self._state = np.zeros(3)
         self._steps = 0
 
     def turn_rate(self, action) -> np.ndarray:
@@ -64,21 +62,20 @@ class UnicycleObstacle(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        x, y, phi = self.np_random.uniform([-0.1, -1.6, -START_HEADING], [0.1, -1.4, START_HEADING])
-        self._state = np.array([x, y, np.sin(phi), np.cos(phi)])
+        self._state = self.problem.initial.sample(1, self.np_random)[0]
         self._steps = 0
         return self._state.copy(), {}
 
     def step(self, action):
         before = self._state[1]
-        state = self.problem.step(self._state, self.turn_rate(action), self.dt)
-        state[2:] /= np.hypot(*state[2:])  # back onto the unit circle (RK4's drift, ~1e-9)
-        self._state = state
+        self._state = self.problem.step(self._state, self.turn_rate(action), self.dt)
         self._steps += 1
-        x, y = state[:2]
+        x, y, _ = self._state
+        # the disc itself, whatever the heading (the problem's unsafe set stops at its domain)
         collision = bool(x**2 + y**2 <= OBSTACLE_RADIUS**2)
-        success = bool(y >= GOAL_Y)
-        left = not bool(self.problem.domain.contains(state)[0])
+        domain = self.problem.domain
+        success = bool(y >= domain.high[1])
+        left = not success and not bool(domain.contains(self._state)[0])
         info = {"collision": collision, "success": success, "left_domain": left, "speed": 1.0}
         terminated = collision or success or left
         truncated = self._steps >= self.max_steps
@@ -88,10 +85,9 @@ class UnicycleObstacle(gym.Env):
 def obstacle_seeker(state: np.ndarray) -> np.ndarray:
     """An adversarial policy: steer straight at the obstacle's centre (gain 3 /s, clipped to
     the turn-rate bound)."""
-    x, y, s, c = np.asarray(state, dtype=float).reshape(4)
+    x, y, phi = np.asarray(state, dtype=float).reshape(3)
     aim = np.arctan2(-x, -y)  # the heading (from +y) that points at the origin
-    error = np.angle(np.exp(1j * (aim - np.arctan2(s, c))))  # wrapped to (-pi, pi]
-    return np.array([np.clip(3.0 * error, -2.0, 2.0)])
+    return np.array([np.clip(3.0 * (aim - phi), -2.0, 2.0)])
 
 
 def discrete_obstacle_seeker(state: np.ndarray) -> int:

@@ -162,8 +162,10 @@ def _finish(
         if progress:
             progress(f"{method}: re-checking with {recheck_samples:,} fresh samples per condition")
         barrier = read_barrier(data["barrier"], problem.dim)
+        started = time.perf_counter()
         data["recheck"] = recheck(problem, barrier, data["alpha"], data["epsilon"],
                                   recheck_samples, seed)  # fmt: skip
+        data["timings"]["recheck_seconds"] = time.perf_counter() - started
         if not data["recheck"]["holds"]:
             data["validated"] = False
             if data["certified"]:

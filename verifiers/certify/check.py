@@ -14,11 +14,15 @@ and trusts none of its verdicts:
    ``sampling`` one (accepted only when asked for) by a fresh sampling search.
 
 A certificate that fails any step is refused with a :class:`CertificateError` that names the
-step, the condition and, where the proof found one, the point that refutes it.
+step, the condition and, where the proof found one, the point that refutes it. A verdict is
+remembered for the exact content checked (a hash of the certificate, the posed problem and the
+options), so a process that builds many shields from one file proves it once.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -255,7 +259,9 @@ def _reprove_sos(
     return all(c.proven for c in recheck_conditions(faces, grams, problem.dim))
 
 
-@single_threaded()
+_PROVEN: dict[str, CheckedCertificate] = {}  # content hash -> verdict (module docstring)
+
+
 def check_certificate(
     data: Any,
     problem: BarrierProblem | None = None,
@@ -277,6 +283,32 @@ def check_certificate(
         resample: the fresh samples per condition that re-search a validated barrier.
         controlled: refuse a problem without inputs (a shield needs a control-affine one).
     """
+    try:
+        posed = problem_to_data(problem) if problem is not None else None
+        content = json.dumps([data, posed, allow_validated, require_invariant, max_boxes,
+                              resample, controlled], sort_keys=True)  # fmt: skip
+        key = hashlib.sha256(content.encode()).hexdigest()
+    except (TypeError, ValueError):
+        key = None  # not JSON data: checked (and refused) below, never remembered
+    if key in _PROVEN:
+        return _PROVEN[key]
+    checked = _check(data, problem, allow_validated, require_invariant, max_boxes, resample,
+                     controlled)  # fmt: skip
+    if key is not None:
+        _PROVEN[key] = checked
+    return checked
+
+
+@single_threaded()
+def _check(
+    data: Any,
+    problem: BarrierProblem | None,
+    allow_validated: bool,
+    require_invariant: bool,
+    max_boxes: int,
+    resample: int,
+    controlled: bool,
+) -> CheckedCertificate:
     if not isinstance(data, dict):
         raise CertificateError(f"a certificate is a JSON object, got {type(data).__name__}")
     if "certificates" in data:

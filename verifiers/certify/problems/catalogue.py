@@ -90,21 +90,16 @@ def _high_order(coefficients: tuple[float, ...]) -> BarrierProblem:
 
 
 def _unicycle_obstacle() -> BarrierProblem:
-    """barr_4's vehicle (1 m/s along its heading ``phi``, from +y towards +x) with its turn
-    rate as the input, ``|u| <= 2`` rad/s, and its heading as the point ``(s, c) = (sin phi,
-    cos phi)`` on the unit circle, so that every heading, all the way round, is in the domain:
-    ``x' = s, y' = c, s' = c u, c' = -s u``. The domain ``|x|, |y| <= 2`` m (``|s|, |c| <=
-    1.1``) holds invariant sets (the vehicle can circle, radius 0.5 m), so a barrier can keep
-    ``{B >= 0}`` inside it; starts ``|x| <= 0.1``, ``-1.6 <= y <= -1.4``, ``|phi| <= 0.52``;
-    the obstacle the disc of radius 0.2 m at the origin."""
-    x, y, _, _ = _variables(4)
+    """barr_4's vehicle with its turn rate as the input, ``|u| <= 2`` rad/s: the control
+    barrier a shield can use (the rest as barr_4)."""
+    obstacle = _obstacle()
     return BarrierProblem(
         "unicycle_obstacle",
-        Box([-2.0, -2.0, -1.1, -1.1], [2.0, 2.0, 1.1, 1.1]),
-        Box([-0.1, -1.6, -0.5, 0.86], [0.1, -1.4, 0.5, 1.0]),
-        PolynomialSet(0.04 - x**2 - y**2) & Box([-0.2, -0.2, -1.1, -1.1], [0.2, 0.2, 1.1, 1.1]),
-        VectorField.parse(["s", "c", "0", "0"], ["x", "y", "s", "c"]),
-        (VectorField.parse(["0", "0", "c", "-s"], ["x", "y", "s", "c"]),),
+        obstacle.domain,
+        obstacle.initial,
+        obstacle.unsafe,
+        VectorField.parse(["sin(phi)", "cos(phi)", "0"], ["x", "y", "phi"]),
+        (VectorField.parse(["0", "0", "1"], ["x", "y", "phi"]),),
         Box([-2.0], [2.0]),
     )
 

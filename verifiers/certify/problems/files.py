@@ -36,9 +36,10 @@ from .sets import Ball, Box, Difference, HalfSpace, Intersection, PolynomialSet,
 
 
 def polynomial_text(polynomial: Polynomial, variables: list[str]) -> str:
-    """The polynomial in the expressions' grammar (coefficients exact: ``repr`` of floats)."""
+    """The polynomial in the expressions' grammar (coefficients exact: ``repr`` of floats), its
+    terms in a fixed order (by exponents), so that equal polynomials have equal texts."""
     parts = []
-    for exponents, coefficient in polynomial.terms.items():
+    for exponents, coefficient in sorted(polynomial.terms.items()):
         factors = [repr(coefficient)]
         factors += [f"{v}**{k}" for v, k in zip(variables, exponents, strict=True) if k]
         parts.append("*".join(factors))
