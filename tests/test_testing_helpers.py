@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import gymnasium as gym
 import numpy as np
 import pytest
+from _blocked_imports import python_without, worktree_env
 from hypothesis import given
 from test_wrapper import make_shield
 
@@ -48,3 +51,27 @@ def test_strategies_stay_inside_their_spaces(box, discrete, multi, pair, state):
 def test_unbounded_boxes_are_refused():
     with pytest.raises(ValueError, match="finite"):
         actions(gym.spaces.Box(-np.inf, np.inf, shape=(2,)))
+
+
+PLUGIN_USER = """
+def test_the_plugin_is_loaded_and_its_fixture_works(request, never_violates):
+    assert request.config.pluginmanager.hasplugin("barrier_shield")
+    assert callable(never_violates)
+"""
+
+
+def test_the_pytest_plugin_loads_without_hypothesis(tmp_path):
+    # Any project's test run in an environment holding barrier-shield without its [test] extra:
+    # pytest loads the plugin, which must not need hypothesis.
+    (tmp_path / "pytest.ini").write_text("[pytest]\n")
+    (tmp_path / "test_other_project.py").write_text(PLUGIN_USER)
+    run = subprocess.run(
+        python_without(
+            ["hypothesis"],
+            "import pytest; raise SystemExit(pytest.main(['-q', '-p', 'no:hypothesispytest', "
+            "'-p', 'no:cacheprovider', 'test_other_project.py']))",
+        ),
+        capture_output=True, text=True, cwd=tmp_path, env=worktree_env(), timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "1 passed" in run.stdout and "Error while loading plugin" not in run.stderr
