@@ -14,6 +14,10 @@
 from __future__ import annotations
 
 import importlib
+import logging
+import math
+import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -37,6 +41,12 @@ class PolicyAdapter:
 
     def seed(self, seed: int | None) -> None:
         """Seed the policy's randomness, if it has any (here: none)."""
+
+    def mismatch(self, observation_space: gym.Space, action_space: gym.Space) -> str:
+        """What makes the policy unfit for an environment with these spaces, as a phrase (its
+        model was trained on other observations or actions), or "" when it fits or cannot tell
+        (here: cannot tell)."""
+        return ""
 
 
 class CallablePolicy(PolicyAdapter):
@@ -93,6 +103,17 @@ class SB3Policy(PolicyAdapter):
         """``model.predict(observation)[0]``."""
         return self.model.predict(observation, deterministic=self.deterministic)[0]
 
+    def mismatch(self, observation_space: gym.Space, action_space: gym.Space) -> str:
+        """Where the model's own spaces (saved with it) differ from the environment's."""
+        problems = []
+        for what, theirs, ours in (
+            ("observations", getattr(self.model, "observation_space", None), observation_space),
+            ("actions", getattr(self.model, "action_space", None), action_space),
+        ):
+            if theirs is not None and _space_shape(theirs) != _space_shape(ours):
+                problems.append(f"the model's {what} are {theirs}, the environment's {ours}")
+        return "; ".join(problems)
+
     def q_values(self, observation: Any) -> np.ndarray | None:
         """The Q-network's values for one observation (DQN-like models), else None."""
         q_net = getattr(getattr(self.model, "policy", None), "q_net", None)
@@ -108,10 +129,51 @@ class SB3Policy(PolicyAdapter):
 class TorchModulePolicy(PolicyAdapter):
     """A torch module ``obs (float32 tensor) -> output``; Discrete spaces take the argmax."""
 
-    def __init__(self, module: Any, action_space: gym.Space | None = None) -> None:
+    def __init__(
+        self,
+        module: Any,
+        action_space: gym.Space | None = None,
+        input_shape: tuple[int, ...] | None = None,
+        output_shape: tuple[int, ...] | None = None,
+    ) -> None:
         self.module = module
         self.action_space = action_space
+        self.input_shape, self.output_shape = input_shape, output_shape
         self.name = f"torch:{type(module).__name__}"
+
+    @classmethod
+    def from_program(cls, program: Any, action_space: gym.Space | None) -> TorchModulePolicy:
+        """A ``torch.export`` program as a policy; the shapes it was exported with (its first
+        input's and output's) are kept, to tell a policy of another environment."""
+        inputs = list(program.graph_signature.user_inputs) or [None]
+        shapes: dict[str, tuple[int, ...]] = {}
+        for node in program.graph.nodes:
+            value = node.meta.get("val")
+            if node.op == "placeholder" and node.name == inputs[0] and value is not None:
+                shapes["input"] = tuple(int(n) for n in value.shape)
+            elif node.op == "output" and node.args and node.args[0]:
+                first = node.args[0][0].meta.get("val")
+                if first is not None and hasattr(first, "shape"):
+                    shapes["output"] = tuple(int(n) for n in first.shape)
+        return cls(program.module(), action_space, shapes.get("input"), shapes.get("output"))
+
+    def mismatch(self, observation_space: gym.Space, action_space: gym.Space) -> str:
+        """Where the shapes the program was exported with differ from the environment's: the
+        observation's shape, and the output's (the Discrete space's n, or the Box's shape)."""
+        problems = []
+        if self.input_shape is not None and observation_space.shape not in (None, self.input_shape):
+            problems.append(
+                f"the program takes observations of shape {self.input_shape}, the environment "
+                f"gives {observation_space.shape}"
+            )
+        discrete = isinstance(action_space, gym.spaces.Discrete)
+        wanted = (int(action_space.n),) if discrete else action_space.shape
+        if self.output_shape is not None and wanted not in (None, self.output_shape):
+            problems.append(
+                f"the program's output has shape {self.output_shape}, the environment's action "
+                f"space is {action_space}"
+            )
+        return "; ".join(problems)
 
     def _output(self, observation: Any) -> np.ndarray:
         import torch
@@ -156,19 +218,20 @@ def as_policy(policy: Any, action_space: gym.Space | None = None) -> PolicyAdapt
 
 
 def load_policy(spec: str, action_space: gym.Space, seed: int | None = None) -> PolicyAdapter:
-    """A policy from a spec string (see the module docstring).
+    """A policy from a spec string (see the module docstring). A ``module.path:callable`` is
+    imported with the current folder on the path first, as ``python -m`` has it.
 
     Raises:
-        ValueError: for a spec of none of the known forms, with the forms listed.
+        ValueError: for a spec of none of the known forms (with the forms listed), a module or
+            attribute that is not there, or a model file that does not load.
         FileNotFoundError: for a model file that does not exist.
+        ImportError: when a package the policy needs is not installed (``exc.name`` names it).
     """
     forms = "random, highway-dqn, module.path:callable, sb3:ALGO:path.zip, torch:path.pt"
     if spec == "random":
         return RandomPolicy(action_space, seed)
     if spec in SHIPPED:
-        import torch
-
-        return TorchModulePolicy(torch.export.load(SHIPPED[spec]).module(), action_space)
+        return _exported_program(SHIPPED[spec], action_space)
     kind, _, rest = spec.partition(":")
     if kind == "sb3":
         algorithm, _, path = rest.partition(":")
@@ -176,25 +239,121 @@ def load_policy(spec: str, action_space: gym.Space, seed: int | None = None) -> 
             raise ValueError(
                 f"an SB3 spec is sb3:ALGO:path.zip (e.g. sb3:DQN:model.zip), got {spec!r}"
             )
-        _require_file(path)
-        import stable_baselines3
-
-        if not hasattr(stable_baselines3, algorithm):
-            raise ValueError(f"stable_baselines3 has no algorithm {algorithm!r}")
-        return SB3Policy(getattr(stable_baselines3, algorithm).load(path, device="cpu"))
+        return SB3Policy(_sb3_model(algorithm, path))
     if kind == "torch":
-        _require_file(rest)
-        import torch
-
-        return TorchModulePolicy(torch.export.load(rest).module(), action_space)
+        return _exported_program(rest, action_space)
     if kind and rest:
-        module = importlib.import_module(kind)
+        module = _policy_module(kind)
         if not hasattr(module, rest):
             raise ValueError(f"module {kind!r} has no attribute {rest!r}")
-        return CallablePolicy(getattr(module, rest), name=spec)
+        function = getattr(module, rest)
+        if not callable(function):
+            raise ValueError(f"{spec!r} is a {type(function).__name__}, not a callable policy")
+        return CallablePolicy(function, name=spec)
     raise ValueError(f"unknown policy spec {spec!r}; use one of: {forms}")
+
+
+def _policy_module(name: str) -> Any:
+    """The module of a ``module.path:callable`` spec, the current folder searched first."""
+    folder = os.getcwd()
+    if "" not in sys.path and folder not in sys.path:
+        sys.path.insert(0, folder)
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name is not None and (name == exc.name or name.startswith(f"{exc.name}.")):
+            raise ValueError(
+                f"no policy module {name!r} in the current folder ({folder}) or on the Python path"
+            ) from exc
+        raise  # the policy module imports a package that is not installed
+    except Exception as exc:
+        raise ValueError(
+            f"importing the policy module {name!r} failed: {type(exc).__name__}: {exc}"
+        ) from exc
+
+
+def _sb3_model(algorithm: str, path: str) -> Any:
+    """The Stable-Baselines3 model of ``algorithm`` saved at ``path``."""
+    _require_file(path)
+    import stable_baselines3
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    known = sorted(
+        name
+        for name in dir(stable_baselines3)
+        if isinstance(getattr(stable_baselines3, name), type)
+        and issubclass(getattr(stable_baselines3, name), BaseAlgorithm)
+    )
+    if algorithm not in known:
+        raise ValueError(f"stable_baselines3 has no algorithm {algorithm!r}; it has {known}")
+    try:
+        return getattr(stable_baselines3, algorithm).load(path, device="cpu")
+    except ImportError:
+        raise
+    except Exception as exc:
+        raise ValueError(
+            f"{path!r} does not load as a stable_baselines3 {algorithm} model "
+            f"({type(exc).__name__}: {exc}); was it saved by another algorithm?"
+        ) from exc
+
+
+def _exported_program(path: str | Path, action_space: gym.Space) -> TorchModulePolicy:
+    """The ``torch.export`` program saved at ``path``, as a policy."""
+    _require_file(str(path))
+    import torch
+
+    exporter = logging.getLogger("torch.export")  # warns when the name does not end in .pt2
+    level = exporter.level
+    exporter.setLevel(logging.ERROR)
+    try:
+        program = torch.export.load(path)
+    except Exception as exc:
+        raise ValueError(
+            f"{str(path)!r} does not load as a torch.export program (saved with "
+            f"torch.export.save): {type(exc).__name__}: {exc}"
+        ) from exc
+    finally:
+        exporter.setLevel(level)
+    return TorchModulePolicy.from_program(program, action_space)
 
 
 def _require_file(path: str) -> None:
     if not Path(path).is_file():
         raise FileNotFoundError(f"no model file at {path!r}")
+
+
+def _space_shape(space: gym.Space) -> tuple[str, Any]:
+    """What must agree between a model's space and an environment's: its kind and shape (for a
+    Discrete space its n)."""
+    if isinstance(space, gym.spaces.Discrete):
+        return "Discrete", int(space.n)
+    return type(space).__name__, space.shape
+
+
+def action_mismatch(action: Any, space: gym.Space) -> str:
+    """Why ``action`` cannot be an action of ``space`` whatever its values (not numbers, the
+    wrong size, a Discrete index out of range), or "". Bounds and dtypes are left to the
+    shield: an out-of-bounds Box action is a fault it handles, not a sign of another env."""
+    if isinstance(space, gym.spaces.Tuple):
+        parts = len(space.spaces)
+        sequence = isinstance(action, (tuple, list)) or getattr(action, "ndim", 0) > 0
+        if not sequence or len(action) != parts:
+            return f"{action!r:.60} is not one action for each of the {parts} parts of {space}"
+        return "; ".join(
+            p for a, s in zip(action, space.spaces, strict=True) if (p := action_mismatch(a, s))
+        )
+    try:
+        values = np.asarray(action, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return f"{type(action).__name__} {action!r:.60} is not numbers"
+    if isinstance(space, gym.spaces.Discrete):
+        index = values.reshape(-1)[0] if values.size == 1 else math.nan
+        if not (math.isfinite(index) and index == int(index)):
+            return f"{action!r:.60} is not an index of {space}"
+        if not space.start <= index < space.start + space.n:
+            return f"action {int(index)} is not an index of {space}"
+    elif isinstance(space, (gym.spaces.Box, gym.spaces.MultiDiscrete)) and values.size != int(
+        np.prod(space.shape)
+    ):
+        return f"an action of shape {values.shape}; the environment's {space} takes {space.shape}"
+    return ""

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+
+import gymnasium as gym
 import numpy as np
 import pytest
+from _blocked_imports import worktree_env
 from test_wrapper import make_shield
 
 from controllers.policies import (
@@ -11,6 +17,7 @@ from controllers.policies import (
     RandomPolicy,
     SB3Policy,
     TorchModulePolicy,
+    action_mismatch,
     as_policy,
     load_policy,
 )
@@ -90,3 +97,86 @@ def test_shielded_policy_has_the_sb3_signature_and_survives_a_raising_policy():
         if terminated:
             break
     assert collisions == 0
+
+
+SCRIPT = "from shield.cli.main import main\nraise SystemExit(main())\n"  # as the console script
+
+
+def test_a_policy_module_in_the_current_folder_is_found_as_python_m_would(tmp_path):
+    # The `shield` console script's path starts at its own folder (the venv's bin), not at the
+    # current folder: the spec's module must still be found where the user is.
+    (tmp_path / "bin").mkdir()
+    (tmp_path / "bin" / "shield_script.py").write_text(SCRIPT)
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / "mypol.py").write_text(
+        "import numpy as np\n\ndef go_right(observation):\n    return np.array([1.0, 0.0])\n"
+    )
+    run = subprocess.run(
+        [sys.executable, str(tmp_path / "bin" / "shield_script.py"), "eval", "--env",
+         "barrier_shield/IntegratorObstacles-v0", "--policy", "mypol:go_right", "--episodes", "1",
+         "--max-steps", "3", "--out", "run"],
+        capture_output=True, text=True, cwd=project, env=worktree_env(), timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert (project / "run" / "report.json").exists()
+
+
+def test_spec_strings_that_cannot_load_say_why(tmp_path):
+    space = SingleIntegratorObstacles().action_space
+    for spec, message in [
+        ("no_such_module_here:f", "no policy module 'no_such_module_here' in the current folder"),
+        ("..:f", "importing the policy module '..' failed"),
+        ("os:sep", "not a callable policy"),
+        ("os:nothing", "has no attribute"),
+        ("sb3:NoAlgo:" + __file__, "has no algorithm 'NoAlgo'"),
+        ("sb3:DQN:" + __file__, "does not load as a stable_baselines3 DQN model"),
+        ("torch:" + __file__, "does not load as a torch.export program"),
+    ]:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            load_policy(spec, space)
+
+
+def test_an_sb3_zip_of_another_algorithm_is_refused_with_a_message(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    PPO("MlpPolicy", gym.make("CartPole-v1"), n_steps=64, batch_size=32, device="cpu").save(
+        tmp_path / "ppo.zip"
+    )
+    with pytest.raises(ValueError, match="saved by another algorithm"):
+        load_policy(f"sb3:DQN:{tmp_path / 'ppo.zip'}", gym.spaces.Discrete(2))
+
+
+def test_a_policy_tells_the_spaces_it_was_made_for(tmp_path):
+    torch = pytest.importorskip("torch")
+    import gymnasium as gym
+
+    program = torch.export.export(torch.nn.Linear(4, 2), (torch.zeros(4),))
+    torch.export.save(program, tmp_path / "policy.pt")
+    policy = load_policy(f"torch:{tmp_path / 'policy.pt'}", gym.spaces.Discrete(2))
+    box4, box2 = gym.spaces.Box(-1, 1, (4,)), gym.spaces.Box(-1, 1, (2,))
+    assert policy.mismatch(box4, gym.spaces.Discrete(2)) == ""
+    assert "observations of shape (4,)" in policy.mismatch(box2, gym.spaces.Discrete(2))
+    assert "output has shape (2,)" in policy.mismatch(box4, gym.spaces.Discrete(5))
+
+
+@pytest.mark.parametrize(
+    ("action", "space", "fits"),
+    [
+        (np.array([0.5, -2.0]), gym.spaces.Box(-1, 1, (2,)), True),  # out of bounds: a fault
+        (np.array([0.5, 0.1, 0.0]), gym.spaces.Box(-1, 1, (2,)), False),
+        (np.int64(3), gym.spaces.Discrete(5), True),
+        (7, gym.spaces.Discrete(5), False),
+        (np.array([0.2, 0.3]), gym.spaces.Discrete(5), False),
+        ("left", gym.spaces.Discrete(5), False),
+        ([1, 2], gym.spaces.MultiDiscrete([3, 3]), True),
+        ([1, 2, 0], gym.spaces.MultiDiscrete([3, 3]), False),
+        ((1, np.zeros(2)), gym.spaces.Tuple((gym.spaces.Discrete(2), gym.spaces.Box(0, 1, (2,)))),
+         True),
+        ((1,), gym.spaces.Tuple((gym.spaces.Discrete(2), gym.spaces.Box(0, 1, (2,)))), False),
+    ],
+)  # fmt: skip
+def test_an_action_of_another_environment_is_told_apart(action, space, fits):
+    assert (action_mismatch(action, space) == "") is fits
