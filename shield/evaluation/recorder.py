@@ -1,8 +1,10 @@
 """The run log: one JSON line per episode, appended and flushed (and fsynced) as each one ends.
 
-A run killed part-way keeps every finished episode: the file only ever grows by whole lines, and
-:func:`read_episodes` ignores a final line cut short by the kill. Per-step values are stored as
-columns (one list per key), margins as one column per constraint; NaN and inf become ``null``.
+A run killed part-way keeps every finished episode: the file only ever grows by whole lines;
+:func:`read_run_log` leaves out a final line cut short by the kill and says which line it was,
+and a recorder opened on such a file (a resumed run) cuts that line off before appending. Per-step
+values are stored as columns (one list per key), margins as one column per constraint; NaN and
+inf become ``null``.
 """
 
 from __future__ import annotations
@@ -10,7 +12,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -79,6 +82,7 @@ class EpisodeRecorder:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("a", encoding="utf-8")
+        _cut_partial_line(self._file)
         self._episode: EpisodeLog | None = None
 
     def begin(self, episode: int, seed: int | None = None, **info: Any) -> None:
@@ -119,14 +123,44 @@ class EpisodeRecorder:
         self.close()
 
 
-def read_episodes(path: str | Path) -> list[dict[str, Any]]:
-    """Every finished episode in a run log; a last line cut short by a kill is ignored.
+def _cut_partial_line(file) -> None:
+    """Truncate a log opened for appending to its last whole line (a kill can leave a part)."""
+    if file.seek(0, os.SEEK_END) == 0:
+        return
+    data = Path(file.name).read_bytes()
+    if not data.endswith(b"\n"):
+        file.truncate(data.rfind(b"\n") + 1)  # 0 when no line is whole
+        file.seek(0, os.SEEK_END)
+
+
+@dataclass(frozen=True)
+class RunLog:
+    """A run log as read.
+
+    Attributes:
+        episodes: the finished episodes' records, in file order.
+        cut_line: the number (from 1) of a last line cut short by a kill, left out; None when
+            the file ends with a whole record.
+    """
+
+    episodes: list[dict[str, Any]]
+    cut_line: int | None
+
+
+def read_run_log(path: str | Path) -> RunLog:
+    """The finished episodes of a run log, and the last line cut short by a kill, if any.
 
     Raises:
-        ValueError: if a line other than the last is not valid JSON (the file was damaged).
+        ValueError: naming the file, when it is not text (a binary file) or a line other than
+            the last is not valid JSON (the file was damaged, or is not a run log).
     """
-    lines: Iterable[str] = Path(path).read_text(encoding="utf-8").splitlines()
-    lines = list(lines)
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{path} is not a run log of shield eval: byte {exc.start} is not text (UTF-8)"
+        ) from exc
+    lines = text.splitlines()
     episodes = []
     for number, line in enumerate(lines, start=1):
         if not line.strip():
@@ -135,6 +169,12 @@ def read_episodes(path: str | Path) -> list[dict[str, Any]]:
             episodes.append(json.loads(line))
         except json.JSONDecodeError as exc:
             if number == len(lines):
-                break  # the write the run was killed in
+                return RunLog(episodes, number)  # the write the run was killed in
             raise ValueError(f"{path}: line {number} is not valid JSON: {exc}") from exc
-    return episodes
+    return RunLog(episodes, None)
+
+
+def read_episodes(path: str | Path) -> list[dict[str, Any]]:
+    """Every finished episode in a run log; a last line cut short by a kill is left out
+    (:func:`read_run_log` says which). Raises ``ValueError`` as :func:`read_run_log` does."""
+    return read_run_log(path).episodes

@@ -4,18 +4,25 @@ Episode ``i`` of a run uses the seed ``seed + i`` for the environment's reset an
 randomness, and builds nothing from earlier episodes, so its record is the same whichever
 worker runs it and however many workers there are (only the measured latencies differ). Each
 finished episode is appended to ``DIR/<run>.jsonl`` (flushed and fsynced) as it arrives; the
-configuration goes to ``DIR/config.json``. Runs: ``shielded`` (the shield decides) and ``raw``
-(the policy's action is executed; the shield still judges it, so the raw run's margins and
-violations are measured by the same monitors).
+configuration goes to ``DIR/config.json`` (:mod:`~shield.evaluation.folder`: a folder holding a
+previous run is refused, resumed or overwritten). Runs: ``shielded`` (the shield decides) and
+``raw`` (the policy's action is executed; the shield still judges it, so the raw run's margins
+and violations are measured by the same monitors).
+
+Before any episode, the policy is checked against the environment: a policy whose model was
+made for other spaces, or whose first action is not an action of this environment, is refused
+(``ValueError``). A policy that raises is not refused: each step it raises in is a fault, the
+shield's safety controller acts (the raw run's episode ends there), and the report counts them.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import multiprocessing
 import os
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,14 +30,20 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from controllers.policies import PolicyAdapter, load_policy
+from controllers.policies import PolicyAdapter, action_mismatch, load_policy
 from shield.files import atomic_write
-from shield.presets.registry import has_preset, make_preset
+from shield.presets.registry import has_preset, make_preset, preset_for
 from shield.runtime.deployment import policy_preferences
 
+from .folder import CONFIG, RUNS, Reuse, finished, log_path, prepare
 from .recorder import EpisodeLog, EpisodeRecorder, json_safe
+from .workers import init_worker, sigint_ignored
 
-RUNS = ("raw", "shielded")
+MAX_EPISODES = 1_000_000  # per run
+MAX_STEPS = 1_000_000  # per episode (an episode's columns are held in memory until it ends)
+MAX_SEED = 2**32 - 1  # the first episode's seed (a 32-bit seed, as numpy's legacy seeding takes)
+WORKERS_PER_CORE = 4  # more only slow a run down: each worker holds its own env and policy
+IN_FLIGHT_PER_WORKER = 2  # episodes queued per worker at a time
 
 
 @dataclass(frozen=True)
@@ -58,10 +71,13 @@ class EvalConfig:
     env_kwargs: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.episodes, int) and self.episodes >= 1):
-            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
-        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
-            raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
+        for name, low, high in (("episodes", 1, MAX_EPISODES), ("max_steps", 1, MAX_STEPS),
+                                ("seed", 0, MAX_SEED)):  # fmt: skip
+            value = getattr(self, name)
+            if not (
+                isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+            ):
+                raise ValueError(f"{name} must be an integer from {low} to {high:,}, got {value!r}")
 
     def as_dict(self) -> dict:
         """The configuration as JSON-friendly data."""
@@ -109,6 +125,36 @@ class _Episodes:
             self.shield = self.adapter = None  # a raw run of an env no preset knows
         self.policy: PolicyAdapter = load_policy(config.policy, self.env.action_space, config.seed)
 
+    def preset_name(self) -> str | None:
+        """The preset the shield was built from (the configuration's, or the one chosen for
+        the environment); None without a shield."""
+        if self.shield is None:
+            return None
+        return self.config.preset or preset_for(self.env)
+
+    def check_fits(self) -> None:
+        """Refuse a policy made for another environment: its model's spaces differ from the
+        environment's, or its action at the first step is no action of this environment.
+
+        Raises:
+            ValueError: saying what does not fit.
+        """
+        env = self.env
+        problem = self.policy.mismatch(env.observation_space, env.action_space)
+        if not problem:
+            self.policy.seed(self.config.seed)
+            observation, _ = env.reset(seed=self.config.seed)
+            try:
+                action = self.policy(observation)
+            except Exception:  # a policy that raises: a fault of each step, handled in the run
+                return
+            problem = action_mismatch(action, env.action_space)
+        if problem:
+            raise ValueError(
+                f"the policy {self.config.policy!r} does not fit {self.config.env_id}: "
+                f"{problem}; is it a policy for another environment?"
+            )
+
     def _propose(self, observation: Any) -> tuple[Any, str, np.ndarray | None]:
         try:
             proposal, fault = self.policy(observation), ""
@@ -154,7 +200,12 @@ class _Episodes:
                     log.step(record, fault=fault)
                     outcome = "policy fault"
                     break
-            observation, reward, terminated, truncated, info = env.step(action)
+            try:
+                observation, reward, terminated, truncated, info = env.step(action)
+            except Exception as exc:  # the env refused the action (a raw run's, say)
+                log.step(record, fault=f"the environment failed: {type(exc).__name__}: {exc}")
+                outcome = "environment error"
+                break
             values = _step_values(reward, info)
             extra = getattr(self.adapter, "record", None)
             if extra is not None:  # e.g. the highway adapter's lane, TTC and fault
@@ -199,14 +250,6 @@ def _outcome(info: dict, terminated: bool) -> str:
 _WORKER: dict[tuple[str, bool], _Episodes] = {}
 
 
-def _one_thread_per_worker() -> None:
-    """Pool initializer: the workers are the parallelism, so each computes on one thread (torch
-    and BLAS would otherwise start a thread per core in every worker and spin against each
-    other); a thread count the user set in the environment is kept."""
-    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
-        os.environ.setdefault(variable, "1")
-
-
 def _run_in_worker(config: EvalConfig, run: str, index: int) -> dict:
     key = (json.dumps(config.as_dict(), sort_keys=True), run == "shielded")
     if key not in _WORKER:
@@ -220,55 +263,104 @@ def run_evaluation(
     runs: Sequence[str] = ("shielded",),
     workers: int = 1,
     on_episode: Callable[[str, dict], None] | None = None,
+    reuse: Reuse = "overwrite",
 ) -> dict[str, list[dict]]:
     """Run every episode of every run; write ``config.json`` and one JSONL per run into
-    ``out_dir`` (earlier logs there are replaced). Returns the records by run, in episode order.
+    ``out_dir``. Returns the records by run, in episode order.
+
+    ``reuse`` says what to do with a folder that holds a previous run
+    (:mod:`~shield.evaluation.folder`): ``refuse`` it, ``resume`` it (the same configuration:
+    its finished episodes are kept, passed to ``on_episode`` first, and not run again), or
+    ``overwrite`` it (its files are removed first). ``on_episode(run, record)`` is called with
+    each finished episode as it arrives. On an interruption (``KeyboardInterrupt``) or an error
+    the workers are stopped, the episodes finished so far stay in the logs, and the exception
+    propagates.
 
     Raises:
-        ValueError: for unknown runs, a worker count below 1, an unknown env, policy or preset.
+        ValueError: for unknown runs, a worker count below 1, an unknown env, policy or preset,
+            a policy of another environment, or a folder that cannot be used (see ``reuse``).
     """
     unknown = set(runs) - set(RUNS)
     if unknown or not runs:
         raise ValueError(f"runs must be among {RUNS}, got {list(runs)}")
-    if not (isinstance(workers, int) and workers >= 1):
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    probe = _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
-    evidence = getattr(probe.shield, "evidence", []) if "shielded" in runs else []
+    most = WORKERS_PER_CORE * (os.cpu_count() or 1)
+    if not (isinstance(workers, int) and 1 <= workers <= most):
+        raise ValueError(
+            f"workers must be an integer from 1 to {most} ({WORKERS_PER_CORE} per core: each "
+            f"holds its own environment and policy), got {workers!r}"
+        )
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = {"config": config.as_dict(), "runs": list(runs), "workers": workers,
-               "evidence": evidence}  # fmt: skip
-    atomic_write(out / "config.json", json.dumps(written, indent=2))
-    recorders = {}
-    for run in runs:
-        (out / f"{run}.jsonl").unlink(missing_ok=True)
-        recorders[run] = EpisodeRecorder(out / f"{run}.jsonl")
+    written = {"config": config.as_dict(), "runs": list(runs)}
+    prepare(out, written, reuse)
+    probe = _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
+    probe.check_fits()
+    evidence = getattr(probe.shield, "evidence", []) if "shielded" in runs else []
+    written.update(workers=workers, preset=probe.preset_name(), evidence=evidence)
+    done = finished(out, runs, config.episodes) if reuse == "resume" else {r: [] for r in runs}
+    atomic_write(out / CONFIG, json.dumps(written, indent=2))
+    recorders = {run: EpisodeRecorder(log_path(out, run)) for run in runs}
     results: dict[str, list[dict]] = {run: [] for run in runs}
-    tasks = [(run, index) for run in runs for index in range(config.episodes)]
+    skipped = {(run, record["episode"]) for run in runs for record in done[run]}
+    tasks = [(run, i) for run in runs for i in range(config.episodes) if (run, i) not in skipped]
 
-    def collect(run: str, record: dict) -> None:
-        recorders[run].write(record)
+    def collect(run: str, record: dict, write: bool = True) -> None:
+        if write:
+            recorders[run].write(record)
         results[run].append(record)
         if on_episode is not None:
             on_episode(run, record)
 
     try:
-        if workers == 1:
+        for run in runs:
+            for record in done[run]:
+                collect(run, record, write=False)
+        if workers == 1 or len(tasks) <= 1:
             for run, index in tasks:
                 collect(run, _run_in_worker(config, run, index))
         else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(
-                workers, mp_context=context, initializer=_one_thread_per_worker
-            ) as pool:
-                futures = {pool.submit(_run_in_worker, config, *task): task for task in tasks}
-                try:
-                    for future in as_completed(futures):
-                        collect(futures[future][0], future.result())
-                except BaseException:
-                    pool.shutdown(cancel_futures=True)  # the finished episodes are kept
-                    raise
+            _run_in_pool(config, tasks, workers, collect)
     finally:
         for recorder in recorders.values():
             recorder.close()
     return {run: sorted(records, key=lambda r: r["episode"]) for run, records in results.items()}
+
+
+def _run_in_pool(
+    config: EvalConfig,
+    tasks: Sequence[tuple[str, int]],
+    workers: int,
+    collect: Callable[[str, dict], None],
+) -> None:
+    """The tasks' episodes in a pool of ``workers`` processes (spawned, so that nothing of the
+    parent's state leaks into them), each collected as it finishes; at most
+    :data:`IN_FLIGHT_PER_WORKER` episodes per worker are queued at a time. The workers are
+    started with SIGINT ignored (:func:`~shield.evaluation.workers.sigint_ignored`), so that a
+    Ctrl-C reaches only this process. On any exception the queued episodes are cancelled and
+    the workers stopped at once (their running episodes are lost; the finished ones have been
+    collected)."""
+    context = multiprocessing.get_context("spawn")
+    queue = iter(tasks)
+    futures: dict[Future, tuple[str, int]] = {}
+
+    def submit(pool: ProcessPoolExecutor, count: int) -> None:
+        for task in itertools.islice(queue, count):
+            futures[pool.submit(_run_in_worker, config, *task)] = task
+
+    with sigint_ignored():  # the pool starts its workers as the first episodes are queued
+        pool = ProcessPoolExecutor(
+            min(workers, len(tasks)), mp_context=context, initializer=init_worker,
+            initargs=(os.getpid(),),
+        )  # fmt: skip
+        submit(pool, IN_FLIGHT_PER_WORKER * workers)
+    with pool:
+        try:
+            while futures:
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for future in done:
+                    collect(futures.pop(future)[0], future.result())
+                submit(pool, len(done))
+        except BaseException:
+            for process in list(pool._processes.values()):  # the pool has no public terminate
+                process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
