@@ -1,15 +1,63 @@
-"""The ``shield`` command line."""
+"""The ``shield`` command line.
+
+Exit codes: 0 success; 1 a run failed (every step of one of its runs faulted) or a verification
+failed; 2 misuse (one line on stderr says what was wrong and how to fix it); 130 interrupted
+(Ctrl-C), after reporting the episodes that finished.
+"""
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from .verify import add_verify_parser
 
+ACC_MAX_STEPS = 1_000_000  # integration steps of the ACC demo (--duration / --dt)
+INSTALL = {
+    "torch": 'torch, which is not installed: pip install torch==2.13.0 (the CPU wheel), or '
+             'pip install -e ".[torch]" in a clone of barrier-shield',
+    "stable_baselines3": 'stable-baselines3, which is not installed: pip install -e ".[train]" '
+                         "in a clone of barrier-shield, or pip install stable-baselines3",
+}  # fmt: skip
+
+
+class UsageError(Exception):
+    """A command that cannot run as given; its message is the one line printed on stderr."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line (not the usage block) and no exit of its own."""
+
+    def error(self, message: str) -> NoReturn:
+        """Raise :class:`UsageError` (``main`` prints it and returns 2)."""
+        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _error(message: str) -> None:
+    """A message on stderr, unwrapped."""
+    print(message, file=sys.stderr)
+
+
+def missing_package(exc: ModuleNotFoundError) -> str:
+    """What to install for a package that is not there: the extra of barrier-shield that holds
+    it, for the ones it knows (torch, stable-baselines3)."""
+    top = (exc.name or "").partition(".")[0]
+    if top in INSTALL:
+        return f"this needs {INSTALL[top]}"
+    return f"{exc}; install the package {top!r} (pip install ...) and try again"
+
 
 def _acc_demo(args: argparse.Namespace) -> int:
+    if not all(math.isfinite(v) and v > 0 for v in (args.duration, args.dt)):
+        raise UsageError("shield demo: --duration and --dt must be positive seconds")
+    if not 1 <= round(args.duration / args.dt) <= ACC_MAX_STEPS:
+        raise UsageError(
+            f"shield demo: --duration / --dt must give 1 to {ACC_MAX_STEPS:,} integration "
+            f"steps, got {args.duration / args.dt:.3g}"
+        )
     from rich.console import Console
     from rich.table import Table
 
@@ -28,21 +76,19 @@ def _acc_demo(args: argparse.Namespace) -> int:
         table.add_row(*row)
     console.print(table)
     if args.plot:
-        path = plot_acc_demo(demo, args.plot)
+        try:
+            path = plot_acc_demo(demo, args.plot)
+        except OSError as exc:
+            raise UsageError(f"shield demo: cannot write the plot to {args.plot}: {exc}") from exc
         console.print(f"plot written to {path}")
     return 0
-
-
-def _error(message: str) -> None:
-    """A misuse message on stderr, unwrapped."""
-    print(message, file=sys.stderr)
 
 
 def _summary_table(report: dict, title: str):
     """The terminal table of a report's summary, one column per run."""
     from rich.table import Table
 
-    from shield.reports.report import format_cell
+    from shield.reports.document import format_cell
 
     table = Table(title=title)
     table.add_column("metric")
@@ -53,7 +99,38 @@ def _summary_table(report: dict, title: str):
     return table
 
 
-def _evaluate_and_report(config, runs: tuple[str, ...], workers: int, out: str, title: str) -> int:
+def _show_report(command: str, report: dict, out: str, console, title: str) -> int:
+    """Print the summary table, the faults, the cut lines and an incomplete run; return 1 when
+    every step of a run faulted (the run failed), else 0."""
+    console.print(_summary_table(report, title))
+    for cut in report["cut_lines"]:
+        _error(
+            f"shield {command}: warning: {out}/{cut['file']} line {cut['line']} was cut short "
+            "(the run was killed while writing it); that episode is left out"
+        )
+    failed = 0
+    for run, reasons in report["faults"].items():
+        if not reasons:
+            continue
+        steps, faulted = report["summary"][run]["steps"], sum(reasons.values())
+        top = "; ".join(f"{reason} ({count})" for reason, count in list(reasons.items())[:3])
+        console.print(f"faults in the {run} run: {faulted} of {steps} steps: {top}")
+        if faulted >= steps > 0:
+            _error(f"shield {command}: every step of the {run} run faulted ({top}); it failed")
+            failed = 1
+    completion = report["completion"]
+    if not completion["complete"]:
+        console.print(
+            f"incomplete: finished {completion['finished']} of {completion['planned']} planned "
+            "episodes (--resume runs the rest)"
+        )
+    console.print(f"reports written to {out}/report.{{json,md,html}}")
+    return failed
+
+
+def _evaluate_and_report(
+    command: str, config, runs: tuple[str, ...], args: argparse.Namespace, title: str
+) -> int:
     """Run the episodes with progress bars, write the reports, print the summary table."""
     from rich.console import Console
     from rich.progress import (
@@ -76,21 +153,35 @@ def _evaluate_and_report(config, runs: tuple[str, ...], workers: int, out: str, 
         TimeElapsedColumn(),
         TimeRemainingColumn(),
     )
-    with Progress(*columns, console=console) as progress:
-        bars = {run: progress.add_task(f"{run} episodes", total=config.episodes) for run in runs}
-        try:
+    reuse = "resume" if args.resume else "overwrite" if args.overwrite else "refuse"
+    try:
+        with Progress(*columns, console=console) as progress:
+            bars = {
+                run: progress.add_task(f"{run} episodes", total=config.episodes) for run in runs
+            }
             run_evaluation(
-                config, out, runs, workers, on_episode=lambda run, _: progress.advance(bars[run])
-            )
-        except (ValueError, FileNotFoundError, ImportError) as exc:
-            progress.stop()
-            _error(f"shield: {exc}")
-            return 2
+                config, args.out, runs, args.workers, reuse=reuse,
+                on_episode=lambda run, _: progress.advance(bars[run]),
+            )  # fmt: skip
+    except KeyboardInterrupt:
+        try:
+            report = write_reports(args.out)
+        except (FileNotFoundError, ValueError, OSError):
+            _error(f"shield {command}: interrupted before any episode finished; nothing to report")
+            return 130
+        _show_report(command, report, args.out, console, title)
+        completion = report["completion"]
+        _error(
+            f"shield {command}: interrupted: finished {completion['finished']} of "
+            f"{completion['planned']} planned episodes, reported in {args.out} (add --resume "
+            "to the same command to run the rest)"
+        )
+        return 130
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(f"shield {command}: {exc}") from exc
     with console.status("writing the reports..."):
-        report = write_reports(out)
-    console.print(_summary_table(report, title))
-    console.print(f"reports written to {out}/report.{{json,md,html}}")
-    return 0
+        report = write_reports(args.out)
+    return _show_report(command, report, args.out, console, title)
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -108,11 +199,8 @@ def _eval(args: argparse.Namespace) -> int:
             max_steps=args.max_steps,
         )
     except ValueError as exc:
-        _error(f"shield eval: {exc}")
-        return 2
-    return _evaluate_and_report(
-        config, runs, args.workers, args.out, f"{args.env}, policy {args.policy}"
-    )
+        raise UsageError(f"shield eval: {exc}") from exc
+    return _evaluate_and_report("eval", config, runs, args, f"{args.env}, policy {args.policy}")
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -120,12 +208,17 @@ def _demo(args: argparse.Namespace) -> int:
         return _acc_demo(args)
     from shield.evaluation.runner import EvalConfig
 
-    config = EvalConfig("highway-fast-v0", "highway-dqn", episodes=args.episodes, seed=args.seed)
+    try:
+        config = EvalConfig(
+            "highway-fast-v0", "highway-dqn", episodes=args.episodes, seed=args.seed
+        )
+    except ValueError as exc:
+        raise UsageError(f"shield demo: {exc}") from exc
     title = (
         f"highway-fast-v0: the shipped DQN, {args.episodes} episodes raw and shielded "
         "(RSS shield of the meta-actions)"
     )
-    return _evaluate_and_report(config, ("raw", "shielded"), args.workers, args.out, title)
+    return _evaluate_and_report("demo", config, ("raw", "shielded"), args, title)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -133,21 +226,36 @@ def _report(args: argparse.Namespace) -> int:
 
     from shield.reports.report import write_reports
 
-    console = Console()
     try:
         report = write_reports(args.dir)
     except (FileNotFoundError, ValueError) as exc:
-        _error(f"shield report: {exc}")
-        return 2
+        raise UsageError(f"shield report: {exc}") from exc
+    except OSError as exc:
+        raise UsageError(
+            f"shield report: {exc.filename or args.dir}: {exc.strerror or exc}"
+        ) from exc
     config = report["config"]
-    console.print(_summary_table(report, f"{config.get('env_id')}, policy {config.get('policy')}"))
-    console.print(f"reports written to {args.dir}/report.{{json,md,html}}")
-    return 0
+    title = f"{config.get('env_id')}, policy {config.get('policy')}"
+    return _show_report("report", report, args.dir, Console(), title)
+
+
+def _add_run_folder_arguments(parser: argparse.ArgumentParser, **out: object) -> None:
+    """``--out``, and what to do when it holds a previous run (``--resume``/``--overwrite``)."""
+    parser.add_argument("--out", **out)
+    reuse = parser.add_mutually_exclusive_group()
+    reuse.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out (the same arguments): its finished episodes are kept",
+    )
+    reuse.add_argument(
+        "--overwrite", action="store_true", help="remove the previous run's files in --out first"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``shield`` and its subcommands."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="shield",
         description="barrier-shield: a runtime safety shield for learned controllers.",
     )
@@ -165,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--episodes", type=int, default=20, help="episodes per run (20)")
     demo.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
     demo.add_argument("--workers", type=int, default=2, help="worker processes (2)")
-    demo.add_argument("--out", default="shield-demo", help="report folder (shield-demo)")
+    _add_run_folder_arguments(demo, default="shield-demo", help="report folder (shield-demo)")
     demo.add_argument("--acc", action="store_true", help="the ACC CBF-QP demo instead")
     demo.add_argument("--duration", type=float, default=30.0, help="ACC: simulated seconds")
     demo.add_argument("--dt", type=float, default=0.02, help="ACC: integration step in s")
@@ -179,7 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Runs N episodes of a policy on an environment, shielded (default), raw "
             "(--no-shield) or both (--compare), in a process pool; writes the JSONL logs, "
             "report.json, report.md and report.html into --out and prints a summary. For a "
-            "given seed the results are the same whatever the worker count."
+            "given seed the results are the same whatever the worker count. A folder that "
+            "holds a previous run is refused unless --resume or --overwrite is given."
         ),
     )
     evaluate.add_argument(
@@ -188,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--policy",
         required=True,
-        help="random | module.path:callable | sb3:ALGO:path.zip | torch:path.pt",
+        help="random | highway-dqn | module.path:callable | sb3:ALGO:path.zip | torch:path.pt",
     )
     evaluate.add_argument("--episodes", type=int, default=10, help="episodes per run (10)")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
@@ -204,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     evaluate.add_argument("--max-steps", type=int, default=1000, help="step cap per episode")
-    evaluate.add_argument("--out", required=True, help="folder for the logs and reports")
+    _add_run_folder_arguments(evaluate, required=True, help="folder for the logs and reports")
     evaluate.set_defaults(handler=_eval)
 
     report = commands.add_parser(
@@ -219,12 +328,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``shield`` console script."""
-    args = build_parser().parse_args(argv)
-    if getattr(args, "duration", 1.0) <= 0 or getattr(args, "dt", 1.0) <= 0:
-        print("shield: --duration and --dt must be positive", file=sys.stderr)
+    """Entry point of the ``shield`` console script; returns the exit code."""
+    command = "shield"
+    try:
+        args = build_parser().parse_args(argv)
+        command = f"shield {args.command}"
+        return args.handler(args)
+    except UsageError as exc:
+        _error(str(exc))
         return 2
-    return args.handler(args)
+    except ModuleNotFoundError as exc:
+        if (exc.name or "shield").partition(".")[0] in ("shield", "controllers", "verifiers"):
+            raise  # a module of ours: a bug, not a missing package
+        _error(f"{command}: {missing_package(exc)}")
+        return 2
+    except KeyboardInterrupt:
+        _error(f"{command}: interrupted")
+        return 130
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -158,6 +159,12 @@ def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None =
         "latency_median_us": float(np.median(latencies)) if latencies.size else None,
         "latency_p99_us": float(np.percentile(latencies, 99)) if latencies.size else None,
     }
+
+
+def fault_reasons(records: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """The steps with a fault, counted by reason (the fault's message), most frequent first."""
+    counts = Counter(str(v) for r in records for v in r["columns"].get("fault", []) if v)
+    return dict(counts.most_common())
 
 
 def violation_events(record: Mapping[str, Any], tolerance: float = 1e-6) -> list[dict]:
