@@ -49,7 +49,7 @@ def test_a_policy_that_raises_at_every_step_fails_the_run_and_says_why(tmp_path,
     assert "faults in the shielded run: 4 of 4 steps: the policy raised RuntimeError: boom (4)" in (
         printed
     )
-    assert "every step of the" in captured.err and "Traceback" not in captured.err
+    assert captured.err.count("\n") == 1 and "every step faulted" in captured.err
     report = json.loads((out / "report.json").read_text())
     assert report["faults"]["shielded"] == {"the policy raised RuntimeError: boom": 4}
     for name in ("report.md", "report.html"):

@@ -36,6 +36,13 @@ def test_overwrite_removes_every_file_of_the_previous_run(tmp_path):
     out = tmp_path / "run"
     assert main([*EVAL, "--episodes", "2", "--compare", "--out", str(out)]) == 0
     (out / "notes.txt").write_text("mine")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert (
+        main([*EVAL, "--episodes", "1", "--overwrite", "--policy", "typo", "--out", str(out)]) == 2
+    )
+    assert {
+        p.name: p.read_bytes() for p in out.iterdir()
+    } == before  # a refused run removes nothing
     assert main([*EVAL, "--episodes", "1", "--seed", "5", "--overwrite", "--out", str(out)]) == 0
     assert not (out / "raw.jsonl").exists() and (out / "notes.txt").read_text() == "mine"
     report = json.loads((out / "report.json").read_text())

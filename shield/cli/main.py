@@ -108,7 +108,7 @@ def _show_report(command: str, report: dict, out: str, console, title: str) -> i
             f"shield {command}: warning: {out}/{cut['file']} line {cut['line']} was cut short "
             "(the run was killed while writing it); that episode is left out"
         )
-    failed = 0
+    failed = []
     for run, reasons in report["faults"].items():
         if not reasons:
             continue
@@ -116,8 +116,9 @@ def _show_report(command: str, report: dict, out: str, console, title: str) -> i
         top = "; ".join(f"{reason} ({count})" for reason, count in list(reasons.items())[:3])
         console.print(f"faults in the {run} run: {faulted} of {steps} steps: {top}")
         if faulted >= steps > 0:
-            _error(f"shield {command}: every step of the {run} run faulted ({top}); it failed")
-            failed = 1
+            failed.append(f"{run} ({next(iter(reasons))})")
+    if failed:
+        _error(f"shield {command}: every step faulted in the run(s) {', '.join(failed)}: failed")
     completion = report["completion"]
     if not completion["complete"]:
         console.print(
@@ -125,7 +126,7 @@ def _show_report(command: str, report: dict, out: str, console, title: str) -> i
             "episodes (--resume runs the rest)"
         )
     console.print(f"reports written to {out}/report.{{json,md,html}}")
-    return failed
+    return 1 if failed else 0
 
 
 def _evaluate_and_report(

@@ -54,10 +54,12 @@ def read_config(out: Path) -> dict:
     return data
 
 
-def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> None:
-    """Make ``out`` ready for the run described by ``written`` (the content of its
-    ``config.json``): create it, check that it can be written into, and treat a previous run
-    there as ``reuse`` says (``refuse``, ``resume`` or ``overwrite``).
+def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> list[Path]:
+    """Check that ``out`` can take the run described by ``written`` (the content of its
+    ``config.json``): create it, check that it can be written into, and check a previous run
+    there against ``reuse`` (``refuse``, ``resume`` or ``overwrite``). Returns the previous
+    run's files that ``overwrite`` removes (:func:`remove`, once the new run is known to
+    start), else ``[]``.
 
     Raises:
         ValueError: ``out`` is a file or cannot be written into; it holds a previous run and
@@ -75,22 +77,27 @@ def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> None:
         raise ValueError(f"cannot write into --out {out}: {exc.strerror or exc}") from exc
     previous = previous_run(out)
     if not previous:
-        return
+        return []
     if reuse == "refuse":
         raise ValueError(
             f"--out {out} holds a previous run ({', '.join(p.name for p in previous)}); pass "
             "--resume to continue it, --overwrite to replace it, or choose another --out"
         )
     if reuse == "overwrite":
-        for path in previous:
-            path.unlink()
-        return
+        return previous
     differences = _differences(read_config(out), json.loads(json.dumps(dict(written))))
     if differences:
         raise ValueError(
             f"cannot resume {out}: its run had another configuration ({'; '.join(differences)}); "
             "pass --overwrite to replace it, or choose another --out"
         )
+    return []
+
+
+def remove(paths: Sequence[Path]) -> None:
+    """Remove a previous run's files (those :func:`prepare` returned for ``overwrite``)."""
+    for path in paths:
+        path.unlink(missing_ok=True)
 
 
 def _differences(stored: Mapping[str, Any], written: Mapping[str, Any]) -> list[str]:

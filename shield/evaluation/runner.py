@@ -17,6 +17,7 @@ shield's safety controller acts (the raw run's episode ends there), and the repo
 
 from __future__ import annotations
 
+import importlib
 import itertools
 import json
 import multiprocessing
@@ -35,7 +36,7 @@ from shield.files import atomic_write
 from shield.presets.registry import has_preset, make_preset, preset_for
 from shield.runtime.deployment import policy_preferences
 
-from .folder import CONFIG, RUNS, Reuse, finished, log_path, prepare
+from .folder import CONFIG, RUNS, Reuse, finished, log_path, prepare, remove
 from .recorder import EpisodeLog, EpisodeRecorder, json_safe
 from .workers import init_worker, sigint_ignored
 
@@ -86,21 +87,35 @@ class EvalConfig:
 
 def make_env(env_id: str, **kwargs: Any) -> gym.Env:
     """``gymnasium.make(env_id)``, registering the reference envs (and highway-env's, when it is
-    installed) first; an unknown id raises ``ValueError`` with the reference ids."""
+    installed) first. An id ``module:Env-v0`` imports ``module`` first (where a user registers
+    their own environments), as Gymnasium does. An id Gymnasium does not know (or cannot read,
+    or whose module does not import) raises ``ValueError`` with the reference ids."""
     from shield import envs
 
+    module, _, name = env_id.rpartition(":")  # Gymnasium's "module:Env-v0" imports module first
     try:
-        return gym.make(env_id, **kwargs)
-    except gym.error.Error as first:
+        if module:
+            _import_env_module(module)
         try:
+            gym.spec(name)
+        except gym.error.Error:
             import highway_env  # noqa: F401 - registers highway-env's ids
 
-            return gym.make(env_id, **kwargs)
-        except (ImportError, gym.error.Error):
-            raise ValueError(
-                f"unknown environment {env_id!r} ({first}); the reference environments are "
-                f"{sorted(envs.REGISTERED)}, and highway-env's ids need `pip install highway-env`"
-            ) from first
+            gym.spec(name)
+    except (gym.error.Error, ImportError, ValueError) as exc:
+        raise ValueError(
+            f"unknown environment {env_id!r} ({exc}); the reference environments are "
+            f"{sorted(envs.REGISTERED)}, and highway-env's ids need `pip install highway-env`"
+        ) from exc
+    return gym.make(name, **kwargs)
+
+
+def _import_env_module(name: str) -> None:
+    """Import the module of a ``module:Env-v0`` id; any failure of it is a ``ValueError``."""
+    try:
+        importlib.import_module(name)
+    except Exception as exc:
+        raise ValueError(f"importing {name!r} failed: {type(exc).__name__}: {exc}") from exc
 
 
 def step_seconds(env: gym.Env) -> float | None:
@@ -271,13 +286,13 @@ def run_evaluation(
     ``reuse`` says what to do with a folder that holds a previous run
     (:mod:`~shield.evaluation.folder`): ``refuse`` it, ``resume`` it (the same configuration:
     its finished episodes are kept, passed to ``on_episode`` first, and not run again), or
-    ``overwrite`` it (its files are removed first). ``on_episode(run, record)`` is called with
-    each finished episode as it arrives. On an interruption (``KeyboardInterrupt``) or an error
-    the workers are stopped, the episodes finished so far stay in the logs, and the exception
-    propagates.
+    ``overwrite`` it (its files are removed once the configuration is known to run).
+    ``on_episode(run, record)`` is called with each finished episode as it arrives. On an
+    interruption (``KeyboardInterrupt``) or an error the workers are stopped, the episodes
+    finished so far stay in the logs, and the exception propagates.
 
     Raises:
-        ValueError: for unknown runs, a worker count below 1, an unknown env, policy or preset,
+        ValueError: for unknown runs, a worker count out of range, an unknown env, policy or preset,
             a policy of another environment, or a folder that cannot be used (see ``reuse``).
     """
     unknown = set(runs) - set(RUNS)
@@ -291,9 +306,10 @@ def run_evaluation(
         )
     out = Path(out_dir)
     written = {"config": config.as_dict(), "runs": list(runs)}
-    prepare(out, written, reuse)
+    replaced = prepare(out, written, reuse)
     probe = _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
     probe.check_fits()
+    remove(replaced)  # only now: a run refused above leaves the previous one as it was
     evidence = getattr(probe.shield, "evidence", []) if "shielded" in runs else []
     written.update(workers=workers, preset=probe.preset_name(), evidence=evidence)
     done = finished(out, runs, config.episodes) if reuse == "resume" else {r: [] for r in runs}
