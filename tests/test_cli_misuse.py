@@ -30,7 +30,11 @@ def three_numbers(observation):
 def refused(capsys, argv: list[str], *messages: str) -> str:
     """Run ``shield argv`` in-process; it must exit 2 with one line on stderr holding the
     messages."""
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as exit_info:  # argparse's errors
+        code = exit_info.code
+    assert code == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1, err
     assert "Traceback" not in err

@@ -28,7 +28,7 @@ from _hang_guard import guard
 from hypothesis import assume, event, given
 from hypothesis import strategies as st
 
-from shield.cli.main import UsageError, build_parser, main
+from shield.cli.main import build_parser, main
 from shield.evaluation.runner import RUNS, EvalConfig, run_evaluation
 
 GUARD_S = 120.0
@@ -56,7 +56,10 @@ def run_cli(argv: list[str]) -> tuple[int, str, str]:
     """``shield argv`` in-process under the hang guard: (exit code, stdout, stderr)."""
     out, err = io.StringIO(), io.StringIO()
     with guard(GUARD_S), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
+        try:
+            code = main(argv)
+        except SystemExit as exit_info:  # argparse's errors
+            code = exit_info.code
     return code, out.getvalue(), err.getvalue()
 
 
@@ -74,8 +77,9 @@ def runs_long(argv: list[str]) -> bool:
     worker processes, or drive the ACC demo for more than :data:`ACC_STEPS` steps (cases the
     suite cannot afford; they fail nothing by being left out)."""
     try:
-        args = build_parser().parse_args(argv)
-    except (UsageError, SystemExit):
+        with contextlib.redirect_stderr(io.StringIO()):
+            args = build_parser().parse_args(argv)
+    except SystemExit:
         return False
     if args.command == "demo" and args.acc:
         try:

@@ -29,11 +29,11 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, with its errors as one line (not the usage block) and no exit of its own."""
+    """argparse, with its errors in one line on stderr (not the usage block); exit code 2."""
 
     def error(self, message: str) -> NoReturn:
-        """Raise :class:`UsageError` (``main`` prints it and returns 2)."""
-        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+        """Print the error in one line and exit with 2 (``SystemExit``, as argparse does)."""
+        self.exit(2, f"{self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
 def _error(message: str) -> None:
@@ -329,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``shield`` console script; returns the exit code."""
+    """Entry point of the ``shield`` console script; returns the exit code (argument errors
+    and ``--help`` exit through ``SystemExit``, as argparse does)."""
     command = "shield"
     try:
         args = build_parser().parse_args(argv)
