@@ -236,6 +236,9 @@ SEEN = [  # the cases found by hand and by this suite, kept as they were
     ["report", "nowhere"],
     ["shield"],
     [],
+    ["eval", "--env", ENV, "--policy", "random", "--out", "run", "\r"],  # a line break in a value
+    ["eval", "--env", "a\nb", "--policy", "random", "--out", "run"],
+    ["report", "no\u2028where"],
 ]
 
 

@@ -33,12 +33,20 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         """Print the error in one line and exit with 2 (``SystemExit``, as argparse does)."""
-        self.exit(2, f"{self.prog}: {' '.join(message.split())} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def one_line(text: str) -> str:
+    """``text`` as one printable line: line breaks and other control characters (a user's
+    path or spec may hold any) written as their escapes."""
+    return "".join(
+        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
+    )
 
 
 def _error(message: str) -> None:
-    """A message on stderr, unwrapped."""
-    print(message, file=sys.stderr)
+    """A message on stderr, unwrapped, in one line."""
+    print(one_line(message), file=sys.stderr)
 
 
 def missing_package(exc: ModuleNotFoundError) -> str:
