@@ -280,11 +280,17 @@ def render_html(report: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> st
 
 
 def _inline(text: str) -> str:
-    """A sentence's marks as HTML: **strong**, *emphasis* and `code`, the rest escaped."""
-    escaped = html.escape(text)
-    escaped = re.sub(r"`([^`]+)`", r"<code>\1</code>", escaped)
-    escaped = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", escaped)
-    return re.sub(r"\*([^*]+)\*", r"<em>\1</em>", escaped)
+    """A sentence's marks as HTML: `code` (its content as it is), **strong** and *emphasis*
+    outside it; everything escaped."""
+    parts = []
+    for number, part in enumerate(text.split("`")):
+        escaped = html.escape(part)
+        if number % 2:
+            parts.append(f"<code>{escaped}</code>")
+            continue
+        escaped = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", escaped)
+        parts.append(re.sub(r"\*([^*]+)\*", r"<em>\1</em>", escaped))
+    return "".join(parts)
 
 
 def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
