@@ -31,8 +31,10 @@ def make_filter(p, backend="auto", mode="hard", **kwargs) -> CBFQPFilter:
 def test_feasible_problems_are_solved_exactly(backend, shape):
     seed, m, k = shape
     p = random_problem(seed, m, k)
-    result = make_filter(p, backend).solve(p.u_nom, p.A, p.b)
+    qp = make_filter(p, backend)
+    result = qp.solve(p.u_nom, p.A, p.b)
     assert result.status is FilterStatus.OPTIMAL, result.message
+    assert (result.margins >= -qp.config.row_tolerances(p.b)).all()  # the runtime's tolerance
     u = result.action
     assert np.isfinite(u).all()
     if k:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from shield.cli.main import main
@@ -89,3 +90,35 @@ def test_examples_save_their_plot(script, tmp_path):
         cwd=tmp_path,
     )
     assert png.stat().st_size > 10_000
+
+
+def test_the_readme_shield_example_hands_control_back_to_the_policy(monkeypatch, capsys):
+    """The "Shield a policy" block, run unchanged to its end: the policy drives again after any
+    hand-over to the safety controller, and the point keeps moving (it never rests forever)."""
+    from shield.runtime.meta_controller import Mode, SwitchEvent
+    from shield.runtime.wrapper import ShieldWrapper
+
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"## Shield a policy\n.*?```python\n(.*?)```", text, flags=re.S)
+    assert block, "the README has no 'Shield a policy' python block"
+    decisions, positions, infos = [], [], []
+    step = ShieldWrapper.step
+
+    def recorded_step(self, action):
+        observation, reward, terminated, truncated, info = step(self, action)
+        decisions.append(info["shield"])
+        positions.append(observation.copy())
+        infos.append(info)
+        return observation, reward, terminated, truncated, info
+
+    monkeypatch.setattr(ShieldWrapper, "step", recorded_step)
+    exec(compile(block.group(1), "README 'Shield a policy'", "exec"), {})
+    capsys.readouterr()
+    assert len(decisions) >= 30 and not any(d.fault for d in decisions)
+    handovers = [t for t, d in enumerate(decisions) if d.event is SwitchEvent.FSC]
+    for t in handovers:  # every hand-over is followed by the policy driving again
+        assert any(d.mode is Mode.AC for d in decisions[t + 1 :]), f"stuck in SC from step {t}"
+    assert decisions[-1].mode is Mode.AC
+    travelled = np.linalg.norm(positions[-1] - positions[-10])
+    assert travelled > 0.1, f"the point moved {travelled:.3g} m in its last 10 steps"
+    assert infos[-1]["success"] and not any(info["collision"] for info in infos)  # at its goal

@@ -193,3 +193,79 @@ def test_every_monitor_and_filter_fault_lets_the_sc_act_and_the_loop_go_on(kind,
         state = SYSTEM.step(state, decision.executed, 0.05)
     with pytest.raises(ShieldFault):
         make(strict=True).step(state, np.array([2.0, 0.0]))
+
+
+# Margins of round-off size, and the hand-back from the safety controller's resting state: the
+# README's setting, a point p' = u (|u_i| <= 1) by a disc of radius 0.5 at the origin, with
+# h = |p|^2 - 0.25 and alpha(h) = h, so the row is -2p·u <= h; the SC stops (h stays constant).
+def _disc_monitor():
+    import casadi as ca
+
+    from verifiers import ControlAffineSystem, HighOrderCBF
+
+    x = ca.SX.sym("x", 2)
+    system = ControlAffineSystem.from_casadi(x, ca.SX.zeros(2, 1), ca.SX.eye(2), "integrator")
+    disc = HighOrderCBF(system, lambda p: p[0] ** 2 + p[1] ** 2 - 0.25, 1.0, name="disc")
+    return BarrierMonitor(SafetyFilter(system, [disc]))
+
+
+DISC = _disc_monitor()
+
+
+def _disc_shield(style, **kwargs):
+    return Shield([DISC], lambda p: np.zeros(2), -np.ones(2), np.ones(2), style, **kwargs)
+
+
+def _by_the_disc(angle, gap, along, margin):
+    """A state ``gap`` m outside the disc, and the proposal with that margin (m/s), moving
+    ``along`` m/s tangentially."""
+    normal = np.array([np.cos(angle), np.sin(angle)])
+    state = (0.5 + gap) * normal
+    h = state @ state - 0.25
+    towards = (margin - h) / (2 * (0.5 + gap))  # the margin h + 2 p·u, solved along the normal
+    return state, towards * normal + along * np.array([-normal[1], normal[0]])
+
+
+near_the_disc = dict(
+    angle=st.floats(-np.pi, np.pi), gap=st.floats(0, 0.05), along=st.floats(-0.5, 0.5)
+)
+
+
+@pytest.mark.parametrize("style", ["switch", "hybrid"])
+@given(**near_the_disc, fraction=st.floats(-0.99, 0.99))
+def test_margins_of_round_off_size_never_hand_over(style, angle, gap, along, fraction):
+    shield = _disc_shield(style)
+    state, _ = _by_the_disc(angle, gap, along, 0.0)
+    tolerance = shield.qp.config.row_tolerances(shield.monitors[0].rows(state)[1])[0]
+    state, proposal = _by_the_disc(angle, gap, along, fraction * tolerance)
+    decision = shield.step(state, proposal)
+    assert abs(decision.margins["disc"]) < tolerance
+    assert decision.mode is Mode.AC and decision.event is None, decision.reason
+    # and a violation beyond the tolerance still hands over in simplex style
+    _, unsafe = _by_the_disc(angle, gap, along, -2 * tolerance)
+    if style == "switch":
+        assert shield.step(state, unsafe).event is not None
+
+
+@given(**near_the_disc, push=st.floats(0.1, 0.9), dwell=st.none() | st.integers(1, 6))
+def test_the_hand_back_is_reached_from_the_safety_controllers_resting_state(
+    angle, gap, along, push, dwell
+):
+    switching = None if dwell is None else MetaController(SwitchingConfig(0.0, 0.0, dwell))
+    shield = _disc_shield("hybrid", switching=switching)
+    dwell = shield.switching.config.dwell_steps
+    state, _ = _by_the_disc(angle, gap, along, 0.0)
+    _, proposal = _by_the_disc(angle, gap, along, -push)  # the policy keeps pushing at the disc
+    assert shield.step(state, np.array([np.nan, 0.0])).event is not None  # a fault: the SC stops
+    modes = []
+    for _ in range(dwell + 1):
+        decision = shield.step(state, proposal)
+        modes.append(decision.mode)
+        state = state + 0.1 * decision.executed  # at rest while the SC drives
+    assert modes == [Mode.SC] * (dwell - 1) + [Mode.AC] * 2, decision.reason
+    assert min(decision.executed_margins.values()) >= -1e-8  # the policy drives, corrected
+
+
+def test_a_hybrid_hand_back_the_correction_can_never_meet_is_refused():
+    with pytest.raises(ValueError, match="recovery_threshold"):
+        _disc_shield("hybrid", switching=MetaController(SwitchingConfig(0.0, 0.5, 10)))

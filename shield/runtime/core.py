@@ -10,7 +10,11 @@ intervention style,
 - ``switch`` (simplex): the proposal passes untouched while the meta-controller keeps the AC in
   charge, and the SC acts otherwise;
 - ``hybrid``: the proposal is corrected, and the meta-controller hands control to the SC when no
-  correction exists (and back after its dwell time).
+  correction exists (and back after its dwell time, :data:`~.meta_controller.HYBRID_SWITCHING`).
+
+The switching policy judges margins with the QP solver's tolerance (an optimal answer's
+round-off below 0 is satisfied: :func:`~.monitors.judged_margins`); the decision records them as
+computed.
 
 Faults (NaN or inf in the state or the proposal, a proposal of the wrong shape or outside the action
 space, a monitor or solver error, an assessment over its time budget) never let the proposal
@@ -35,8 +39,8 @@ from verifiers import CBFQPFilter, FilterConfig
 from verifiers.qp import FilterResult, FilterStatus
 
 from .decision import Decision, ShieldFault
-from .meta_controller import MetaController, Mode, SwitchingPolicy
-from .monitors import Monitor
+from .meta_controller import HYBRID_SWITCHING, MetaController, Mode, SwitchingPolicy
+from .monitors import Monitor, judged_margins
 
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 _AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
@@ -55,6 +59,10 @@ class Assessment:
             ``not_run``).
         fault: a failure of the correction, or "".
         margins_of: ``action -> margins`` for any other action at this state (the SC's).
+        tolerances: ``() -> tolerances``, per constraint (or one for all), how far below 0 a
+            margin still counts as satisfied, in the constraint's units
+            (:func:`~.monitors.judged_margins`): the QP solver's row tolerances for Box
+            shields, 0 for discrete ones. Called only when some margin is negative.
     """
 
     proposed_margins: np.ndarray
@@ -63,6 +71,7 @@ class Assessment:
     solver_status: str
     fault: str
     margins_of: Callable[[np.ndarray], np.ndarray]
+    tolerances: Callable[[], np.ndarray | float] = lambda: 0.0
 
 
 def as_state(state: object) -> tuple[np.ndarray, str]:
@@ -92,7 +101,8 @@ class ShieldBase:
             raises or returns an invalid action, ``emergency_action`` acts, or else the SC's
             last good action is held (see :meth:`safety_action`).
         style: ``"filter"``, ``"switch"`` or ``"hybrid"``.
-        switching: the switching policy (default: the rule-based :class:`MetaController`).
+        switching: the switching policy (default: the rule-based :class:`MetaController`, with
+            :data:`~.meta_controller.HYBRID_SWITCHING` in ``hybrid`` style).
         emergency_action: the last resort when the SC itself fails (validated at construction).
         strict: re-raise faults as :class:`ShieldFault` instead of recording them.
         time_budget_s: seconds the monitors and the correction may take per step; a step over
@@ -128,7 +138,9 @@ class ShieldBase:
         self.names = tuple(names)
         self.safety_controller = safety_controller
         self.style = style
-        self.switching = switching or MetaController()
+        self.switching = switching or MetaController(
+            HYBRID_SWITCHING if style == "hybrid" else None
+        )
         self.emergency_action = emergency_action
         self.strict = strict
         self.time_budget_s = time_budget_s
@@ -259,6 +271,24 @@ class ShieldBase:
             return assessment, self._fault(assessment.fault)
         return assessment, ""
 
+    def _judged(
+        self,
+        assessment: Assessment | None,
+        candidate: np.ndarray | None,
+        proposed_named: dict[str, float],
+        candidate_named: dict[str, float] | None,
+    ) -> dict[str, float]:
+        """The margins the switching policy decides on: the correction's when there is one,
+        else the proposal's, judged with the assessment's tolerances (round-off below 0 is 0)."""
+        if candidate is None:
+            recorded = proposed_named
+            margins = None if assessment is None else assessment.proposed_margins
+        else:
+            recorded, margins = candidate_named, assessment.candidate_margins
+        if margins is None or all(value >= 0.0 for value in recorded.values()):
+            return recorded  # no assessment (NaN margins), or nothing to judge
+        return self._named_or_nan(judged_margins(margins, assessment.tolerances()))
+
     def step(
         self,
         state: np.ndarray,
@@ -297,7 +327,7 @@ class ShieldBase:
             event, reason = None, ""
         else:
             verdict = self.switching.decide(
-                proposed_named if candidate is None else candidate_named,
+                self._judged(assessment, candidate, proposed_named, candidate_named),
                 correction_exists=self.style == "switch" or candidate is not None,
                 fault=bool(fault),
             )
@@ -373,6 +403,18 @@ class Shield(ShieldBase):
             monitors, safety_controller, style, switching, emergency_action, strict, time_budget_s
         )
         self.qp = CBFQPFilter(config)
+        if (
+            style == "hybrid"
+            and isinstance(self.switching, MetaController)
+            and self.switching.config.recovery_threshold > 0
+        ):
+            raise ValueError(
+                f"in hybrid style the hand-back judges the QP's minimal correction, which holds "
+                f"the rows it corrects at margin 0, so recovery_threshold "
+                f"{self.switching.config.recovery_threshold:g} > 0 could never be met while the "
+                f"policy pushes against a constraint; use recovery_threshold <= 0 (the dwell "
+                f"time is the hysteresis, as in HYBRID_SWITCHING) or style='switch'"
+            )
         self._low, self._high = self.low.tolist(), self.high.tolist()
         self._check_emergency_action()
 
@@ -413,7 +455,10 @@ class Shield(ShieldBase):
     ) -> Assessment:
         """The rows' margins of the proposal, and its QP correction (filter, hybrid)."""
         A, b = self._rows(state)
-        assessment = Assessment(None, None, None, "not_run", "", lambda u: b - A @ u)
+        assessment = Assessment(
+            None, None, None, "not_run", "", lambda u: b - A @ u,
+            lambda: self.qp.config.row_tolerances(b),
+        )  # fmt: skip
         if self.style in ("filter", "hybrid"):
             try:
                 result = self.qp.solve(action, A, b)

@@ -9,10 +9,26 @@ controller, as a rule):
   ``recovery_threshold`` (with a correction available and no fault) for ``dwell_steps``
   consecutive steps, so that control does not chatter between the two.
 
-Margins are in each constraint's own units, ``>= 0`` safe, and always those of the AC's
-*proposed* action, also while the SC drives: they say whether handing control back would be
-safe. A learned switching policy (SBF-DRL's DDQN meta controller) takes this rule's place through
-the :class:`SwitchingPolicy` protocol.
+Margins are in each constraint's own units, ``>= 0`` safe, and those of what the AC would
+execute, also while the SC drives: they say whether handing control back would be safe. In
+``switch`` style that is the AC's proposal; in ``hybrid`` style its correction, when one exists.
+The shield judges them with the solver's tolerance first
+(:func:`~shield.runtime.monitors.judged_margins`): a margin of round-off size below zero arrives
+here as 0, satisfied, so that an optimal QP answer never hands over on its own rounding.
+
+The hand-back must be reachable from the SC's own resting states, or a shield that stopped would
+stay stopped. In ``hybrid`` style the correction is the QP's minimal one, and it holds every row
+it corrects at margin exactly 0: a ``recovery_threshold`` above 0 could then be met only while the
+filter is idle, that is, never while the AC pushes against a constraint. So a hybrid shield hands
+back by :data:`HYBRID_SWITCHING`, whose recovery threshold is the switch threshold, 0: control
+returns after ``dwell_steps`` steps in which a correction exists and satisfies every row (the
+hysteresis is the dwell time). Wherever the SC's action keeps every row satisfied (its job), that
+action is itself a feasible point of the QP, so a correction exists and every such step is calm:
+control returns ``dwell_steps`` steps after the SC has brought the system to rest. In ``switch``
+style the AC's own action is executed once it returns, so the margin band of
+:class:`SwitchingConfig`'s defaults guards the return, and it is reached as soon as the AC
+proposes an action with that much room. A learned switching policy (SBF-DRL's DDQN meta
+controller) takes this rule's place through the :class:`SwitchingPolicy` protocol.
 """
 
 from __future__ import annotations
@@ -43,6 +59,9 @@ class SwitchingConfig:
     """Thresholds of the rule, in margin units (>= 0 safe), and the dwell time in steps.
 
     ``recovery_threshold >= switch_threshold`` gives the hysteresis band; ``dwell_steps >= 1``.
+    The margins compared are the shield's judged margins (round-off below 0 judged 0, see the
+    module docstring). The defaults suit ``switch`` style; ``hybrid`` takes
+    :data:`HYBRID_SWITCHING`.
     """
 
     switch_threshold: float = 0.0
@@ -61,6 +80,12 @@ class SwitchingConfig:
             raise ValueError(f"dwell_steps must be a positive integer, got {self.dwell_steps!r}")
 
 
+HYBRID_SWITCHING = SwitchingConfig(switch_threshold=0.0, recovery_threshold=0.0, dwell_steps=10)
+"""The rule of ``hybrid`` shields: to the SC when no correction exists (or it fails a row, or a
+fault), back after 10 steps in which a correction exists and satisfies every row (see the
+module docstring for why its recovery threshold is 0)."""
+
+
 @dataclass(slots=True)
 class SwitchDecision:
     """One step's decision.
@@ -70,7 +95,7 @@ class SwitchDecision:
         event: the switch this step made, or None.
         reason: why (the constraint under the threshold, "no safe correction", "fault", ...).
         calm_steps: consecutive steps, so far, that would allow a return to AC (SC mode only).
-        lowest_margin: the smallest margin of the AC's proposal (``-inf`` if one was NaN).
+        lowest_margin: the smallest margin decided on (``-inf`` if one was NaN).
     """
 
     mode: Mode
@@ -124,7 +149,8 @@ class MetaController:
         """Decide this step's mode.
 
         Args:
-            margins: per constraint, the margin of the AC's proposed action (>= 0 safe).
+            margins: per constraint, the judged margin of what the AC would execute (its
+                proposal, or in ``hybrid`` style its correction), >= 0 safe.
             correction_exists: whether a safe correction of the AC's action exists this step
                 (in ``filter`` style: the QP was feasible).
             fault: whether this step had a fault (bad input, policy error, solver failure).

@@ -3,6 +3,11 @@
 A monitor answers, for a state and a candidate action, one margin per named constraint, in that
 constraint's units. Monitors of continuous actions also give the rows ``a·u <= b`` whose margins
 ``b - a·u`` they are, so that the CBF-QP can correct the action minimally.
+
+A margin is judged with a tolerance (:func:`judged_margins`): for rows, the QP solver's own,
+:meth:`verifiers.FilterConfig.row_tolerances` (``feasibility_tolerance * max(1, |b_i|)``, in the
+row's units), since the filter's answers satisfy their rows only to it; for discrete monitors,
+whose margins no solver computes, none.
 """
 
 from __future__ import annotations
@@ -13,6 +18,13 @@ from typing import Protocol
 import numpy as np
 
 from verifiers import DiscreteTimeBarrier, SafetyFilter
+
+
+def judged_margins(margins: np.ndarray, tolerances: np.ndarray | float) -> np.ndarray:
+    """The margins as the shield judges them: a margin within its tolerance below zero
+    (``-tolerance <= margin < 0``, in the constraint's units: round-off, such as an optimal QP
+    answer's ``-5.6e-17``) is satisfied and judged 0; every other margin (NaN too) is itself."""
+    return np.where((margins < 0.0) & (margins >= -tolerances), 0.0, margins)
 
 
 class Monitor(Protocol):

@@ -45,8 +45,9 @@ class FilterConfig:
             :mod:`verifiers.qp.filter`); or one of ``smallqp``, ``closed_form``, ``daqp``,
             ``quadprog``, ``osqp``, ``cvxpy``.
         cvxpy_solver: conic/QP solver used by the cvxpy backend (``CLARABEL`` or ``OSQP``).
-        feasibility_tolerance: a returned action must satisfy every row to
-            ``tol * max(1, |b_i|)``; otherwise the call is a FAULT.
+        feasibility_tolerance: the primal feasibility tolerance, relative (dimensionless): a
+            returned action must satisfy every row to :meth:`row_tolerances` (``tol *
+            max(1, |b_i|)``, in the row's units); otherwise the call is a FAULT.
         active_tolerance: a row with margin below this is reported as active.
     """
 
@@ -102,6 +103,14 @@ class FilterConfig:
                 "feasibility_tolerance must be in (0, 1e-3), active_tolerance (0, 1e-2)"
             )
         self._validated.update(H=H, lower=lower, upper=upper)
+
+    def row_tolerances(self, b: np.ndarray) -> np.ndarray:
+        """Per row ``a_i·u <= b_i``, how far below zero its margin ``b_i - a_i·u`` may be and the
+        row still count as satisfied: ``feasibility_tolerance * max(1, |b_i|)``, in the row's own
+        units (absolute for rows of scale up to 1, relative to ``|b_i|`` above). Every margin
+        of an OPTIMAL result is at least ``-row_tolerances(b)``: a margin in between is the
+        solver's round-off, not a violation."""
+        return self.feasibility_tolerance * np.maximum(1.0, np.abs(b))
 
     @property
     def H(self) -> np.ndarray:

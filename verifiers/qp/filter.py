@@ -240,7 +240,7 @@ class CBFQPFilter:
         elif np.isnan(margins).any():  # with k >= 1 a non-finite action shows up here
             return self._fault(start, f"{backend} returned a non-finite action")
         else:
-            violated = margins < -self._tol * np.maximum(1.0, np.abs(b))
+            violated = margins < -self.config.row_tolerances(b)
             if not violated.any():
                 status, slack = FilterStatus.OPTIMAL, self._zeros(k)
             elif self._soft:
