@@ -16,6 +16,10 @@ A YAML problem file::
         - {box: {low: [-3, -2], high: [-2, -1]}}
         - {polynomial: "0.16 - (x + 1)**2 - (y + 1)**2"}   # the set where it is >= 0
 
+(``barr_3``'s system with an input on ``y'`` and an unsafe box added: ``--method bounds``
+certifies it, as controlled problems take; ``examples/problems/`` holds complete files that
+``shield verify`` certifies.)
+
 Sets: ``box`` (``low``, ``high``), ``ball`` (``centre``, ``radius``), ``halfspace``
 (``normal . x <= offset``), ``polynomial`` (text, the set where it is ``>= 0``), and
 ``union`` / ``intersection`` (lists) and ``difference`` (``[kept, removed]``) of them.
