@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import pytest
+from _limits import SAFETY_STOP
 
 from shield.cli.main import main
 from verifiers.certify.certificate import certify, certify_all
@@ -33,10 +34,14 @@ def _burn(count: int) -> list[subprocess.Popen]:
 
 
 def test_a_verdict_is_the_same_under_load_as_idle():
-    idle = certify(problem("jet_engine"), "bounds", seed=3, recheck_samples=0)
+    idle = certify(
+        problem("jet_engine"), "bounds", seed=3, recheck_samples=0, time_limit=SAFETY_STOP
+    )
     burners = _burn(3)
     try:
-        loaded = certify(problem("jet_engine"), "bounds", seed=3, recheck_samples=0)
+        loaded = certify(
+            problem("jet_engine"), "bounds", seed=3, recheck_samples=0, time_limit=SAFETY_STOP
+        )
     finally:
         for process in burners:
             process.kill()
@@ -71,7 +76,14 @@ def test_method_all_learns_once_and_hands_the_barrier_to_each_verifier(monkeypat
 
 def test_every_stage_reports_progress():
     lines: list[str] = []
-    certify(problem("jet_engine"), "bounds", seed=0, recheck_samples=1000, progress=lines.append)
+    certify(
+        problem("jet_engine"),
+        "bounds",
+        seed=0,
+        recheck_samples=1000,
+        progress=lines.append,
+        time_limit=SAFETY_STOP,
+    )
     text = "\n".join(lines)
     assert "round 1 of 10: training" in text and "counterexamples" in text
     assert "boxes bounded" in text and "open" in text and "re-checking" in text

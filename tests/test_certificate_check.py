@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+from _limits import SAFETY_STOP
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -28,7 +29,7 @@ SHIPPED = json.loads(CERTIFICATE.read_text())
 @pytest.fixture(scope="module")
 def jet_bounds():
     pytest.importorskip("torch")
-    data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
+    data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000, time_limit=SAFETY_STOP)
     assert data["certified"]
     return json.loads(json.dumps(data))
 

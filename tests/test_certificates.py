@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from _limits import SAFETY_STOP
 
 from shield.cli.main import main
 from verifiers.certify.certificate import certify
@@ -89,12 +90,14 @@ def test_a_certificate_reloads_its_network_barrier_exactly():
     pytest.importorskip("torch")
     from verifiers.certify.cegis import synthesise
 
-    data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000)
+    data = certify(problem("jet_engine"), "bounds", recheck_samples=10_000, time_limit=SAFETY_STOP)
     assert data["certified"] and data["validated"]
     assert data["conditions"]["flow"]["status"] == "proven"
     assert data["recheck"]["violations"] == {"initial": 0, "unsafe": 0, "flow": 0}
     barrier = read_barrier(json.loads(json.dumps(data))["barrier"], 2)
-    original = synthesise(problem("jet_engine"), method="bounds", seed=0).barrier  # same seed
+    original = synthesise(
+        problem("jet_engine"), method="bounds", seed=0, time_limit=SAFETY_STOP
+    ).barrier  # same seed
     points = problem("jet_engine").domain.sample(100, np.random.default_rng(0))
     np.testing.assert_array_equal(barrier(points), original(points))
     np.testing.assert_array_equal(barrier.gradient(points), original.gradient(points))

@@ -9,6 +9,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from _limits import SAFETY_STOP  # noqa: E402
+
 from verifiers.certify.cegis import synthesise  # noqa: E402
 from verifiers.certify.learner import (  # noqa: E402
     LossWeights,
@@ -66,7 +68,7 @@ def test_the_losses_vanish_on_a_valid_barrier_and_not_on_its_negation():
 @pytest.mark.parametrize("name", ["jet_engine", "barr_2"])
 def test_the_loop_certifies_a_network_barrier_by_bounds(name):
     system = problem(name)
-    result = synthesise(system, kind="network", method="bounds", seed=0, time_limit=60)
+    result = synthesise(system, kind="network", method="bounds", seed=0, time_limit=SAFETY_STOP)
     assert result.certified
     assert all(result.proofs[c].proven for c in ("initial", "unsafe", "flow"))
     # the certificate holds on fresh dense samples

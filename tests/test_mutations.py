@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _limits import SAFETY_STOP
 
 from verifiers.certify.algebra.polynomial import Polynomial
 from verifiers.certify.bounds.barrier_models import (
@@ -34,7 +35,9 @@ def _base_barriers() -> list[tuple[str, BoundedBarrier, float]]:
     from verifiers.certify.cegis import synthesise
 
     for name in ("jet_engine", "barr_2"):
-        result = synthesise(problem(name), kind="network", method="bounds", seed=0)
+        result = synthesise(
+            problem(name), kind="network", method="bounds", seed=0, time_limit=SAFETY_STOP
+        )
         assert result.certified
         bases.append((name, result.barrier, result.alpha))
     return bases
