@@ -1,100 +1,95 @@
 """Symbolic derivatives of text expressions (:mod:`verifiers.certify.algebra.expressions`), for the
 Jacobian of a field: the sum, product, quotient and power rules and the chain rule through ``exp``,
-``sin``, ``cos`` and ``tanh``, on the expression's syntax tree, with zeros and ones folded so that
-the results stay small. The result is text again, in the same grammar.
+``sin``, ``cos`` and ``tanh``, on the expression's tree, with zeros and ones folded so that the
+results stay small. The tree is walked without recursion, and a derivative shares the sub-trees
+of its expression (a product of ``k`` factors has a derivative of ``O(k)`` nodes, not
+``O(k^2)``); its text (``source``) is written in the same grammar when asked for.
 """
 
 from __future__ import annotations
 
-import ast
 from functools import lru_cache
 
 import numpy as np
 
-from .expressions import Expression, VectorField, interval_bounds
+from .expressions import Expression, Node, VectorField, interval_bounds, number, walk
 
-_ZERO, _ONE = ast.Constant(0.0), ast.Constant(1.0)
-
-
-def _is(node: ast.AST, value: float) -> bool:
-    return isinstance(node, ast.Constant) and float(node.value) == value
+_ZERO, _ONE = number(0.0), number(1.0)
 
 
-def _add(a: ast.expr, b: ast.expr) -> ast.expr:
+def _is(node: Node, value: float) -> bool:
+    return node.kind == "number" and node.value == value
+
+
+def _add(a: Node, b: Node) -> Node:
     if _is(a, 0):
         return b
-    return a if _is(b, 0) else ast.BinOp(a, ast.Add(), b)
+    return a if _is(b, 0) else Node("+", (a, b))
 
 
-def _sub(a: ast.expr, b: ast.expr) -> ast.expr:
+def _sub(a: Node, b: Node) -> Node:
     if _is(b, 0):
         return a
-    return ast.UnaryOp(ast.USub(), b) if _is(a, 0) else ast.BinOp(a, ast.Sub(), b)
+    return Node("neg", (b,)) if _is(a, 0) else Node("-", (a, b))
 
 
-def _mul(a: ast.expr, b: ast.expr) -> ast.expr:
+def _mul(a: Node, b: Node) -> Node:
     if _is(a, 0) or _is(b, 0):
         return _ZERO
     if _is(a, 1):
         return b
-    return a if _is(b, 1) else ast.BinOp(a, ast.Mult(), b)
+    return a if _is(b, 1) else Node("*", (a, b))
 
 
-def _call(name: str, argument: ast.expr) -> ast.expr:
-    return ast.Call(ast.Name(name, ast.Load()), [argument], [])
-
-
-def _derive(node: ast.expr, variable: str) -> ast.expr:
-    """``d node / d variable`` as a tree."""
-    if isinstance(node, ast.Constant):
+def _rule(node: Node, d: list[Node], index: int) -> Node:
+    """``d node`` from the derivatives ``d`` of its operands (``index``: the variable's)."""
+    kind, args = node.kind, node.args
+    if kind == "number":
         return _ZERO
-    if isinstance(node, ast.Name):
-        return _ONE if node.id == variable else _ZERO
-    if isinstance(node, ast.UnaryOp):
-        inner = _derive(node.operand, variable)
-        return _sub(_ZERO, inner) if isinstance(node.op, ast.USub) else inner
-    if isinstance(node, ast.BinOp):
-        left, right = node.left, node.right
-        if isinstance(node.op, ast.Pow):
-            k = int(right.value)  # type: ignore[attr-defined]
-            if k == 0:
-                return _ZERO
-            lowered = left if k == 2 else ast.BinOp(left, ast.Pow(), ast.Constant(k - 1))
-            return _mul(_mul(ast.Constant(float(k)), lowered if k > 1 else _ONE),
-                        _derive(left, variable))  # fmt: skip
-        d_left, d_right = _derive(left, variable), _derive(right, variable)
-        if isinstance(node.op, ast.Add):
-            return _add(d_left, d_right)
-        if isinstance(node.op, ast.Sub):
-            return _sub(d_left, d_right)
-        if isinstance(node.op, ast.Mult):
-            return _add(_mul(d_left, right), _mul(left, d_right))
-        # quotient: (l' r - l r') / r^2
-        numerator = _sub(_mul(d_left, right), _mul(left, d_right))
-        if _is(numerator, 0):
+    if kind == "name":
+        return _ONE if node.index == index else _ZERO
+    if kind == "neg":
+        return _sub(_ZERO, d[0])
+    if kind == "+":
+        return _add(d[0], d[1])
+    if kind == "-":
+        return _sub(d[0], d[1])
+    if kind == "*":
+        return _add(_mul(d[0], args[1]), _mul(args[0], d[1]))
+    if kind == "/":
+        if args[1].kind == "number":
+            return _ZERO if _is(d[0], 0) else Node("/", (d[0], args[1]))
+        numerator = _sub(_mul(d[0], args[1]), _mul(args[0], d[1]))  # (l' r - l r') / r^2
+        return (
+            _ZERO if _is(numerator, 0) else Node("/", (numerator, Node("**", (args[1],), power=2)))
+        )
+    if kind == "**":
+        k = node.power
+        if k == 0:
             return _ZERO
-        return ast.BinOp(numerator, ast.Div(), ast.BinOp(right, ast.Pow(), ast.Constant(2)))
-    assert isinstance(node, ast.Call)  # the grammar allows nothing else
-    argument = node.args[0]
-    inner = _derive(argument, variable)
-    if _is(inner, 0):
+        lowered = args[0] if k == 2 else Node("**", (args[0],), power=k - 1)
+        return _mul(_mul(number(k), lowered if k > 1 else _ONE), d[0])
+    if _is(d[0], 0):
         return _ZERO
-    name = node.func.id  # type: ignore[attr-defined]
+    argument = args[0]
     outer = {
-        "exp": lambda: _call("exp", argument),
-        "sin": lambda: _call("cos", argument),
-        "cos": lambda: _sub(_ZERO, _call("sin", argument)),
-        "tanh": lambda: _sub(_ONE, ast.BinOp(_call("tanh", argument), ast.Pow(), ast.Constant(2))),
-    }[name]()
-    return _mul(outer, inner)
+        "exp": lambda: Node("exp", (argument,)),
+        "sin": lambda: Node("cos", (argument,)),
+        "cos": lambda: _sub(_ZERO, Node("sin", (argument,))),
+        "tanh": lambda: _sub(_ONE, Node("**", (Node("tanh", (argument,)),), power=2)),
+    }[kind]()
+    return _mul(outer, d[0])
 
 
 def derivative(expression: Expression, variable: str) -> Expression:
     """``d expression / d variable``, an expression of the same variables."""
     if variable not in expression.variables:
         raise ValueError(f"unknown variable {variable!r}; variables are {expression.variables}")
-    tree = _derive(expression._tree, variable)
-    return Expression(ast.unparse(ast.fix_missing_locations(tree)), expression.variables)
+    index = expression.variables.index(variable)
+    derivatives: dict[int, Node] = {}
+    for node in walk(expression.tree):
+        derivatives[id(node)] = _rule(node, [derivatives[id(a)] for a in node.args], index)
+    return Expression.from_tree(derivatives[id(expression.tree)], expression.variables)
 
 
 @lru_cache(maxsize=64)

@@ -10,6 +10,8 @@ sets rests on.
 
 from __future__ import annotations
 
+import math
+import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 from itertools import combinations_with_replacement
@@ -32,12 +34,12 @@ class Polynomial:
     def __post_init__(self) -> None:
         clean: dict[Exponents, float] = {}
         for exponents, coefficient in dict(self.terms).items():
-            exponents = tuple(int(e) for e in exponents)
+            exponents = tuple(map(int, exponents))
             if len(exponents) != self.n_vars or min(exponents, default=0) < 0:
                 raise ValueError(
                     f"exponents must be {self.n_vars} non-negative ints, got {exponents}"
                 )
-            if not np.isfinite(coefficient):
+            if not math.isfinite(coefficient):
                 raise ValueError(f"coefficient of {exponents} is not finite: {coefficient}")
             if coefficient != 0:
                 clean[exponents] = clean.get(exponents, 0.0) + float(coefficient)
@@ -111,7 +113,7 @@ class Polynomial:
         terms: dict[Exponents, float] = {}
         for e1, c1 in self.terms.items():
             for e2, c2 in other.terms.items():
-                key = tuple(a + b for a, b in zip(e1, e2, strict=True))
+                key = tuple(map(operator.add, e1, e2))  # both of n_vars entries
                 terms[key] = terms.get(key, 0.0) + c1 * c2
         return Polynomial(self.n_vars, terms)
 
