@@ -18,6 +18,7 @@ Boundaries belong to the sets (all sets are closed), except the subtracted set o
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Literal
@@ -30,6 +31,8 @@ Place = Literal["in", "out", "partial"]
 # a relative margin far above the float error of the classifications' sums, so that rounding
 # never puts a box wholly in or out of a set when it is not
 _ROUNDING = 1e-12
+_VOLUME_DRAWS = 1024  # draws per part to estimate a union's parts' volumes
+MAX_CONJUNCTIONS = 1000  # in a set's polynomial description (``description``)
 
 
 def _points(x: np.ndarray, dim: int) -> np.ndarray:
@@ -70,6 +73,10 @@ class StateSet(ABC):
         if domain is not None:
             if domain.dim != self.dim:
                 raise ValueError(f"the domain has dimension {domain.dim}, the set {self.dim}")
+            if bounds is not None and (
+                (bounds.low > domain.high).any() or (bounds.high < domain.low).any()
+            ):
+                raise ValueError(f"the {type(self).__name__} lies outside the domain")
             bounds = domain if bounds is None else bounds.intersect(domain)
         if bounds is None:
             raise ValueError(f"{type(self).__name__} is unbounded: give a bounding domain Box")
@@ -79,8 +86,8 @@ class StateSet(ABC):
         self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
     ) -> np.ndarray:
         """``(n, dim)`` points drawn uniformly from the set (within ``domain``), by rejection
-        from its bounding box; ``ValueError`` when too few draws land in it (a set of small
-        volume in its box: sample its parts instead)."""
+        from its bounding box (``max_tries`` batches of ``max(n, 64)`` draws); ``ValueError``
+        when too few land in it: a set that fills too little of its box (see the message)."""
         region = self.bounded_region(domain)
         found: list[np.ndarray] = []
         count = 0
@@ -92,8 +99,11 @@ class StateSet(ABC):
             if count >= n:
                 return np.concatenate(found)[:n]
         raise ValueError(
-            f"only {count} of {max_tries * max(n, 64)} draws from the bounding box fell in the "
-            f"{type(self).__name__}; sample its parts instead"
+            f"only {count} of {max_tries * max(n, 64)} draws from its bounding box"
+            f"{' within the domain' if domain is not None else ''} fell in the "
+            f"{type(self).__name__}, too few to sample {n} points by rejection: it is empty or "
+            "fills too little of that box; give it a tighter bounding box (intersect it with a "
+            "box around it) or write it as a union of parts (each part is sampled on its own)"
         )
 
     def cover(self, domain: Box | None = None, depth: int = 8) -> list[Box]:
@@ -337,7 +347,47 @@ class _Combination(StateSet):
 
 
 class Union(_Combination):
-    """The points in any of ``parts``."""
+    """The points in any of ``parts``; sampled part by part (:meth:`sample`), so that a union
+    of small parts far apart samples as well as its parts do. A union among the parts is
+    flattened into them (``a | b | c`` has three parts)."""
+
+    def __init__(self, parts: tuple[StateSet, ...]) -> None:
+        super().__init__(
+            tuple(q for p in parts for q in (p.parts if isinstance(p, Union) else (p,)))
+        )
+
+    def sample(
+        self, n: int, rng: np.random.Generator, domain: Box | None = None, max_tries: int = 100
+    ) -> np.ndarray:
+        """``(n, dim)`` points of the union (within ``domain``): each draw picks a part with
+        probability proportional to its volume (estimated from ``_VOLUME_DRAWS`` draws in its
+        bounding box, exact for boxes), then a uniform point of that part, kept with
+        probability ``1 / k`` where ``k`` parts hold it, so that overlaps are not drawn more
+        often: uniform on the union up to the volume estimates. When a part cannot be sampled,
+        by rejection from the union's bounding box (:meth:`StateSet.sample`)."""
+        weights = np.array([_volume(part, rng, domain) for part in self.parts])
+        if not (np.isfinite(weights).all() and weights.sum() > 0):  # unbounded, or empty
+            return super().sample(n, rng, domain, max_tries)
+        chances = weights / weights.sum()
+        drawn = [part for part, w in zip(self.parts, weights, strict=True) if w > 0]
+        found: list[np.ndarray] = []
+        count = 0
+        try:
+            for _ in range(max_tries):
+                picks = np.bincount(rng.choice(len(self.parts), size=max(n, 64), p=chances),
+                                    minlength=len(self.parts))  # fmt: skip
+                draws = np.concatenate([part.sample(int(k), rng, domain, max_tries)
+                                        for part, k in zip(self.parts, picks, strict=True)
+                                        if k])  # fmt: skip
+                holders = np.sum([part.contains(draws) for part in drawn], axis=0)
+                keep = draws[(holders > 0) & (rng.uniform(size=len(draws)) * holders < 1)]
+                found.append(keep[rng.permutation(len(keep))])  # parts mixed before the cut
+                count += len(keep)
+                if count >= n:
+                    return np.concatenate(found)[:n]
+        except ValueError:  # a part too thin to sample by itself: the union as a whole
+            pass
+        return super().sample(n, rng, domain, max_tries)
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         return np.any([p.contains(x) for p in self.parts], axis=0)
@@ -412,8 +462,27 @@ class Difference(StateSet):
         return _conjoin([self.kept.description(), *outside])
 
 
+def _volume(region: StateSet, rng: np.random.Generator, domain: Box | None) -> float:
+    """The volume of the set (within ``domain``): its bounding region's, times the fraction of
+    ``_VOLUME_DRAWS`` uniform draws there that fall in it (none for a box); 0 outside the
+    domain."""
+    try:
+        bounds = region.bounded_region(domain)
+    except ValueError:  # outside the domain; an unbounded set without one fails in sample()
+        return 0.0 if domain is not None else math.inf
+    volume = float(np.prod(bounds.high - bounds.low))
+    if isinstance(region, Box) or volume == 0:
+        return volume
+    return volume * float(region.contains(bounds.sample(_VOLUME_DRAWS, rng)).mean())
+
+
 def _conjoin(alternatives: list[list[list[Polynomial]]]) -> list[list[Polynomial]]:
     """Distribute a conjunction of unions: every choice of one conjunction from each union."""
+    size = math.prod(len(union) for union in alternatives)
+    if size > MAX_CONJUNCTIONS:
+        raise ValueError(f"the set's polynomial description would have {size} conjunctions, "
+                         f"more than the limit of {MAX_CONJUNCTIONS}: intersections and "
+                         "differences of unions multiply out; SOS cannot treat it")  # fmt: skip
     result: list[list[Polynomial]] = [[]]
     for union in alternatives:
         result = [chosen + conjunction for chosen in result for conjunction in union]
