@@ -9,7 +9,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from verifiers.certify.algebra.expressions import VectorField
+from verifiers.certify.algebra.expressions import VectorField, shorten
 from verifiers.certify.algebra.polynomial import Polynomial
 
 from .problem import BarrierProblem
@@ -120,5 +120,5 @@ PROBLEMS: dict[str, Callable[[], BarrierProblem]] = {
 def problem(name: str) -> BarrierProblem:
     """The shipped problem ``name``; ``ValueError`` listing the names otherwise."""
     if name not in PROBLEMS:
-        raise ValueError(f"unknown problem {name!r}; problems: {sorted(PROBLEMS)}")
+        raise ValueError(f"unknown problem {shorten(name, 40)}; problems: {sorted(PROBLEMS)}")
     return PROBLEMS[name]()

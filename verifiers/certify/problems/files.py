@@ -19,20 +19,68 @@ A YAML problem file::
 Sets: ``box`` (``low``, ``high``), ``ball`` (``centre``, ``radius``), ``halfspace``
 (``normal . x <= offset``), ``polynomial`` (text, the set where it is ``>= 0``), and
 ``union`` / ``intersection`` (lists) and ``difference`` (``[kept, removed]``) of them.
+
+What is checked, each refusal a :class:`ProblemFileError` (a ``ValueError``) of one line that
+names the file, the problem and the field (``field[1]``, ``domain.low[0]``,
+``unsafe.union[0].ball.radius``):
+
+- the file: a regular file of at most :data:`MAX_FILE_BYTES` bytes of UTF-8 YAML, of at most
+  :data:`MAX_YAML_NODES` values nested at most :data:`MAX_YAML_DEPTH` levels, without aliases
+  (``*name``: "billion laughs");
+- the fields: the ones above and no others; ``name`` one line of at most 100 printable
+  characters; 1 to :data:`MAX_VARIABLES` variables (identifiers, not ``pi``, the functions nor
+  Python's keywords);
+- numbers: ints or floats, finite (not ``.inf``, ``.nan``), not booleans (YAML's ``true`` is
+  not 1) nor text (YAML reads ``1e-3`` as text: write ``1.0e-3``); every vector has one entry
+  per variable (per input for ``input_box``); ``low <= high`` (``<`` for the domain); a radius
+  ``> 0``; a half-space normal not zero;
+- expressions: the grammar and limits of :mod:`verifiers.certify.algebra.expressions` (a
+  ``polynomial`` set's text must expand as a polynomial);
+- sets: nested at most :data:`MAX_SET_DEPTH` levels, at most :data:`MAX_SET_PARTS` sets in
+  all, unions and intersections of at least one set; the initial and unsafe sets must sample
+  within the domain (what every method does first): an empty set, one outside the domain, or
+  one that fills too little of its bounding box is refused here, not halfway through a run.
 """
 
 from __future__ import annotations
 
+import math
+import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
-from verifiers.certify.algebra.expressions import VectorField
+from verifiers.certify.algebra.expressions import (
+    Expression,
+    VectorField,
+    check_variables,
+    shorten,
+)
 from verifiers.certify.algebra.polynomial import Polynomial
 
 from .problem import BarrierProblem
 from .sets import Ball, Box, Difference, HalfSpace, Intersection, PolynomialSet, StateSet, Union
+
+MAX_FILE_BYTES = 100_000
+MAX_YAML_NODES = 10_000
+MAX_YAML_DEPTH = 64
+MAX_VARIABLES = 100
+MAX_SET_DEPTH = 16
+MAX_SET_PARTS = 256
+_FIELDS = ("name", "variables", "field", "domain", "initial", "unsafe", "inputs", "input_box")
+_REQUIRED = _FIELDS[:6]
+_SET_KINDS = "box, ball, halfspace, polynomial, union, intersection or difference"
+# the initial and unsafe sets must give this many points in this many batches (twice the rate
+# the methods need: they draw 100 batches)
+_CHECK_POINTS, _CHECK_TRIES = 1000, 50
+_NUMERIC = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+class ProblemFileError(ValueError):
+    """A problem file or a problem's data is wrong; the message (one line) says where and how
+    (module docstring)."""
 
 
 def polynomial_text(polynomial: Polynomial, variables: list[str]) -> str:
@@ -43,14 +91,6 @@ def polynomial_text(polynomial: Polynomial, variables: list[str]) -> str:
         factors += [f"{v}**{k}" for v, k in zip(variables, exponents, strict=True) if k]
         parts.append("*".join(factors))
     return " + ".join(parts) if parts else "0"
-
-
-def _parse_polynomial(text: str, variables: list[str]) -> Polynomial:
-    # a field of n copies, since a field's polynomials have one variable per coordinate
-    polynomials = VectorField.parse([text] * len(variables), variables).polynomials()
-    if polynomials is None:
-        raise ValueError(f"the set's text {text!r} is not a polynomial")
-    return polynomials[0]
 
 
 def set_to_data(region: StateSet, variables: list[str]) -> dict[str, Any]:
@@ -73,35 +113,159 @@ def set_to_data(region: StateSet, variables: list[str]) -> dict[str, Any]:
     raise ValueError(f"cannot write a {type(region).__name__} as data")
 
 
-def set_from_data(data: Any, variables: list[str]) -> StateSet:
-    """The set a dict describes (module docstring); ``ValueError`` naming what is wrong."""
-    if not (isinstance(data, dict) and len(data) == 1):
-        raise ValueError(f"a set is a mapping with one key (box, ball, halfspace, polynomial, "
-                         f"union, intersection, difference), got {data!r}")  # fmt: skip
-    ((kind, value),) = data.items()
+def _describe(value: Any) -> str:
+    """What a user wrote, for a message: the value (cut short) and its YAML type."""
+    if isinstance(value, bool):
+        return f"{str(value).lower()} (a boolean; YAML's true and false are not numbers)"
+    kind = {str: "text", dict: "a mapping", list: "a list", type(None): "nothing"}
+    return f"{shorten(value, 40)} ({kind.get(type(value), type(value).__name__)})"
+
+
+def _number(value: Any, where: str) -> float:
+    """A finite int or float (not a boolean, not text)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        numeric = isinstance(value, str) and _NUMERIC.fullmatch(value.strip())
+        hint = "; write it without quotes (1e-3 as 1.0e-3: YAML reads 1e-3 as text)"
+        hint = hint if numeric else ""
+        raise ValueError(f"{where}: must be a number, got {_describe(value)}{hint}")
     try:
+        number = float(value)
+    except OverflowError:
+        raise ValueError(f"{where}: {shorten(value, 30)} is beyond the float range") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{where}: must be a finite number, got {number}")
+    return number
+
+
+def _list(value: Any, where: str, length: int | None = None, what: str = "entries") -> list:
+    """A list, of ``length`` entries when given."""
+    if not isinstance(value, list):
+        raise ValueError(f"{where}: must be a list, got {_describe(value)}")
+    if length is not None and len(value) != length:
+        raise ValueError(f"{where}: must have {length} {what}, got {len(value)}")
+    return value
+
+
+def _vector(
+    value: Any, where: str, dim: int, what: str = "entries (one per variable)"
+) -> np.ndarray:
+    """A list of ``dim`` finite numbers."""
+    entries = _list(value, where, dim, what)
+    return np.array([_number(v, f"{where}[{i}]") for i, v in enumerate(entries)])
+
+
+def _fields(value: Any, where: str, keys: tuple[str, ...]) -> dict:
+    """A mapping with exactly ``keys``."""
+    shape = "{" + ", ".join(f"{k}: ..." for k in keys) + "}"
+    if not (isinstance(value, dict) and set(value) == set(keys)):
+        got = f"the keys {sorted(map(str, value))}" if isinstance(value, dict) else _describe(value)
+        raise ValueError(f"{where} must be {shape} (missing or malformed fields), got {got}")
+    return value
+
+
+def _box(value: Any, where: str, dim: int, what: str = "entries (one per variable)",
+         strict: bool = False) -> Box:  # fmt: skip
+    """``{low: [...], high: [...]}`` with ``low <= high`` (``<`` when ``strict``)."""
+    data = _fields(value, where, ("low", "high"))
+    low = _vector(data["low"], f"{where}.low", dim, what)
+    high = _vector(data["high"], f"{where}.high", dim, what)
+    for i, (lo, hi) in enumerate(zip(low, high, strict=True)):
+        if lo > hi or (strict and lo == hi):
+            relation = "must be below" if strict else "must not be above"
+            raise ValueError(f"{where}: low[{i}] = {lo:g} {relation} high[{i}] = {hi:g}")
+    return Box(low, high)
+
+
+def _text(value: Any, where: str) -> str:
+    """An expression's text: a string, or a number written as one."""
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        _number(value, where)
+        return str(value) if isinstance(value, int) else repr(value)
+    raise ValueError(f"{where}: must be an expression (text), got {_describe(value)}")
+
+
+def _expression(value: Any, where: str, variables: list[str]) -> Expression:
+    text = _text(value, where)
+    try:
+        return Expression(text, variables)
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def _field(value: Any, where: str, variables: list[str]) -> VectorField:
+    """One expression per variable."""
+    entries = _list(value, where, len(variables), "expressions (one per variable)")
+    return VectorField(tuple(_expression(v, f"{where}[{i}]", variables)
+                             for i, v in enumerate(entries)))  # fmt: skip
+
+
+class _SetReader:
+    """Sets from data (module docstring), counting them against :data:`MAX_SET_PARTS`."""
+
+    def __init__(self, variables: list[str]) -> None:
+        self.variables, self.parts = variables, 0
+
+    def read(self, data: Any, where: str, depth: int = 1) -> StateSet:
+        self.parts += 1
+        if depth > MAX_SET_DEPTH or self.parts > MAX_SET_PARTS:
+            raise ValueError(f"{where}: sets nest more than {MAX_SET_DEPTH} levels deep or "
+                             f"number more than {MAX_SET_PARTS}")  # fmt: skip
+        if not (isinstance(data, dict) and len(data) == 1):
+            raise ValueError(f"{where}: a set is a mapping with one key ({_SET_KINDS}), got "
+                             f"{_describe(data)}")  # fmt: skip
+        ((kind, value),) = data.items()
+        here, dim = f"{where}.{kind}", len(self.variables)
         if kind == "box":
-            return Box(value["low"], value["high"])
+            return _box(value, here, dim)
         if kind == "ball":
-            return Ball(value["centre"], value["radius"])
+            fields = _fields(value, here, ("centre", "radius"))
+            radius = _number(fields["radius"], f"{here}.radius")
+            if radius <= 0:
+                raise ValueError(f"{here}.radius: must be > 0, got {radius:g}")
+            return Ball(_vector(fields["centre"], f"{here}.centre", dim), radius)
         if kind == "halfspace":
-            return HalfSpace(value["normal"], value["offset"])
+            fields = _fields(value, here, ("normal", "offset"))
+            normal = _vector(fields["normal"], f"{here}.normal", dim)
+            if not normal.any():
+                raise ValueError(f"{here}.normal: must not be zero")
+            return HalfSpace(normal, _number(fields["offset"], f"{here}.offset"))
         if kind == "polynomial":
-            return PolynomialSet(_parse_polynomial(str(value), variables))
+            expression = _expression(value, here, self.variables)
+            try:
+                return PolynomialSet(expression.polynomial())
+            except ValueError as error:
+                raise ValueError(f"{here}: {error}") from None
         if kind in ("union", "intersection"):
-            parts = tuple(set_from_data(p, variables) for p in value)
+            entries = _list(value, here)
+            if not entries:
+                raise ValueError(f"{here}: needs at least one set")
+            parts = tuple(self.read(p, f"{here}[{i}]", depth + 1) for i, p in enumerate(entries))
+            if len(parts) == 1:
+                return parts[0]
             return Union(parts) if kind == "union" else Intersection(parts)
         if kind == "difference":
-            if not (isinstance(value, list) and len(value) == 2):
-                raise ValueError(f"a difference is [kept, removed], got {value!r}")
-            kept, removed = value
-            return Difference(set_from_data(kept, variables), set_from_data(removed, variables))
-    except (KeyError, TypeError) as error:
-        raise ValueError(
-            f"set {kind!r}: missing or malformed field ({error}) in {value!r}"
-        ) from None
-    raise ValueError(f"unknown set kind {kind!r}: box, ball, halfspace, polynomial, union, "
-                     "intersection or difference")  # fmt: skip
+            kept, removed = _list(value, here, 2, "sets ([kept, removed])")
+            return Difference(self.read(kept, f"{here}[0]", depth + 1),
+                              self.read(removed, f"{here}[1]", depth + 1))  # fmt: skip
+        raise ValueError(f"{where}: unknown set kind {shorten(kind, 30)}: {_SET_KINDS}")
+
+
+def set_from_data(data: Any, variables: list[str], where: str = "set") -> StateSet:
+    """The set a dict describes (module docstring); ``ValueError`` naming what is wrong and
+    where (``where``: the field's name, for the message)."""
+    return _SetReader(list(variables)).read(data, where)
+
+
+def _name(value: Any) -> str:
+    """A problem's name: one line of at most 100 printable characters (a number is allowed)."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = str(value)
+    if not (isinstance(value, str) and 0 < len(value) <= 100 and value.isprintable()):
+        raise ProblemFileError(f"name: must be one line of 1 to 100 printable characters, got "
+                               f"{_describe(value)}")  # fmt: skip
+    return value
 
 
 def problem_to_data(problem: BarrierProblem) -> dict[str, Any]:
@@ -122,38 +286,126 @@ def problem_to_data(problem: BarrierProblem) -> dict[str, Any]:
     return data
 
 
-def problem_from_data(data: dict[str, Any]) -> BarrierProblem:
-    """The problem a dict describes (the YAML form of the module docstring)."""
-    missing = {"name", "variables", "field", "domain", "initial", "unsafe"} - set(data)
+def problem_from_data(data: Any) -> BarrierProblem:
+    """The problem a dict describes (the YAML form of the module docstring), checked as the
+    module docstring says; :class:`ProblemFileError` naming the problem and the field."""
+    if not isinstance(data, dict):
+        raise ProblemFileError(f"a problem is a mapping of {', '.join(_FIELDS)}, got "
+                               f"{_describe(data)}")  # fmt: skip
+    unknown = sorted(str(k) for k in data if k not in _FIELDS)
+    if unknown:
+        raise ProblemFileError(f"unknown field {shorten(unknown[0], 30)}: a problem has "
+                               f"{', '.join(_FIELDS)}")  # fmt: skip
+    missing = [k for k in _REQUIRED if k not in data]
     if missing:
-        raise ValueError(f"the problem lacks {sorted(missing)}")
-    variables = [str(v) for v in data["variables"]]
-    inputs = tuple(VectorField.parse(g, variables) for g in data.get("inputs", ()))
-    return BarrierProblem(
-        str(data["name"]),
-        _box(data["domain"], "domain"),
-        set_from_data(data["initial"], variables),
-        set_from_data(data["unsafe"], variables),
-        VectorField.parse([str(s) for s in data["field"]], variables),
-        inputs,
-        _box(data["input_box"], "input_box") if data.get("input_box") is not None else None,
-    )
+        raise ProblemFileError(f"the problem lacks {missing}")
+    name = _name(data["name"])
+    try:
+        parts = _problem_parts(data)
+        problem = BarrierProblem(name, *parts)
+    except ValueError as error:
+        raise ProblemFileError(f"problem {name!r}: {error}") from None
+    rng = np.random.default_rng(0)
+    for where, region in (("initial", problem.initial), ("unsafe", problem.unsafe)):
+        try:
+            region.sample(_CHECK_POINTS, rng, problem.domain, _CHECK_TRIES)
+        except ValueError as error:
+            raise ProblemFileError(f"problem {name!r}: {where}: {error}") from None
+    return problem
 
 
-def _box(data: Any, field: str) -> Box:
-    """``{low: [...], high: [...]}`` as a Box; ``ValueError`` naming the field otherwise."""
-    if not (isinstance(data, dict) and {"low", "high"} <= set(data)):
-        raise ValueError(f"{field} must be {{low: [...], high: [...]}}, got {data!r}")
-    return Box(data["low"], data["high"])
+def _problem_parts(data: dict) -> tuple:
+    """The problem's domain, sets, field, inputs and input box, checked (module docstring)."""
+    entries = _list(data["variables"], "variables")
+    if not 1 <= len(entries) <= MAX_VARIABLES:
+        raise ValueError(f"variables: must list 1 to {MAX_VARIABLES} names, got {len(entries)}")
+    try:
+        variables = list(check_variables(entries))
+    except ValueError as error:
+        raise ValueError(f"variables: {error}") from None
+    dim = len(variables)
+    inputs = _list(data.get("inputs", []), "inputs")
+    input_box = data.get("input_box")
+    if bool(inputs) != (input_box is not None):
+        raise ValueError("inputs and input_box go together: give both, or neither")
+    reader = _SetReader(variables)
+    return (
+        _box(data["domain"], "domain", dim, strict=True),
+        reader.read(data["initial"], "initial"),
+        reader.read(data["unsafe"], "unsafe"),
+        _field(data["field"], "field", variables),
+        tuple(_field(g, f"inputs[{j}]", variables) for j, g in enumerate(inputs)),
+        None if input_box is None
+        else _box(input_box, "input_box", len(inputs), "entries (one per input)"),
+    )  # fmt: skip
+
+
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's, where installed
+
+
+def _yaml_data(text: str) -> Any:
+    """The YAML's data, safely (no tags but YAML's own), after a pass over its events that
+    refuses aliases (``*name``: expanded, a few lines can stand for billions of nodes), more
+    than :data:`MAX_YAML_NODES` values and nesting deeper than :data:`MAX_YAML_DEPTH`;
+    ``ValueError`` saying where."""
+    depth = nodes = 0
+    try:
+        for event in yaml.parse(text, Loader=_LOADER):
+            mark = event.start_mark
+            where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "here"
+            if isinstance(event, yaml.AliasEvent):
+                raise ValueError(f"{where}: aliases (*name) are not allowed in a problem file")
+            if isinstance(event, (yaml.ScalarEvent, yaml.CollectionStartEvent)):
+                nodes += 1
+                if nodes > MAX_YAML_NODES:
+                    raise ValueError(f"{where}: more than {MAX_YAML_NODES} values")
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    raise ValueError(f"{where}: nested more than {MAX_YAML_DEPTH} levels deep")
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        return yaml.load(text, Loader=_LOADER)  # a SafeLoader: data only
+    except yaml.YAMLError as error:
+        raise ValueError(_yaml_error(error)) from None
+    except ValueError as error:
+        if "digits" in str(error):  # Python's limit on the digits of an int
+            raise ValueError("a number has more than 4300 digits") from None
+        raise
+
+
+def _yaml_error(error: yaml.YAMLError) -> str:
+    """A YAML error on one line: where, and what."""
+    if isinstance(error, yaml.MarkedYAMLError) and error.problem_mark is not None:
+        mark = error.problem_mark
+        return f"line {mark.line + 1}, column {mark.column + 1}: {error.problem}"
+    return " ".join(str(error).split())
 
 
 def load_problem(path: str | Path) -> BarrierProblem:
-    """A user's problem from a YAML file (module docstring)."""
-    with open(path, encoding="utf-8") as handle:
-        try:
-            data = yaml.safe_load(handle)
-        except yaml.YAMLError as error:
-            raise ValueError(f"{path} is not valid YAML: {error}") from None
+    """A user's problem from a YAML file, checked (module docstring);
+    :class:`ProblemFileError` naming the file, the problem and the field, ``OSError`` when the
+    file cannot be read."""
+    path = Path(path)
+    if not path.exists():
+        raise ProblemFileError(f"{path}: no such file")
+    if not path.is_file():
+        raise ProblemFileError(f"{path}: not a regular file")
+    with open(path, "rb") as handle:
+        raw = handle.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise ProblemFileError(f"{path}: larger than the limit of {MAX_FILE_BYTES} bytes")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ProblemFileError(f"{path}: not UTF-8 text (byte {error.start})") from None
+    try:
+        data = _yaml_data(text)
+    except ValueError as error:
+        raise ProblemFileError(f"{path} is not valid YAML: {error}") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: a problem file is a YAML mapping")
-    return problem_from_data(data)
+        raise ProblemFileError(f"{path}: a problem file is a YAML mapping")
+    try:
+        return problem_from_data(data)
+    except ValueError as error:
+        raise ProblemFileError(f"{path}: {error}") from None
