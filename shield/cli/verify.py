@@ -1,15 +1,28 @@
 """``shield verify``: certify a barrier for a shipped problem or a user's YAML problem, print
-a table (one row per method) and write the certificate(s) as JSON."""
+a table (one row per method) and write the certificate(s) as JSON.
+
+Misuse is refused before any work, with exit code 2 and one line on stderr: arguments out of
+range (``--seed`` 0 to 2**32 - 1, ``--time-limit`` > 0 up to a week, ``--recheck-samples`` 0 to
+1e7), an unknown problem, a problem file that does not read (every error names the file, the
+problem and the field: :mod:`verifiers.certify.problems.files`), or an ``--out`` that cannot be
+written (a folder, under a file, a folder without write access)."""
 
 from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, NoReturn
 
 from shield.files import atomic_write
 from verifiers.certify.methods import METHODS
 
+MAX_SEED = 2**32 - 1
+MAX_TIME_LIMIT = 7 * 24 * 3600.0  # a week, in seconds
+MAX_RECHECK_SAMPLES = 10_000_000  # per condition: their points are held in memory at once
 COLUMNS = ("problem", "method", "certified", "validated", "learn s", "verify s", "size",
            "re-check")  # fmt: skip
 
@@ -66,8 +79,9 @@ def run_verify(args: argparse.Namespace) -> int:
 
     try:
         system = load_problem(args.file) if args.file else problem(args.problem)
+        check_writable(args.out)
     except (ValueError, OSError) as exc:
-        print(f"shield verify: {exc}", file=sys.stderr)
+        print(f"shield verify: {one_line(str(exc))}", file=sys.stderr)
         return 2
     methods = METHODS if args.method == "all" else (args.method,)
     console = Console()
@@ -91,16 +105,59 @@ def run_verify(args: argparse.Namespace) -> int:
     return 0 if all(_succeeded(c, len(certificates) > 1) for c in certificates) else 1
 
 
-def _positive(kind: type, zero: bool = False) -> Any:
-    """An argparse type: a number of ``kind`` above zero (or at least zero)."""
+def one_line(text: str) -> str:
+    """``text`` with its line breaks escaped, for a one-line message."""
+    return text.replace("\r", "\\r").replace("\n", "\\n")
+
+
+def check_writable(path: str) -> None:
+    """``ValueError`` saying why a file cannot be written at ``path`` (before a run, not after):
+    a folder, under a file, or in a folder this process cannot write in."""
+    target = Path(path)
+    if not path or target.is_dir():
+        raise ValueError(f"--out {one_line(path)!r} is a folder: give the certificate's file name")
+    folder = target.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # atomic_write creates the missing folders
+    if not folder.is_dir():
+        raise ValueError(f"--out {one_line(path)!r}: {one_line(str(folder))!r} is not a folder")
+    prefix = f".{target.name}." if folder == target.parent else ".shield-verify."
+    try:
+        handle, probe = tempfile.mkstemp(prefix=prefix, dir=folder)  # as atomic_write will
+    except OSError as error:
+        raise ValueError(f"--out {one_line(path)!r}: cannot write in "
+                         f"{one_line(str(folder))!r} ({error.strerror})") from None  # fmt: skip
+    os.close(handle)
+    os.unlink(probe)
+
+
+def _number(kind: type, low: float, high: float, low_included: bool = True) -> Any:
+    """An argparse type: a finite number of ``kind`` in ``[low, high]`` (``(low, high]`` when
+    ``low_included`` is False)."""
+    name, show = ("an integer", "{:d}") if kind is int else ("a number", "{:g}")
+    bounds = (f"{'>=' if low_included else '>'} {show.format(kind(low))} and <= "
+              f"{show.format(kind(high))}")  # fmt: skip
 
     def parse(text: str) -> Any:
-        value = kind(text)
-        if value < 0 or (value == 0 and not zero):
-            raise argparse.ArgumentTypeError(f"must be {'>= 0' if zero else '> 0'}, got {text}")
+        try:
+            value = kind(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"must be {name}, got {text!r}") from None
+        if not (math.isfinite(value) and (value >= low if low_included else value > low)
+                and value <= high):  # fmt: skip
+            raise argparse.ArgumentTypeError(f"must be {bounds}, got {text!r}")
         return value
 
     return parse
+
+
+def _one_line_errors(parser: argparse.ArgumentParser) -> None:
+    """Make ``parser`` report misuse in one line on stderr (exit code 2), not usage and all."""
+
+    def error(message: str) -> NoReturn:
+        parser.exit(2, f"{parser.prog}: {one_line(message)} (see {parser.prog} --help)\n")
+
+    parser.error = error  # type: ignore[method-assign]
 
 
 def add_verify_parser(commands: Any) -> None:
@@ -120,10 +177,13 @@ def add_verify_parser(commands: Any) -> None:
     source.add_argument("--file", help="a YAML problem file (see verifiers.certify.problems.files)")
     verify.add_argument("--method", choices=(*METHODS, "all"),
                         default="all", help="the method (all)")  # fmt: skip
-    verify.add_argument("--seed", type=int, default=0, help="seed (0)")
-    verify.add_argument("--time-limit", type=_positive(float), default=60.0,
-                        help="seconds per method (60)")  # fmt: skip
-    verify.add_argument("--recheck-samples", type=_positive(int, zero=True), default=1_000_000,
-                        help="fresh samples per condition to re-check (1e6; 0: none)")  # fmt: skip
+    verify.add_argument("--seed", type=_number(int, 0, MAX_SEED), default=0,
+                        help="seed, 0 to 2**32 - 1 (0)")  # fmt: skip
+    verify.add_argument("--time-limit", type=_number(float, 0, MAX_TIME_LIMIT, False),
+                        default=60.0, help="seconds per method, > 0 (60)")  # fmt: skip
+    verify.add_argument("--recheck-samples", type=_number(int, 0, MAX_RECHECK_SAMPLES),
+                        default=1_000_000, help="fresh samples per condition to re-check, "
+                        "0 (none) to 1e7 (1e6)")  # fmt: skip
     verify.add_argument("--out", required=True, help="the certificate's JSON file")
     verify.set_defaults(handler=run_verify)
+    _one_line_errors(verify)
