@@ -114,7 +114,9 @@ def check_writable(path: str) -> None:
     """``ValueError`` saying why a file cannot be written at ``path`` (before a run, not after):
     a folder, under a file, or in a folder this process cannot write in."""
     target = Path(path)
-    if not path or target.is_dir():
+    if not path:
+        raise ValueError("--out is empty: give the certificate's file name")
+    if target.is_dir():
         raise ValueError(f"--out {one_line(path)!r} is a folder: give the certificate's file name")
     folder = target.parent
     while not folder.exists() and folder != folder.parent:
