@@ -76,6 +76,26 @@ def test_a_ball_is_sampled_uniformly():
     assert abs(inner - 0.125) < 0.01
 
 
+@given(st.floats(0.1, 1.9), st.integers(0, 2**32 - 1))
+def test_a_union_samples_uniformly_however_its_parts_overlap(overlap, seed):
+    """Parts drawn by volume, a point of two parts kept half the time: the share of samples in
+    the overlap is the overlap's share of the union's area."""
+    union = Box([0.0, 0.0], [2.0, 1.0]) | Box([2.0 - overlap, 0.0], [4.0 - overlap, 1.0])
+    points = union.sample(40_000, np.random.default_rng(seed))
+    inside = (points[:, 0] >= 2.0 - overlap) & (points[:, 0] <= 2.0)
+    assert union.contains(points).all()
+    assert abs(inside.mean() - overlap / (4.0 - overlap)) < 0.015
+
+
+def test_a_union_of_far_apart_small_parts_samples_each_part():
+    union = Ball([-9.0, -9.0], 0.01) | Ball([9.0, 9.0], 0.02) | Box([0.0, 0.0], [0.01, 0.01])
+    points = union.sample(20_000, np.random.default_rng(0), Box([-10, -10], [10, 10]))
+    areas = np.array([np.pi * 0.01**2, np.pi * 0.02**2, 0.01**2])
+    assert union.contains(points).all()
+    # the balls' areas are estimated from 1024 draws each: a few percent
+    assert abs((points[:, 0] > 5).mean() - areas[1] / areas.sum()) < 0.03
+
+
 def test_misuse_says_what_is_wrong():
     with pytest.raises(ValueError, match="unbounded"):
         HalfSpace([1.0, 0.0], 0.0).sample(10, np.random.default_rng(0))
