@@ -115,7 +115,11 @@ def run_verify(args: argparse.Namespace) -> int:
             for data in failed:
                 data["unsafe_trajectory"] = found
     payload = certificates[0] if len(certificates) == 1 else {"certificates": certificates}
-    atomic_write(args.out, json.dumps(payload, indent=1))
+    try:
+        atomic_write(args.out, json.dumps(payload, indent=1))
+    except OSError as error:
+        print(f"shield verify: cannot write {args.out}: {error.strerror or error}", file=sys.stderr)
+        return 2
     console.print(f"certificate written to {args.out}")
     return 1 if failed else 0
 

@@ -187,13 +187,19 @@ def _sos(
 ) -> dict:
     from verifiers.certify.sos.synthesis import sos_certify
 
-    if problem.inputs or problem.polynomial_field is None:
+    def not_applicable(reason: str) -> dict:
         return {"certified": False, "applicable": False, "alpha": 0.0, "epsilon": 0.0,
-                "barrier": None,
-                "reason": "SOS needs an autonomous system with a polynomial field",
+                "barrier": None, "reason": reason,
                 "timings": {"learner_seconds": 0.0, "verifier_seconds": 0.0},
                 "conditions": {}, "counterexamples": []}  # fmt: skip
-    result = sos_certify(problem, seed=seed, time_limit=time_limit, progress=progress, **options)
+
+    if problem.inputs or problem.polynomial_field is None:
+        return not_applicable("SOS needs an autonomous system with a polynomial field")
+    try:
+        result = sos_certify(problem, seed=seed, time_limit=time_limit, progress=progress,
+                             **options)  # fmt: skip
+    except ValueError as error:  # e.g. sets whose description is too large for the S-procedure
+        return not_applicable(f"SOS cannot take this problem: {error}")
     conditions: dict[str, Any] = {
         c.name: {"status": "proven" if c.proven else "not proven", "proven": c.proven,
                  "min_eigenvalue": c.min_eigenvalue, "residual": c.residual}
