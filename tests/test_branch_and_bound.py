@@ -36,7 +36,7 @@ def sos_barriers():
 @pytest.mark.parametrize("name", ["jet_engine", "barr_3", "hi_ord_4"])
 def test_bounds_prove_the_sos_barriers_independently(sos_barriers, name):
     barrier, alpha, epsilon = sos_barriers[name]
-    proofs = prove_barrier(problem(name), barrier, alpha, epsilon / 2, time_limit=60)
+    proofs = prove_barrier(problem(name), barrier, alpha, epsilon / 2)
     assert all(proofs[c].proven for c in ("initial", "unsafe", "flow")), proofs
 
 
