@@ -232,6 +232,7 @@ SEEN = [  # the cases found by hand and by this suite, kept as they were
     ["demo", "--episodes", "0"],
     ["demo", "--acc", "--dt", "nan"],
     ["demo", "--acc", "--duration", "1e300"],
+    ["demo", "--acc", "--duration", "1500002", "--dt", "1000001"],  # RK4 past what it can take
     ["report", "a_file"],
     ["report", "nowhere"],
     ["shield"],

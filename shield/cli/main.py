@@ -16,6 +16,7 @@ from typing import NoReturn
 from .verify import add_verify_parser
 
 ACC_MAX_STEPS = 1_000_000  # integration steps of the ACC demo (--duration / --dt)
+ACC_MAX_DT = 1.0  # s; RK4 on the ACC's dynamics leaves the filter feasible up to here
 INSTALL = {
     "torch": 'torch, which is not installed: pip install torch==2.13.0 (the CPU wheel), or '
              'pip install -e ".[torch]" in a clone of barrier-shield',
@@ -61,6 +62,8 @@ def missing_package(exc: ModuleNotFoundError) -> str:
 def _acc_demo(args: argparse.Namespace) -> int:
     if not all(math.isfinite(v) and v > 0 for v in (args.duration, args.dt)):
         raise UsageError("shield demo: --duration and --dt must be positive seconds")
+    if args.dt > ACC_MAX_DT:
+        raise UsageError(f"shield demo: --dt must be at most {ACC_MAX_DT:g} s, got {args.dt:g}")
     if not 1 <= round(args.duration / args.dt) <= ACC_MAX_STEPS:
         raise UsageError(
             f"shield demo: --duration / --dt must give 1 to {ACC_MAX_STEPS:,} integration "
@@ -72,8 +75,12 @@ def _acc_demo(args: argparse.Namespace) -> int:
     from .acc_demo import plot_acc_demo, run_acc_demo, summary_rows
 
     console = Console()
-    with console.status("running the ACC closed loop, raw and filtered..."):
-        demo = run_acc_demo(duration_s=args.duration, dt=args.dt)
+    try:
+        with console.status("running the ACC closed loop, raw and filtered..."):
+            demo = run_acc_demo(duration_s=args.duration, dt=args.dt)
+    except RuntimeError as exc:  # the filter found no action and the demo has no fallback
+        _error(f"shield demo: the ACC run failed: {exc}")
+        return 1
     table = Table(
         title="Adaptive cruise control (Ames et al. 2014): CBF-QP safety filter, 1.8 s headway"
     )
