@@ -24,7 +24,7 @@ UNSAFE_SYSTEM = {  # the unsafe disc at the stable equilibrium that the initial 
     "name": "sink", "variables": ["x", "y"], "field": ["y", "-x - y + x**3 / 3"],
     "domain": {"low": [-3, -2], "high": [2.5, 1]},
     "initial": {"ball": {"centre": [1.5, 0], "radius": 0.5}},
-    "unsafe": {"polynomial": "0.01 - x**2 - y**2"},
+    "unsafe": {"ball": {"centre": [0, 0], "radius": 0.1}},
 }  # fmt: skip
 
 

@@ -14,16 +14,16 @@ import contextlib
 import io
 import keyword
 import math
-import signal
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 import yaml
+from _hang_guard import guard
 from hypothesis import given
 from hypothesis import strategies as st
 from test_certificates import PRAJNA_YAML as VALID_YAML
@@ -47,26 +47,6 @@ GUARD_SECONDS = 30.0  # far above any case's cost, even on a loaded machine
 NAMES = ("x", "y", "z", "theta", "v_1")
 
 
-class Hang(BaseException):
-    """A case ran past the guard (a BaseException, so that no ``except`` under test eats it)."""
-
-
-@contextlib.contextmanager
-def guard(seconds: float = GUARD_SECONDS) -> Iterator[None]:
-    """Raise :class:`Hang` if the block runs longer than ``seconds``."""
-
-    def alarm(*_: Any) -> None:
-        raise Hang(f"still running after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
-
-
 def assert_clear(error: BaseException) -> str:
     """``error`` is a ValueError with a message of one line; the message."""
     assert isinstance(error, ValueError), f"{type(error).__name__}: {error}"
@@ -77,7 +57,7 @@ def assert_clear(error: BaseException) -> str:
 
 def outcome(call: Callable[[], Any]) -> Any:
     """The result of ``call``, or its clear error (asserted), within the guard."""
-    with guard():
+    with guard(GUARD_SECONDS):
         try:
             return call()
         except Exception as error:
@@ -141,7 +121,7 @@ def test_polynomials_too_large_to_expand_are_not_polynomial_and_say_why():
     for source, reason in [("((x + y)**20)**20", "degree"),
                            ("*".join(["(x + y + 1)"] * 60), "term products")]:  # fmt: skip
         expression = Expression(source, ["x", "y"])
-        with guard(), pytest.raises(NotPolynomial, match=reason):
+        with guard(GUARD_SECONDS), pytest.raises(NotPolynomial, match=reason):
             expression.polynomial()
         assert VectorField((expression, expression)).polynomials() is None
 
@@ -258,7 +238,7 @@ texts = st.one_of(
 def test_any_text_gives_an_expression_or_a_clear_error(text):
     result = outcome(lambda: Expression(text, ["x", "y"]))
     if isinstance(result, Expression):
-        with guard(), np.errstate(all="ignore"):
+        with guard(GUARD_SECONDS), np.errstate(all="ignore"):
             value = result.evaluate([np.array([0.5]), np.array([-1.5])], np)
             assert np.shape(value) in ((), (1,))
             outcome(result.polynomial)
@@ -299,7 +279,7 @@ def test_generated_expressions_evaluate_as_python_does_and_bound_soundly(text, s
         return  # a constant that overflows or divides by zero: refused, clearly
     rng = np.random.default_rng(seed)
     points = rng.uniform(-2, 2, size=(8, 2))
-    with guard(), np.errstate(all="ignore"):
+    with guard(GUARD_SECONDS), np.errstate(all="ignore"):
         values = np.broadcast_to(result.evaluate(list(points.T), np), len(points))
         lower, upper = interval_bounds([result], points, points)
         for k, point in enumerate(points):
@@ -410,7 +390,7 @@ def check_problem(result: Any) -> None:
     if isinstance(result, Exception):
         return
     assert isinstance(result, BarrierProblem)
-    with guard(), np.errstate(all="ignore"):
+    with guard(GUARD_SECONDS), np.errstate(all="ignore"):
         rng = np.random.default_rng(0)
         for region in (result.initial, result.unsafe):
             points = region.sample(200, rng, result.domain)
@@ -505,7 +485,8 @@ def test_shield_verify_refuses_absurd_arguments_in_one_line(cli_files, data):
         value = data.draw(st.sampled_from(values), label=option)
         argv += [option, cli_files.get(value, value)]
     err = io.StringIO()
-    with guard(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    quiet = contextlib.redirect_stdout(io.StringIO())
+    with guard(GUARD_SECONDS), contextlib.redirect_stderr(err), quiet:
         try:
             code = main(argv)
         except SystemExit as exit_info:
