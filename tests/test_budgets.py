@@ -72,6 +72,7 @@ def test_method_all_learns_once_and_hands_the_barrier_to_each_verifier(monkeypat
     assert sampling["validated"] and not sampling["certified"] and bounds["certified"]
     assert sos["method"] == "sos" and sos["certified"]
     assert sampling["timings"]["learning_shared"] and bounds["timings"]["learning_shared"]
+    assert sampling["recheck"] is bounds["recheck"]  # one barrier, re-checked once
 
 
 def test_every_stage_reports_progress():

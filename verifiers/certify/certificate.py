@@ -128,15 +128,14 @@ def certify_all(
         began = time.perf_counter()
         result = synthesise(problem, method="bounds", seed=seed, time_limit=time_limit,
                             progress=progress, **options)  # fmt: skip
-        learned = [
-            _finish(problem, method, seed, _learned(result, method), began, recheck_samples,
-                    progress)
-            for method in ("sampling", "bounds")
-        ]  # fmt: skip
-        for data in learned:
+        bounds = _finish(problem, "bounds", seed, _learned(result, "bounds"), began,
+                         recheck_samples, progress)  # fmt: skip
+        sampling = _finish(problem, "sampling", seed, _learned(result, "sampling"), began,
+                           recheck_samples, progress, bounds.get("recheck"))  # fmt: skip
+        for data in (sampling, bounds):
             data["timings"]["learning_shared"] = True
         sos = certify(problem, "sos", seed, time_limit, recheck_samples, progress)
-    return [*learned, sos]
+    return [sampling, bounds, sos]
 
 
 def _finish(
@@ -147,8 +146,10 @@ def _finish(
     began: float,
     recheck_samples: int,
     progress: Callable[[str], None] | None,
+    known_recheck: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The certificate's common entries, its verdicts and the fresh-sample re-check."""
+    """The certificate's common entries, its verdicts and the fresh-sample re-check (or
+    ``known_recheck``, the same barrier's re-check already made)."""
     data = {"format": FORMAT, "problem": problem_to_data(problem), "method": method,
             "seed": seed, **data}  # fmt: skip
     data["timings"].setdefault("total_seconds", time.perf_counter() - began)
@@ -158,7 +159,9 @@ def _finish(
     data["validated"] = bool(conditions) and not refuted and all(
         c["violation_bound"] is not None for c in conditions.values())  # fmt: skip
     data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
-    if (data["certified"] or data["validated"]) and recheck_samples:
+    if (data["certified"] or data["validated"]) and known_recheck is not None:
+        data["recheck"] = known_recheck
+    elif (data["certified"] or data["validated"]) and recheck_samples:
         if progress:
             progress(f"{method}: re-checking with {recheck_samples:,} fresh samples per condition")
         barrier = read_barrier(data["barrier"], problem.dim)
@@ -166,15 +169,15 @@ def _finish(
         data["recheck"] = recheck(problem, barrier, data["alpha"], data["epsilon"],
                                   recheck_samples, seed)  # fmt: skip
         data["timings"]["recheck_seconds"] = time.perf_counter() - started
-        if not data["recheck"]["holds"]:
-            data["validated"] = False
-            if data["certified"]:
-                raise UnsoundCertificateError(
-                    f"BUG: the {method} verifier certified a barrier for {problem.name!r} "
-                    f"(seed {seed}) that {recheck_samples:,} fresh samples refute: violations "
-                    f"{data['recheck']['violations']}; no certificate was written. Please "
-                    "report it with the problem and the seed."
-                )
+    if data.get("recheck") and not data["recheck"]["holds"]:
+        data["validated"] = False
+        if data["certified"]:
+            raise UnsoundCertificateError(
+                f"BUG: the {method} verifier certified a barrier for {problem.name!r} "
+                f"(seed {seed}) that {recheck_samples:,} fresh samples refute: violations "
+                f"{data['recheck']['violations']}; no certificate was written. Please "
+                "report it with the problem and the seed."
+            )
     return data
 
 
