@@ -5,8 +5,9 @@ batches of boxes and between SOS solves. This script runs problems on which the 
 (the bounds method on hi_ord_4 and hi_ord_6, which branch and bound cannot prove: the loop runs
 until the stop) for several limits and seeds, and prints per limit the median and p99 of the
 elapsed learner-plus-verifier time over the limit (target: at most 1.10), how often the stop was
-hit, and the time of the fresh-sample re-check, which runs after the verdict and is reported
-apart (none here: nothing is certified).
+hit. Torch is imported before the first run (its import is not the loop's time); the
+fresh-sample re-check runs after the verdict and is reported apart (none here: nothing is
+certified).
 
     python benchmarks/time_budget.py [--limits 5 20 60] [--seeds 3]
 """
@@ -33,6 +34,8 @@ def main() -> None:
     parser.add_argument("--limits", type=float, nargs="+", default=[5.0, 20.0, 60.0])
     parser.add_argument("--seeds", type=int, default=3)
     args = parser.parse_args()
+    import verifiers.certify.cegis  # noqa: F401  (torch's import is not the loop's time)
+
     jobs = [(name, limit, seed) for limit in args.limits for name in PROBLEMS
             for seed in range(args.seeds)]  # fmt: skip
     rows: dict[float, list[tuple[float, bool]]] = {}

@@ -173,7 +173,8 @@ def synthesise(
         if not stopped:
             say(f"round {iteration} of {iterations}: searching for counterexamples")
             sampling = sampling_validate(problem, barrier, barrier.gradient, rng, verify_samples,
-                                         epsilon, weights.alpha)  # fmt: skip
+                                         epsilon, weights.alpha, deadline=deadline)  # fmt: skip
+            stopped = sampling.stopped
             bad = {n: c.counterexamples[:5] for n, c in sampling.conditions.items() if not c.holds}
         if not stopped and not bad and method == "sampling":
             certified = True

@@ -156,7 +156,8 @@ def _finish(
     conditions = (data.get("sampling") or {}).get("conditions") or {}
     refuted = any(c.get("status") == "refuted" for name, c in data["conditions"].items()
                   if name != "inside_domain")  # fmt: skip
-    data["validated"] = bool(conditions) and not refuted and all(
+    searched = {"initial", "unsafe", "flow"} <= set(conditions) and not data.get("time_limit_hit")
+    data["validated"] = searched and not refuted and all(
         c["violation_bound"] is not None for c in conditions.values())  # fmt: skip
     data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
     if (data["certified"] or data["validated"]) and known_recheck is not None:

@@ -22,6 +22,7 @@ sampling misses; a condition with any counterexample has no bound.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -61,10 +62,12 @@ class ConditionReport:
 
 @dataclass(frozen=True)
 class SamplingReport:
-    """The three conditions' searches, and the confidence ``1 - delta`` of their bounds."""
+    """The three conditions' searches, the confidence ``1 - delta`` of their bounds, and
+    whether a deadline cut the search short (then it is no evidence either way)."""
 
     conditions: dict[str, ConditionReport] = field(default_factory=dict)
     delta: float = 1e-6
+    stopped: bool = False
 
     @property
     def holds(self) -> bool:
@@ -100,10 +103,14 @@ def _adversarial(
     starts: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
+    deadline: float | None,
 ) -> np.ndarray:
-    """Local minima of the margin from ``starts`` within the box (points of the set only)."""
+    """Local minima of the margin from ``starts`` within the box (points of the set only), as
+    many as the deadline (a ``time.perf_counter()`` value) leaves time for."""
     found = []
     for start in starts:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         result = minimize(
             lambda z: float(margin(z[None])[0]),
             start,
@@ -127,6 +134,7 @@ def sampling_validate(
     alpha: float = 1.0,
     delta: float = 1e-6,
     adversarial_starts: int = 10,
+    deadline: float | None = None,
 ) -> SamplingReport:
     """Search every condition for counterexamples (see the module docstring).
 
@@ -136,6 +144,7 @@ def sampling_validate(
             worst of them (0: none).
         epsilon: the strict margin on the initial and unsafe sets; alpha: the class-K rate
             (1/s, > 0); delta: one minus the confidence of the bounds, in (0, 1).
+        deadline: a ``time.perf_counter()`` value; past it the search stops (``stopped``).
     """
     if not (samples >= 1 and alpha >= 0 and 0 < delta < 1 and epsilon >= 0):
         raise ValueError("need samples >= 1, alpha >= 0, 0 < delta < 1 and epsilon >= 0")
@@ -143,13 +152,15 @@ def sampling_validate(
     for name, (region, margin) in condition_margins(
         problem, barrier, gradient, epsilon, alpha
     ).items():
+        if deadline is not None and time.perf_counter() > deadline:
+            return SamplingReport(reports, delta, stopped=True)
         points = region.sample(samples, rng, problem.domain)
         values = margin(points)
         candidates, scores = points, values
         if adversarial_starts:
             bounds = region.bounded_region(problem.domain)
             starts = points[np.argsort(values)[:adversarial_starts]]
-            extra = _adversarial(margin, region, starts, bounds.low, bounds.high)
+            extra = _adversarial(margin, region, starts, bounds.low, bounds.high, deadline)
             if len(extra):
                 candidates = np.vstack([points, extra])
                 scores = np.concatenate([values, margin(extra)])
@@ -162,4 +173,5 @@ def sampling_validate(
             candidates[bad],
             None if violated else math.log(1 / delta) / samples,
         )
-    return SamplingReport(reports, delta)
+    late = deadline is not None and time.perf_counter() > deadline
+    return SamplingReport(reports, delta, stopped=late)
