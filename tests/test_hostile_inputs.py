@@ -453,9 +453,9 @@ def cli_files(tmp_path_factory) -> dict[str, str]:
     (root / "binary.yaml").write_bytes(b"\xff\xfe\x00")
     (root / "a_file").write_text("x")
     (root / "folder").mkdir()
-    return {name: str(root / name) for name in
-            ("good.yaml", "hang.yaml", "deep.yaml", "laughs.yaml", "binary.yaml", "a_file",
-             "folder", "missing.yaml")} | {"out": str(root / "out" / "c.json")}  # fmt: skip
+    names = ("good.yaml", "hang.yaml", "deep.yaml", "laughs.yaml", "binary.yaml", "a_file",
+             "folder", "missing.yaml", "a_file/c.json")  # fmt: skip
+    return {name: str(root / name) for name in names} | {"out": str(root / "out" / "c.json")}
 
 
 BAD_ARGUMENTS = {
