@@ -11,8 +11,8 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
 
+from .messages import OneLineParser, one_line
 from .verify import add_verify_parser
 
 ACC_MAX_STEPS = 1_000_000  # integration steps of the ACC demo (--duration / --dt)
@@ -27,22 +27,6 @@ INSTALL = {
 
 class UsageError(Exception):
     """A command that cannot run as given; its message is the one line printed on stderr."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse, with its errors in one line on stderr (not the usage block); exit code 2."""
-
-    def error(self, message: str) -> NoReturn:
-        """Print the error in one line and exit with 2 (``SystemExit``, as argparse does)."""
-        self.exit(2, f"{self.prog}: {one_line(message)} (see {self.prog} --help)\n")
-
-
-def one_line(text: str) -> str:
-    """``text`` as one printable line: line breaks and other control characters (a user's
-    path or spec may hold any) written as their escapes."""
-    return "".join(
-        c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text
-    )
 
 
 def _error(message: str) -> None:
@@ -271,7 +255,7 @@ def _add_run_folder_arguments(parser: argparse.ArgumentParser, **out: object) ->
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``shield`` and its subcommands."""
-    parser = _Parser(
+    parser = OneLineParser(
         prog="shield",
         description="barrier-shield: a runtime safety shield for learned controllers.",
     )

@@ -15,11 +15,13 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 from shield.files import atomic_write
 from verifiers.certify.methods import METHODS
 from verifiers.certify.problems.problem import BarrierProblem
+
+from .messages import one_line
 
 MAX_SEED = 2**32 - 1
 MAX_TIME_LIMIT = 7 * 24 * 3600.0  # a week, in seconds
@@ -141,11 +143,6 @@ def _certify(system: BarrierProblem, args: argparse.Namespace, console: Any) -> 
         return [certify(system, args.method, **options)]
 
 
-def one_line(text: str) -> str:
-    """``text`` with its line breaks escaped, for a one-line message."""
-    return text.replace("\r", "\\r").replace("\n", "\\n")
-
-
 def check_writable(path: str) -> None:
     """``ValueError`` saying why a file cannot be written at ``path`` (before a run, not after):
     a folder, under a file, or in a folder this process cannot write in."""
@@ -189,15 +186,6 @@ def _number(kind: type, low: float, high: float, low_included: bool = True) -> A
     return parse
 
 
-def _one_line_errors(parser: argparse.ArgumentParser) -> None:
-    """Make ``parser`` report misuse in one line on stderr (exit code 2), not usage and all."""
-
-    def error(message: str) -> NoReturn:
-        parser.exit(2, f"{parser.prog}: {one_line(message)} (see {parser.prog} --help)\n")
-
-    parser.error = error  # type: ignore[method-assign]
-
-
 def add_verify_parser(commands: Any) -> None:
     """Register ``verify`` on the subcommand parsers."""
     verify = commands.add_parser(
@@ -224,4 +212,3 @@ def add_verify_parser(commands: Any) -> None:
                         "0 (none) to 1e7 (1e6)")  # fmt: skip
     verify.add_argument("--out", required=True, help="the certificate's JSON file")
     verify.set_defaults(handler=run_verify)
-    _one_line_errors(verify)
