@@ -186,3 +186,16 @@ def test_whatever_perturbed_certificate_is_accepted_is_sound_by_dense_sampling(
                                np.random.default_rng(7), 50_000, checked.epsilon, checked.alpha,
                                adversarial_starts=0)  # fmt: skip
     assert oracle.holds, {n: c.worst_margin for n, c in oracle.conditions.items()}
+
+
+def test_shield_verify_stops_loudly_on_an_unsound_certificate(monkeypatch, tmp_path, capsys):
+    from shield.cli.main import main
+
+    def unsound(*args, **kwargs):
+        raise UnsoundCertificateError("BUG: [flow] refuted by fresh samples")
+
+    monkeypatch.setattr("verifiers.certify.certificate.certify", unsound)
+    out = tmp_path / "x.json"
+    code = main(["verify", "--problem", "jet_engine", "--method", "sos", "--out", str(out)])
+    assert code == 1 and not out.exists()
+    assert "BUG: [flow] refuted" in capsys.readouterr().out

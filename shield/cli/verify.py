@@ -93,7 +93,7 @@ def run_verify(args: argparse.Namespace) -> int:
     try:
         certificates = _certify(system, args, console)
     except UnsoundCertificateError as error:
-        console.print(f"[bold red]{error}[/]")
+        console.print(str(error), style="bold red", markup=False)
         return 1
     table = Table(title=f"barrier certificates for {system.name} (seed {args.seed})")
     for column in COLUMNS:
