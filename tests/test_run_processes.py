@@ -46,6 +46,15 @@ def alive(pid: int) -> bool:
     return state != "Z"
 
 
+def survivors(family: dict[int, str], seconds: float = 10.0) -> dict[int, str]:
+    """The processes of ``family`` still alive after waiting up to ``seconds`` for them to go
+    (a worker or the resource tracker takes a moment to notice its parent is gone)."""
+    deadline = time.monotonic() + seconds
+    while any(alive(pid) for pid in family) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return {pid: family[pid] for pid in family if alive(pid)}
+
+
 def start_long_run(folder: Path) -> subprocess.Popen:
     process = subprocess.Popen(
         [sys.executable, "-m", "shield.cli.main", *LONG_RUN],
@@ -69,10 +78,7 @@ def test_workers_die_with_a_parent_killed_by_sigkill(tmp_path):
         assert len(workers) == 2, family
         os.kill(process.pid, signal.SIGKILL)
         process.wait(timeout=30)
-        deadline = time.monotonic() + 10
-        while any(alive(pid) for pid in family) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        left = {pid: family[pid] for pid in family if alive(pid)}
+        left = survivors(family)
         assert not left, f"still running after their parent was killed: {left}"
     finally:
         for pid in children(process.pid) | family:
@@ -88,6 +94,7 @@ def test_ctrl_c_reports_the_finished_episodes_and_exits_130(tmp_path):
     try:
         os.killpg(process.pid, signal.SIGINT)  # a terminal's Ctrl-C: the whole process group
         err = process.communicate(timeout=120)[1]
+        left = survivors(family)  # before the clean-up below kills any
     finally:
         process.kill()
         for pid in family:
@@ -99,4 +106,4 @@ def test_ctrl_c_reports_the_finished_episodes_and_exits_130(tmp_path):
     report = (tmp_path / "run" / "report.md").read_text()
     assert "finished" in report and "of 20000 planned episodes" in report
     assert "of 20000 planned episodes" in (tmp_path / "run" / "report.html").read_text()
-    assert not any(alive(pid) for pid in family)
+    assert not left, f"still running after the run ended: {left}"
