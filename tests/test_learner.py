@@ -105,3 +105,48 @@ def test_misuse_is_refused():
         synthesise(system, kind="network", method="sos")
     with pytest.raises(ValueError, match="activation"):
         NetworkBarrierModel(system, activation="relu")
+
+
+def test_the_face_samples_lie_on_the_domain_faces_and_train_b_negative_there():
+    from verifiers.certify.cegis import _sample_data
+
+    system = problem("barr_2")
+    data = _sample_data(system, np.random.default_rng(0), 500, faces=True)
+    on_face = np.isclose(data["faces"], system.domain.low) | np.isclose(
+        data["faces"], system.domain.high)  # fmt: skip
+    assert on_face.any(axis=1).all() and system.domain.contains(data["faces"]).all()
+    assert "faces" not in _sample_data(system, np.random.default_rng(0), 500, faces=False)
+    torch.manual_seed(0)
+    model = NetworkBarrierModel(system)
+    tensors = {k: torch.as_tensor(v) for k, v in data.items()}
+    with torch.no_grad():
+        model.network[-1].bias.fill_(10.0)  # B > 0 everywhere: the faces' loss is large
+    assert float(barrier_losses(model, system, tensors, LossWeights())["faces"]) > 1.0
+    with torch.no_grad():
+        model.network[-1].bias.fill_(-10.0)  # B < -margin everywhere: it vanishes
+    assert float(barrier_losses(model, system, tensors, LossWeights())["faces"]) == 0.0
+
+
+def test_require_invariant_certifies_only_with_inside_domain_and_feeds_its_counterexample_back(
+    monkeypatch,
+):
+    from verifiers.certify import cegis
+    from verifiers.certify.bounds.branch_and_bound import ConditionProof
+
+    system = problem("jet_engine")
+    face_point = system.domain.low.copy()
+
+    def proofs(*args, **kwargs):
+        done = {n: ConditionProof(n, "proven", 1, 1, 0, 0.0, None, 0.0)
+                for n in ("initial", "unsafe", "flow")}  # fmt: skip
+        done["inside_domain"] = ConditionProof("inside_domain", "refuted", 0, 1, 0, np.inf,
+                                               face_point, 0.0)  # fmt: skip
+        return done
+
+    monkeypatch.setattr(cegis, "prove_barrier", proofs)
+    plain = synthesise(system, method="bounds", iterations=2, time_limit=SAFETY_STOP)
+    assert plain.certified and plain.iterations == 1  # inside_domain is only reported
+    strict = synthesise(system, method="bounds", iterations=6, time_limit=SAFETY_STOP,
+                        require_invariant=True)  # fmt: skip
+    assert not strict.certified and strict.iterations == 6
+    assert ("inside_domain", face_point.tolist()) in strict.counterexamples
