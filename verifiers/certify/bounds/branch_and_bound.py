@@ -211,17 +211,32 @@ def _mean_value_lie(
 
 
 def _flow_lower(
-    problem: BarrierProblem, alpha: float, enclose: Callable[[VectorField, float], Interval]
+    problem: BarrierProblem,
+    alpha: float,
+    enclose: Callable[[VectorField, float], Interval],
+    value: Interval,
 ) -> np.ndarray:
     """The lower bound of ``L_f + alpha B`` plus each input's best term ``max(u_lo L_j,
-    u_hi L_j)``, bounded below by the larger of its two lower bounds (``L_j = grad B . g_j``),
-    from an enclosure ``enclose(field, weight)`` of ``grad B . field + weight B``."""
-    total = Interval(enclose(problem.field, alpha).lo, np.inf)
+    u_hi L_j)`` (``L_j = grad B . g_j``) on the part of each box where ``B >= 0``, the only part
+    where the condition binds, from an enclosure ``enclose(field, weight)`` of ``grad B . field
+    + weight B`` and the barrier's ``value`` over the boxes.
+
+    The drift term is the larger of the joint enclosure with weight ``alpha`` (valid on the
+    whole box) and ``L_f``'s enclosure plus ``alpha max(B_lo, 0)`` (valid where ``B >= 0``, and
+    tighter on boxes across ``{B = 0}``). An input's best term is bounded below by the larger of
+    its two lower bounds, and by ``0`` when ``u = 0`` is in its interval."""
+    drift = enclose(problem.field, alpha).lo
+    if alpha > 0:
+        clamped = Interval(np.maximum(value.lo, 0.0), np.inf) * alpha
+        drift = np.maximum(drift, (Interval(enclose(problem.field, 0.0).lo, np.inf) + clamped).lo)
+    total = Interval(drift, np.inf)
     if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
         for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
                                     problem.input_box.high, strict=True):  # fmt: skip
             along = enclose(g, 0.0)
             best = np.maximum((along * u_low).lo, (along * u_high).lo)
+            if u_low <= 0.0 <= u_high:  # u = 0 is allowed, and gives 0
+                best = np.maximum(best, 0.0)
             total = total + Interval(best, np.inf)  # rounded down
     return total.lo
 
@@ -243,7 +258,7 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
         value = Interval(b_low[needed], b_high[needed])
         slopes = [Interval(g_low[needed, i], g_high[needed, i]) for i in range(problem.dim)]
         naive = _flow_lower(problem, alpha, partial(_interval_lie, boxes=boxes, value=value,
-                                                    slopes=slopes))  # fmt: skip
+                                                    slopes=slopes), value)  # fmt: skip
         result[needed] = naive
         open_ = naive < 0
         if not open_.any():
@@ -259,7 +274,7 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
         hessian = barrier.hessian_bounds(*boxes)
         tighter = partial(_mean_value_lie, boxes=boxes, value=value, slopes=slopes,
                           hessian=hessian, centre=centre)  # fmt: skip
-        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter))
+        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter, value))
         return result
 
     return bound
