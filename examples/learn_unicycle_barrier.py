@@ -1,9 +1,10 @@
 """Learn and certify the barrier the unicycle shield ships with.
 
 Learns a network barrier for the ``unicycle_obstacle`` problem (barr_4's vehicle with its turn
-rate as the input), proves it by branch and bound, re-checks it with 10^6 fresh samples per
-condition, and writes the certificate to ``controllers/models/unicycle_barrier.json``, where the
-``unicycle-learned-barrier`` preset reads it (and re-proves it on load).
+rate and speed as the inputs), proves it by branch and bound with ``{B >= 0}`` inside the domain
+(``require_invariant``: the guarantee then holds for all time), re-checks it with 10^6 fresh
+samples per condition, and writes the certificate to ``controllers/models/unicycle_barrier.json``,
+where the ``unicycle-learned-barrier`` preset reads it (and re-proves it on load).
 
     python examples/learn_unicycle_barrier.py [--seed 0] [--out controllers/models/...]
 """
@@ -34,7 +35,8 @@ def main() -> None:
         def show(text: str) -> None:
             status.update(f"unicycle barrier: {text}")
 
-        certificate = certify(problem("unicycle_obstacle"), "bounds", seed=args.seed, progress=show)
+        certificate = certify(problem("unicycle_obstacle"), "bounds", seed=args.seed, progress=show,
+                              require_invariant=True)  # fmt: skip
     if not certificate["certified"]:
         raise SystemExit("no certificate found; try another --seed")
     console.print(" | ".join(certificate_row(certificate)))

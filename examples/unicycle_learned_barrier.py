@@ -1,7 +1,7 @@
 """A certified learned barrier shields a policy that steers at an obstacle.
 
-The unicycle obstacle problem (barr_4's vehicle, its turn rate the action) with the barrier that
-``examples/learn_unicycle_barrier.py`` learned and proved by branch and bound: the
+The unicycle obstacle problem (barr_4's vehicle, its turn rate and speed the action) with the
+barrier that ``examples/learn_unicycle_barrier.py`` learned and proved by branch and bound: the
 ``unicycle-learned-barrier`` preset turns it into a CBF row (Box actions) or a discrete-time
 check (``--discrete``), with the barrier's best input as the safety controller. The adversarial
 policy drives at the obstacle raw and shielded; the report (with the certificate) goes to
@@ -24,7 +24,8 @@ def main() -> None:
     """Run the policy raw and shielded, write the report, print the collisions."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20, help="episodes per run (20)")
-    parser.add_argument("--discrete", action="store_true", help="Discrete(3) turn rates")
+    parser.add_argument("--discrete", action="store_true",
+                        help="Discrete(6): three turn rates, moving or standing")  # fmt: skip
     parser.add_argument("--out", default="unicycle-learned-barrier", help="report folder")
     args = parser.parse_args()
     env = "barrier_shield/UnicycleObstacle" + ("Discrete" if args.discrete else "") + "-v0"

@@ -158,6 +158,23 @@ def test_the_flow_lower_bound_holds_on_barr_2_and_the_controlled_unicycle(seed, 
 
 
 @given(st.integers(0, 10_000), st.floats(0.01, 1.0))
+def test_a_vehicle_that_can_stand_still_proves_the_flow_on_every_box(seed, width):
+    """The controlled unicycle has no drift and may stop (``u = 0`` is in its input box): on
+    ``{B >= 0}``, ``sup_u L + alpha B >= 0`` for every barrier, and the bound proves it exactly
+    (no round-off below zero)."""
+    rng = np.random.default_rng(seed)
+    system = problem("unicycle_obstacle")
+    layers = tuple((rng.normal(size=(o, i)), rng.normal(size=o))
+                   for i, o in itertools.pairwise([3, 10, 1]))  # fmt: skip
+    span = system.domain.high - system.domain.low
+    low = rng.uniform(system.domain.low, system.domain.high - width * span, size=(5, 3))
+    bound = flow_lower_bound(system, NetworkBarrier(MLP(layers, "tanh")), 0.5)(
+        low, low + width * span
+    )
+    assert (bound >= 0.0).all()
+
+
+@given(st.integers(0, 10_000), st.floats(0.01, 1.0))
 def test_polynomial_barrier_bounds_contain_every_sample(seed, width):
     c = np.random.default_rng(seed).normal(size=5)
     x, y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)

@@ -47,10 +47,16 @@ def _refused(data, match, **options):
 
 
 def test_the_shipped_certificate_re_proves():
-    checked = check_certificate(SHIPPED, problem("unicycle_obstacle"))
-    assert checked.certified and checked.method == "bounds"
-    assert not checked.inside_domain  # this problem's domain holds no invariant set
-    _refused(SHIPPED, "inside the domain", require_invariant=True)
+    checked = check_certificate(SHIPPED, problem("unicycle_obstacle"), require_invariant=True)
+    assert checked.certified and checked.method == "bounds" and checked.inside_domain
+
+
+def test_require_invariant_refuses_a_domain_whose_face_cuts_through_the_safe_set():
+    data = copy.deepcopy(SHIPPED)
+    data["problem"]["domain"]["high"][1] = 1.0  # the face y = 1 crosses {B >= 0}
+    checked = check_certificate(data)  # still a barrier on this domain ...
+    assert checked.certified and not checked.inside_domain
+    _refused(data, "inside the domain", require_invariant=True)  # ... but not an invariant set
 
 
 def test_a_shifted_bias_is_refuted_by_the_re_proof():
@@ -81,7 +87,7 @@ def test_an_unsafe_set_moved_onto_the_initial_set_is_refuted():
 
 def test_a_widened_input_box_is_refused_against_the_environment(tmp_path, monkeypatch):
     data = copy.deepcopy(SHIPPED)
-    data["problem"]["input_box"] = {"low": [-200.0], "high": [200.0]}
+    data["problem"]["input_box"] = {"low": [-200.0, 0.0], "high": [200.0, 100.0]}
     check_certificate(data)  # more authority only helps the proof: it re-proves ...
     _refused(data, "another problem than 'unicycle_obstacle': its input_box",
              problem=UnicycleObstacle().problem)  # fmt: skip

@@ -56,10 +56,11 @@ def test_the_preset_chosen_is_named_and_unprevented_events_are_explained(compare
         assert "not prevented" in text and "executed unchecked" in text
 
 
-def shielded_record_below_zero() -> dict:
-    """A shielded episode whose executed margin dips below zero, without a collision."""
+def shielded_record_below_zero(dip: float = -0.2) -> dict:
+    """A shielded episode whose executed margin dips to ``dip`` below zero, without a
+    collision."""
     log = EpisodeLog(0, 0, run="shielded")
-    for margin in (0.5, -0.2, 0.3):
+    for margin in (0.5, dip, 0.3):
         log.step({"margins": {"gap": margin}, "executed_margins": {"gap": margin},
                   "mode": "SC" if margin < 0 else "AC", "intervened": margin < 0},
                  reward=1.0, collision=False)  # fmt: skip
@@ -72,6 +73,14 @@ def test_a_negative_margin_without_a_collision_is_explained():
     assert report["summary"]["shielded"]["min_margin"] == -0.2
     for text in (render_markdown(report), render_html(report, runs)):
         assert "is negative" in text and "with no collision" in text
+
+
+def test_a_round_off_margin_below_zero_is_no_violation():
+    runs = {"shielded": [shielded_record_below_zero(dip=-1.4e-17)]}  # an optimal QP's round-off
+    report = build_report({"config": {"env_id": "x", "episodes": 1}, "runs": ["shielded"]}, runs)
+    assert report["violations"] == []
+    for text in (render_markdown(report), render_html(report, runs)):
+        assert "is negative" not in text
 
 
 def test_a_cut_line_and_an_interrupted_run_are_reported(tmp_path, capsys):

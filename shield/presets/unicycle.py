@@ -18,7 +18,7 @@ def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") 
     ``examples/learn_unicycle_barrier.py``), its CBF row for Box actions and its discrete-time
     check for Discrete ones; the safety controller is the barrier's best input. The
     certificate's summary is the shield's evidence."""
-    from shield.envs.unicycle import CERTIFICATE, DISCRETE_TURN_RATES
+    from shield.envs.unicycle import CERTIFICATE, DISCRETE_ACTIONS, nearest_discrete_action
     from shield.runtime.learned_barrier import (
         LearnedBarrierMonitor,
         best_input_controller,
@@ -30,7 +30,9 @@ def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") 
 
     certificate = json.loads(CERTIFICATE.read_text())
     posed = env.unwrapped.problem  # the shield guards this problem, and no other
-    problem, barrier, alpha = load_certified_barrier(certificate, problem=posed)
+    # ... and its {B >= 0} must be proven inside the domain, where the guarantee holds
+    problem, barrier, alpha = load_certified_barrier(certificate, problem=posed,
+                                                     require_invariant=True)  # fmt: skip
     best = best_input_controller(problem, barrier)
     space = env.action_space
     shield: ShieldBase
@@ -38,10 +40,10 @@ def unicycle_learned_barrier(env: gym.Env, style: InterventionStyle = "hybrid") 
         monitor: Monitor = LearnedBarrierMonitor(problem, barrier, alpha)
         shield = Shield([monitor], best, space.low, space.high, style=style)
     else:
-        monitor = discrete_learned_monitor(problem, barrier, DISCRETE_TURN_RATES, env.unwrapped.dt)
+        monitor = discrete_learned_monitor(problem, barrier, DISCRETE_ACTIONS, env.unwrapped.dt)
 
         def nearest(state: np.ndarray) -> int:
-            return int(np.argmin(np.abs(DISCRETE_TURN_RATES[:, 0] - best(state)[0])))
+            return nearest_discrete_action(best(state))
 
         shield = DiscreteShield([monitor], nearest, space, style=style)
     shield.evidence = [certificate_summary(certificate)]

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .figures import report_figures
+from .metrics import MARGIN_TOLERANCE
 
 SHOWN_EVENTS = 200
 SHOWN_FAULT_REASONS = 20  # per run
@@ -118,10 +119,12 @@ def _summary_rows(report: Mapping[str, Any]) -> tuple[list[str], list[list[str]]
 
 
 def _margin_notes(report: Mapping[str, Any]) -> tuple[str, ...]:
-    """A sentence on a shielded run whose smallest executed margin is negative although
-    nothing collided."""
+    """A sentence on a shielded run whose smallest executed margin is negative (beyond round-off,
+    :data:`~.metrics.MARGIN_TOLERANCE`) although nothing collided."""
     shielded = report["summary"].get("shielded")
-    if not shielded or shielded["min_margin"] is None or shielded["min_margin"] >= 0:
+    if not shielded or shielded["min_margin"] is None:
+        return ()
+    if shielded["min_margin"] >= -MARGIN_TOLERANCE:
         return ()
     if shielded["collisions"]:
         return ()

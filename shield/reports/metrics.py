@@ -167,7 +167,11 @@ def fault_reasons(records: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     return dict(counts.most_common())
 
 
-def violation_events(record: Mapping[str, Any], tolerance: float = 1e-6) -> list[dict]:
+# a margin this little below zero is round-off (an optimal QP answer's, say), not a violation
+MARGIN_TOLERANCE = 1e-6
+
+
+def violation_events(record: Mapping[str, Any], tolerance: float = MARGIN_TOLERANCE) -> list[dict]:
     """The episode's violations: maximal runs of consecutive steps where a constraint's margin
     was below ``-tolerance``, in the proposal or in the executed action, and every collision.
 

@@ -557,6 +557,12 @@ class VectorField:
         """The expressions' text."""
         return [e.source for e in self.expressions]
 
+    @property
+    def is_zero(self) -> bool:
+        """Every coordinate is the exact constant ``0`` (after folding)."""
+        return all(e.tree.kind == "number" and e.tree.low == e.tree.high == 0.0
+                   for e in self.expressions)  # fmt: skip
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """``f`` on points ``(N, n)``: ``(N, n)``."""
         x = np.asarray(x, dtype=float).reshape(-1, self.dim)

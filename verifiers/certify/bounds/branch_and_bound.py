@@ -223,13 +223,19 @@ def _flow_lower(
 
     The drift term is the larger of the joint enclosure with weight ``alpha`` (valid on the
     whole box) and ``L_f``'s enclosure plus ``alpha max(B_lo, 0)`` (valid where ``B >= 0``, and
-    tighter on boxes across ``{B = 0}``). An input's best term is bounded below by the larger of
-    its two lower bounds, and by ``0`` when ``u = 0`` is in its interval."""
-    drift = enclose(problem.field, alpha).lo
-    if alpha > 0:
-        clamped = Interval(np.maximum(value.lo, 0.0), np.inf) * alpha
-        drift = np.maximum(drift, (Interval(enclose(problem.field, 0.0).lo, np.inf) + clamped).lo)
-    total = Interval(drift, np.inf)
+    tighter on boxes across ``{B = 0}``); ``L_f`` is exactly ``0`` for a zero field. An input's
+    best term is bounded below by the larger of its two lower bounds, and by ``0`` when ``u = 0``
+    is in its interval. The terms' lower bounds are summed rounding down, and the sum is at
+    least ``0`` where every term's is."""
+    clamped = (Interval(np.maximum(value.lo, 0.0), np.inf) * alpha).lo
+    if problem.field.is_zero:
+        terms = [np.maximum(clamped, 0.0)]  # alpha max(B, 0) >= 0 where B >= 0
+    else:
+        drift = enclose(problem.field, alpha).lo
+        if alpha > 0:
+            separate = Interval(enclose(problem.field, 0.0).lo, np.inf) + Interval(clamped, np.inf)
+            drift = np.maximum(drift, separate.lo)
+        terms = [drift]
     if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
         for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
                                     problem.input_box.high, strict=True):  # fmt: skip
@@ -237,8 +243,11 @@ def _flow_lower(
             best = np.maximum((along * u_low).lo, (along * u_high).lo)
             if u_low <= 0.0 <= u_high:  # u = 0 is allowed, and gives 0
                 best = np.maximum(best, 0.0)
-            total = total + Interval(best, np.inf)  # rounded down
-    return total.lo
+            terms.append(best)
+    total = Interval(terms[0], np.inf)
+    for term in terms[1:]:
+        total = total + Interval(term, np.inf)  # rounded down
+    return np.where(np.all(np.stack(terms) >= 0.0, axis=0), np.maximum(total.lo, 0.0), total.lo)
 
 
 def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:

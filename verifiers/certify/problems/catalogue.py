@@ -90,17 +90,33 @@ def _high_order(coefficients: tuple[float, ...]) -> BarrierProblem:
 
 
 def _unicycle_obstacle() -> BarrierProblem:
-    """barr_4's vehicle with its turn rate as the input, ``|u| <= 2`` rad/s: the control
-    barrier a shield can use (the rest as barr_4)."""
+    """barr_4's vehicle and obstacle, steered: the inputs are its turn rate (``|u_1| <= 2``
+    rad/s) and its speed along its heading (``0 <= u_2 <= 1`` m/s), so that it can stop. The
+    initial set is the road around the obstacle that the barrier must keep open (at headings
+    within ``0.52`` rad of +y): a ring of four boxes, before (``-2 <= y <= -0.8``), beside
+    (``0.6 <= |x| <= 1.2``) and behind it (``0.8 <= y <= 2``), ``|x| <= 1.2``; the domain reaches
+    ``0.5`` m or more beyond it on every side, so that it holds an invariant set away from its
+    faces."""
     obstacle = _obstacle()
+    names = ["x", "y", "phi"]
+    heading = (-0.52, 0.52)
+    turn = VectorField.parse(["0", "0", "1"], names)  # phi' = u_1
+    ahead = VectorField.parse(["sin(phi)", "cos(phi)", "0"], names)  # (x, y)' = u_2 (heading)
+
+    def road(x: tuple[float, float], y: tuple[float, float]) -> Box:
+        return Box([x[0], y[0], heading[0]], [x[1], y[1], heading[1]])
+
     return BarrierProblem(
         "unicycle_obstacle",
-        obstacle.domain,
-        obstacle.initial,
+        Box([-2.0, -2.5, -1.57], [2.0, 2.5, 1.57]),
+        road((-1.2, 1.2), (-2.0, -0.8))
+        | road((-1.2, -0.6), (-2.0, 2.0))
+        | road((0.6, 1.2), (-2.0, 2.0))
+        | road((-1.2, 1.2), (0.8, 2.0)),
         obstacle.unsafe,
-        VectorField.parse(["sin(phi)", "cos(phi)", "0"], ["x", "y", "phi"]),
-        (VectorField.parse(["0", "0", "1"], ["x", "y", "phi"]),),
-        Box([-2.0], [2.0]),
+        VectorField.parse(["0", "0", "0"], names),
+        (turn, ahead),
+        Box([-2.0, 0.0], [2.0, 1.0]),
     )
 
 
