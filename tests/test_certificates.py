@@ -148,3 +148,34 @@ def test_shield_verify_refuses_a_negative_time_limit(capsys):
     with pytest.raises(SystemExit):
         main(["verify", "--problem", "jet_engine", "--time-limit", "-5", "--out", "x.json"])
     assert "must be > 0" in capsys.readouterr().err
+
+
+STEERED_POINT_YAML = """
+name: steered_point
+variables: [x, y]
+field: ["0", "0"]
+inputs: [["1", "0"], ["0", "1"]]
+input_box: {low: [-1, -1], high: [1, 1]}
+domain: {low: [-2, -2], high: [2, 2]}
+initial: {box: {low: [-0.5, -0.5], high: [0.5, 0.5]}}
+unsafe: {ball: {centre: [1.4, 1.4], radius: 0.3}}
+"""
+
+
+def test_shield_verify_require_invariant_proves_the_safe_set_inside_the_domain(tmp_path, capsys):
+    path, out = tmp_path / "point.yaml", tmp_path / "point.json"
+    path.write_text(STEERED_POINT_YAML)
+    code = main(["verify", "--file", str(path), "--method", "bounds", "--require-invariant",
+                 "--recheck-samples", "10000", "--time-limit", str(SAFETY_STOP),
+                 "--out", str(out)])  # fmt: skip
+    assert code == 0
+    assert "bounds: {B >= 0} inside the domain: proven" in capsys.readouterr().out
+    data = json.loads(out.read_text())
+    assert data["certified"] and data["conditions"]["inside_domain"]["status"] == "proven"
+
+
+@pytest.mark.parametrize("method", ["sos", "sampling"])
+def test_shield_verify_refuses_require_invariant_without_a_learned_proof(tmp_path, capsys, method):
+    code = main(["verify", "--problem", "jet_engine", "--method", method, "--require-invariant",
+                 "--out", str(tmp_path / "x.json")])  # fmt: skip
+    assert code == 2 and "--method bounds or all" in capsys.readouterr().err

@@ -5,7 +5,8 @@ Misuse is refused before any work, with exit code 2 and one line on stderr: argu
 range (``--seed`` 0 to 2**32 - 1, ``--time-limit`` > 0 up to a week, ``--recheck-samples`` 0 to
 1e7), an unknown problem, a problem file that does not read (every error names the file, the
 problem and the field: :mod:`verifiers.certify.problems.files`), or an ``--out`` that cannot be
-written (a folder, under a file, a folder without write access)."""
+written (a folder, under a file, a folder without write access), or ``--require-invariant``
+with a method other than ``bounds`` or ``all``."""
 
 from __future__ import annotations
 
@@ -82,6 +83,11 @@ def run_verify(args: argparse.Namespace) -> int:
     from verifiers.certify.problems.trajectories import unsafe_trajectory
 
     try:
+        if args.require_invariant and args.method not in ("bounds", "all"):
+            raise ValueError(
+                "--require-invariant is for the learned barrier: use it with "
+                "--method bounds or all (sos reports inside_domain anyway)"
+            )
         system = load_problem(args.file) if args.file else problem(args.problem)
         check_writable(args.out)
     except (ValueError, OSError) as exc:
@@ -104,6 +110,10 @@ def run_verify(args: argparse.Namespace) -> int:
     several = len(certificates) > 1
     failed = [c for c in certificates if not _succeeded(c, several)]
     for data in certificates:
+        inside = data.get("conditions", {}).get("inside_domain")
+        if data.get("certified") and inside:
+            console.print(f"{data['method']}: {{B >= 0}} inside the domain: {inside['status']}",
+                          markup=False)  # fmt: skip
         if data.get("time_limit_hit"):
             console.print(f"{data['method']}: the time limit ({args.time_limit:g} s) was hit "
                           f"after {data.get('iterations', 0)} rounds; the verdict is the last "
@@ -138,6 +148,8 @@ def _certify(system: BarrierProblem, args: argparse.Namespace, console: Any) -> 
 
         options = dict(seed=args.seed, time_limit=args.time_limit,
                        recheck_samples=args.recheck_samples, progress=show)  # fmt: skip
+        if args.require_invariant:  # the learner's option (bounds, and all's shared learning)
+            options["require_invariant"] = True
         if args.method == "all":
             return certify_all(system, **options)
         return [certify(system, args.method, **options)]
@@ -210,5 +222,9 @@ def add_verify_parser(commands: Any) -> None:
     verify.add_argument("--recheck-samples", type=_number(int, 0, MAX_RECHECK_SAMPLES),
                         default=1_000_000, help="fresh samples per condition to re-check, "
                         "0 (none) to 1e7 (1e6)")  # fmt: skip
+    verify.add_argument("--require-invariant", action="store_true",
+                        help="certify a learned barrier only if {B >= 0} is proven inside the "
+                        "domain, so that its guarantee holds for all time (what a shield's "
+                        "preset may require; bounds and all)")  # fmt: skip
     verify.add_argument("--out", required=True, help="the certificate's JSON file")
     verify.set_defaults(handler=run_verify)
