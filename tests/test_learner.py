@@ -65,6 +65,25 @@ def test_the_losses_vanish_on_a_valid_barrier_and_not_on_its_negation():
     assert float(flipped["initial"].detach()) > 0 and float(flipped["unsafe"].detach()) > 0
 
 
+@pytest.mark.parametrize(("level", "pull"), [(-0.1, 0.0), (0.05, -LossWeights().alpha)])
+def test_below_zero_the_flow_loss_does_not_pull_the_barrier_up(level, pull):
+    """A constant ``B`` (``grad B = 0``, as at an equilibrium) misses the flow margin everywhere:
+    where ``B >= 0`` the loss raises ``B`` (its gradient in the constant is ``-alpha`` per
+    sample), but in the belt below zero it asks the level sets' condition only and leaves ``B``
+    alone (``alpha B`` would raise it towards ``flow_margin / alpha``, into the unsafe set)."""
+    system = problem("barr_1")
+    model = PolynomialBarrierModel(system, degree=1)
+    with torch.no_grad():
+        model.coefficients.zero_()
+        model.coefficients[0] = level
+    points = torch.as_tensor(system.domain.sample(1000, np.random.default_rng(0)))
+    data = {"initial": points[:1], "unsafe": points[:1], "domain": points}
+    losses = barrier_losses(model, system, data, LossWeights())
+    assert float(losses["flow"].detach()) > 0
+    (gradient,) = torch.autograd.grad(losses["flow"], model.coefficients)
+    assert float(gradient[0]) == pytest.approx(pull * 1000 / 1001)
+
+
 @pytest.mark.parametrize("name", ["jet_engine", "barr_2"])
 def test_the_loop_certifies_a_network_barrier_by_bounds(name):
     system = problem(name)
@@ -80,6 +99,15 @@ def test_the_loop_certifies_a_network_barrier_by_bounds(name):
     values = barrier(points)
     margin = system.lie_derivative(barrier.gradient(points), points) + result.alpha * values
     assert (margin[values >= 0] >= 0).all()
+
+
+@pytest.mark.parametrize("seed", [107, 108])
+def test_barr_1_certifies_in_few_rounds(seed):
+    """These seeds needed 6 rounds while the belt's ``alpha B`` pulled ``B`` up at the origin
+    (an equilibrium on the unsafe set's boundary): the barrier's zero level stuck to it."""
+    result = synthesise(problem("barr_1"), kind="network", method="bounds", seed=seed,
+                        time_limit=SAFETY_STOP)  # fmt: skip
+    assert result.certified and result.iterations <= 2
 
 
 def test_the_loop_certifies_a_learned_polynomial_by_sos():

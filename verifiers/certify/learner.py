@@ -12,9 +12,13 @@ certificate states so that the verifiers have room (``B >= 0`` safe):
 
 - initial: ``B >= margin``; unsafe: ``B <= -margin``; faces (when the data has points on the
   domain's faces, to keep ``{B >= 0}`` inside the domain): ``B <= -margin``;
-- flow: ``grad B . f + best input + alpha B >= flow_margin`` on domain samples where
-  ``B >= -belt`` (the condition is required where ``B >= 0``; the belt trains it a little
-  beyond), with the best input of a control-affine system in closed form.
+- flow: ``grad B . f + best input + alpha max(B, 0) >= flow_margin`` on domain samples where
+  ``B >= -belt``, with the best input of a control-affine system in closed form. Where
+  ``B >= 0`` it is the condition; the belt trains a little beyond: at a sample where
+  ``B = b < 0`` it is the condition of the barrier ``B - b`` at its zero (``grad B . f``: the
+  level set through the sample is not left). With ``alpha B`` there, an equilibrium in the belt
+  (``f = 0``) would ask ``B >= flow_margin / alpha`` and pull ``B`` up, against the unsafe loss
+  when the equilibrium lies on the unsafe set's boundary (barr_1's origin).
 
 The field is evaluated from its text with torch, so gradients flow through it.
 """
@@ -145,7 +149,7 @@ class LossWeights:
         margin: the initial and unsafe margins trained for.
         flow_margin: the flow margin trained for.
         alpha: the class-K rate (1/s, >= 0).
-        belt: how far below zero the flow condition is trained.
+        belt: how far below zero the flow condition is trained (on the level sets there).
     """
 
     margin: float = 0.05
@@ -169,7 +173,8 @@ def barrier_losses(
     x = data["domain"].clone().requires_grad_(True)
     value = model(x)
     (gradient,) = torch.autograd.grad(value.sum(), x, create_graph=True)
-    flow_margin = lie_derivative_torch(problem, gradient, x) + weights.alpha * value
+    # alpha max(B, 0): below zero, the condition of the level set through the sample (above)
+    flow_margin = lie_derivative_torch(problem, gradient, x) + weights.alpha * torch.relu(value)
     relevant = (value.detach() >= -weights.belt).double()
     flow = (torch.relu(weights.flow_margin - flow_margin) * relevant).sum() / (relevant.sum() + 1.0)
     return {"initial": initial, "unsafe": unsafe, "flow": flow, **faces}
