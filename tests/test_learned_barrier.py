@@ -83,8 +83,8 @@ def test_the_nearest_discrete_action_is_one_of_the_grid(action):
 def test_the_discrete_check_predicts_with_the_problems_dynamics(state):
     monitor = discrete_learned_monitor(PROBLEM, BARRIER, DISCRETE_ACTIONS, 0.05, gamma=0.5)
     margins = monitor.candidate_margins(state, np.arange(len(DISCRETE_ACTIONS)))
-    for k, turn in enumerate(DISCRETE_ACTIONS):
-        after = BARRIER(PROBLEM.step(state, turn, 0.05)[None])[0]
+    for k, action in enumerate(DISCRETE_ACTIONS):
+        after = BARRIER(PROBLEM.step(state, action, 0.05)[None])[0]
         assert margins[k, 0] == pytest.approx(after - 0.5 * BARRIER(state[None])[0], abs=1e-9)
         assert margins[k, 1] == pytest.approx(after, abs=1e-12)
 
