@@ -114,11 +114,15 @@ def run_verify(args: argparse.Namespace) -> int:
         if data.get("certified") and inside:
             console.print(f"{data['method']}: {{B >= 0}} inside the domain: {inside['status']}",
                           markup=False)  # fmt: skip
+        sampled = data.get("sampled_data")
+        if data.get("certified") and sampled:
+            console.print(f"{data['method']}: sampled data, {sampled['condition']}: "
+                          f"{sampled['status']}", markup=False)  # fmt: skip
         if data.get("time_limit_hit"):
             console.print(f"{data['method']}: the time limit ({args.time_limit:g} s) was hit "
                           f"after {data.get('iterations', 0)} rounds; the verdict is the last "
                           "round's")  # fmt: skip
-    if failed and not system.inputs:
+    if failed and not system.inputs and not system.disturbances:
         witness = unsafe_trajectory(system, seed=args.seed)
         if witness is not None:
             console.print(witness.describe())

@@ -30,7 +30,7 @@ from .methods import METHODS
 from .sampling import SamplingReport, sampling_validate
 from .threads import single_threaded
 
-_REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain", "inside_domain": "faces"}
+_REGIONS = {"initial": "initial", "unsafe": "unsafe", "flow": "domain", "held": "domain"}
 
 
 @dataclass
@@ -79,10 +79,24 @@ def _sample_data(
     if faces:  # points on the domain's faces: one coordinate at one of its ends
         points = problem.domain.sample(samples, rng)
         rows, axis = np.arange(samples), rng.integers(problem.dim, size=samples)
-        low = rng.random(samples) < 0.5
-        points[rows, axis] = np.where(low, problem.domain.low[axis], problem.domain.high[axis])
-        data["faces"] = points
+        high = rng.random(samples) < 0.5
+        points[rows, axis] = np.where(high, problem.domain.high[axis], problem.domain.low[axis])
+        kinds = np.array([problem.face_kind(int(a), bool(h))
+                          for a, h in zip(axis, high, strict=True)])  # fmt: skip
+        data["faces"] = points[kinds == "outside"]
+        data["inside_faces"] = points[kinds == "inside"]
     return data
+
+
+def _face_region(problem: BarrierProblem, point: np.ndarray) -> str:
+    """The data a face's counterexample joins: ``inside_faces`` for a point on an ``inside``
+    face, else ``faces``."""
+    domain = problem.domain
+    for axis in range(problem.dim):
+        for high, end in ((False, domain.low[axis]), (True, domain.high[axis])):
+            if point[axis] == end and problem.face_kind(axis, high) == "inside":
+                return "inside_faces"
+    return "faces"
 
 
 def _neighbourhood(
@@ -155,6 +169,7 @@ def synthesise(
     model = make_model(problem, kind, **model_options)
     data = _sample_data(problem, rng, samples, require_invariant)
     needed = {"initial", "unsafe", "flow"} | ({"inside_domain"} if require_invariant else set())
+    needed |= {"held"} if problem.held_input is not None else set()
     learner = verifier = 0.0
     found: list[tuple[str, list[float]]] = []
     result = None
@@ -206,7 +221,7 @@ def synthesise(
         for name, points in bad.items():
             for point in points:
                 found.append((name, point.tolist()))
-                region = _REGIONS[name]
+                region = _face_region(problem, point) if name == "inside_domain" else _REGIONS[name]
                 data[region] = np.vstack([data[region], _neighbourhood(problem, point, rng)])
         # fresh samples every round, so the learner does not overfit the first draw
         fresh = _sample_data(problem, rng, samples // 4, require_invariant)

@@ -13,7 +13,9 @@ The dict: ``format``, ``problem`` (the YAML form), ``method``, ``seed``, ``certi
 by a sound method: bounds or SOS), ``validated`` (the sampling search found no counterexample),
 ``alpha``, ``epsilon``, ``barrier`` (its kind and parameters), ``conditions`` (per condition:
 status and margins, with boxes or SOS checks; ``inside_domain`` says whether ``{B >= 0}`` was
-proven inside the domain), ``sos`` (degree, every Gram matrix with its basis, attempts),
+proven inside the domain; ``held`` the flow with a problem's held input), ``sampled_data`` (for
+a problem with a held input: which sampled-data condition the certificate proves, and its
+status), ``sos`` (degree, every Gram matrix with its basis, attempts),
 ``sampling`` (the validator's bounds), ``recheck``, ``iterations`` and ``time_limit_hit`` (the
 learner loop's rounds, and whether its safety stop ended it), ``timings`` (learner and verifier
 seconds) and ``counterexamples``; ``applicable`` is False when the method cannot treat the
@@ -160,6 +162,13 @@ def _finish(
     data["validated"] = searched and not refuted and all(
         c["violation_bound"] is not None for c in conditions.values())  # fmt: skip
     data["certified"] = bool(data["certified"]) and method in SOUND_METHODS
+    if problem.held_input is not None:
+        held = data["conditions"].get("held", {}).get("status", "not reached")
+        data["sampled_data"] = {
+            "condition": f"the input held at {list(problem.held_input)} keeps B >= 0 over a "
+                         "held step of any length, against every disturbance",
+            "held_input": list(problem.held_input), "status": held,
+        }  # fmt: skip
     if (data["certified"] or data["validated"]) and known_recheck is not None:
         data["recheck"] = known_recheck
     elif (data["certified"] or data["validated"]) and recheck_samples:
@@ -197,7 +206,7 @@ def _sos(
                 "timings": {"learner_seconds": 0.0, "verifier_seconds": 0.0},
                 "conditions": {}, "counterexamples": []}  # fmt: skip
 
-    if problem.inputs or problem.polynomial_field is None:
+    if problem.inputs or problem.disturbances or problem.polynomial_field is None:
         return not_applicable("SOS needs an autonomous system with a polynomial field")
     try:
         result = sos_certify(problem, seed=seed, time_limit=time_limit, progress=progress,

@@ -6,8 +6,8 @@ and trusts none of its verdicts:
 1. the types, strictly: ``format`` exact, ``certified`` the boolean ``true``, every number
    finite, the barrier's shapes those of the problem's state;
 2. the problem, when the caller poses one (the environment a shield guards): the certificate's
-   problem must be the same system (field, inputs, input box, domain, initial and unsafe sets),
-   whatever its name;
+   problem must be the same system (field, inputs and disturbances with their boxes, domain
+   and its faces, held input, initial and unsafe sets), whatever its name;
 3. the proof, redone: a ``bounds`` certificate by branch and bound (a box budget, so the re-proof
    ends in bounded work whatever the file says); an ``sos`` certificate from its stored Gram
    matrices with numpy alone (:mod:`verifiers.certify.sos.conditions`), no solver; a
@@ -203,7 +203,8 @@ def _reprove_bounds(
 ) -> bool:  # fmt: skip
     """Branch and bound again; ``CertificateError`` naming the first condition not proven."""
     proofs = prove_barrier(problem, barrier, alpha, epsilon, max_boxes=max_boxes)
-    for name in LEARNED_CONDITIONS:
+    held = ("held",) if problem.held_input is not None else ()
+    for name in LEARNED_CONDITIONS + held:
         proof = proofs.get(name)
         if proof is None or not proof.proven:
             where = ("" if proof is None or proof.counterexample is None

@@ -11,9 +11,11 @@ Losses, each a mean hinge (``relu``) over its samples, with margins larger than 
 certificate states so that the verifiers have room (``B >= 0`` safe):
 
 - initial: ``B >= margin``; unsafe: ``B <= -margin``; faces (when the data has points on the
-  domain's faces, to keep ``{B >= 0}`` inside the domain): ``B <= -margin``;
+  domain's ``outside`` faces, to keep ``{B >= 0}`` inside the domain): ``B <= -margin``, and on
+  its ``inside`` faces ``B >= margin``;
 - flow: ``grad B . f + best input + alpha max(B, 0) >= flow_margin`` on domain samples where
-  ``B >= -belt``, with the best input of a control-affine system in closed form. Where
+  ``B >= -belt``, with the best input of a control-affine system in closed form (or the held
+  input, where the problem has one) and the worst disturbance. Where
   ``B >= 0`` it is the condition; the belt trains a little beyond: at a sample where
   ``B = b < 0`` it is the condition of the barrier ``B - b`` at its zero (``grad B . f``: the
   level set through the sample is not left). With ``alpha B`` there, an equilibrium in the belt
@@ -130,14 +132,23 @@ def _torch_field(field: VectorField, x: torch.Tensor) -> torch.Tensor:
     return torch.stack([torch.as_tensor(v, dtype=x.dtype).expand(len(x)) for v in values], dim=1)
 
 
-def lie_derivative_torch(problem: BarrierProblem, gradient: torch.Tensor, x: torch.Tensor):
+def lie_derivative_torch(
+    problem: BarrierProblem, gradient: torch.Tensor, x: torch.Tensor, held: bool = False
+) -> torch.Tensor:
     """The torch counterpart of :meth:`BarrierProblem.lie_derivative` (differentiable)."""
     value = (gradient * _torch_field(problem.field, x)).sum(dim=1)
     if problem.input_box is not None:
-        for g, lo, hi in zip(problem.inputs, problem.input_box.low, problem.input_box.high,
-                             strict=True):  # fmt: skip
+        held_input = problem.held_input if held else (None,) * len(problem.inputs)
+        for g, lo, hi, u in zip(problem.inputs, problem.input_box.low, problem.input_box.high,
+                                held_input, strict=True):  # fmt: skip
             along = (gradient * _torch_field(g, x)).sum(dim=1)
-            value = value + torch.maximum(float(lo) * along, float(hi) * along)
+            value = value + (torch.maximum(float(lo) * along, float(hi) * along) if u is None
+                             else float(u) * along)  # fmt: skip
+    if problem.disturbance_box is not None:
+        for h, lo, hi in zip(problem.disturbances, problem.disturbance_box.low,
+                             problem.disturbance_box.high, strict=True):  # fmt: skip
+            along = (gradient * _torch_field(h, x)).sum(dim=1)
+            value = value + torch.minimum(float(lo) * along, float(hi) * along)
     return value
 
 
@@ -165,16 +176,21 @@ def barrier_losses(
     weights: LossWeights,
 ) -> dict[str, torch.Tensor]:
     """The losses on ``data`` (``initial``, ``unsafe``, ``domain`` and, optionally, ``faces``
-    points)."""
+    points, on the ``outside`` faces, and ``inside_faces`` points). With a held input the flow
+    is trained with it held (the stronger condition: it implies the best input's)."""
     initial = torch.relu(weights.margin - model(data["initial"])).mean()
     unsafe = torch.relu(model(data["unsafe"]) + weights.margin).mean()
-    faces = {"faces": torch.relu(model(data["faces"]) + weights.margin).mean()} if (
-        "faces" in data) else {}  # fmt: skip
+    faces = {}
+    if len(data.get("faces", ())):
+        faces["faces"] = torch.relu(model(data["faces"]) + weights.margin).mean()
+    if len(data.get("inside_faces", ())):
+        faces["inside_faces"] = torch.relu(weights.margin - model(data["inside_faces"])).mean()
     x = data["domain"].clone().requires_grad_(True)
     value = model(x)
     (gradient,) = torch.autograd.grad(value.sum(), x, create_graph=True)
     # alpha max(B, 0): below zero, the condition of the level set through the sample (above)
-    flow_margin = lie_derivative_torch(problem, gradient, x) + weights.alpha * torch.relu(value)
+    lie = lie_derivative_torch(problem, gradient, x, held=problem.held_input is not None)
+    flow_margin = lie + weights.alpha * torch.relu(value)
     relevant = (value.detach() >= -weights.belt).double()
     flow = (torch.relu(weights.flow_margin - flow_margin) * relevant).sum() / (relevant.sum() + 1.0)
     return {"initial": initial, "unsafe": unsafe, "flow": flow, **faces}

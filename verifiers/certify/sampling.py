@@ -10,7 +10,10 @@ class-K rate ``alpha >= 0`` (linear), each as a margin that must be ``>= 0``:
   control-affine system, with the best input), so that along trajectories ``B`` decays no faster
   than ``exp(-alpha t)`` while it is non-negative: a trajectory that starts with
   ``B >= epsilon > 0`` never reaches ``B = 0`` while it stays in the domain. The margin is
-  ``max(that, -B)``: negative exactly where ``B > 0`` and the condition fails.
+  ``max(that, -B)``: negative exactly where ``B > 0`` and the condition fails. Disturbances
+  take their worst value;
+- ``held`` (a problem with a held input): the flow condition with the input held there, so
+  that a shield holding it over a step of any length keeps ``B >= 0`` (sampled data).
 
 Sampling proves nothing; it bounds. When ``N`` i.i.d. uniform samples of a condition's set show
 no violation, the probability that a uniform point of it violates the condition is at most
@@ -84,17 +87,20 @@ def condition_margins(
 ) -> dict[str, tuple[StateSet, Callable[[np.ndarray], np.ndarray]]]:
     """Each condition's set and margin function ``(N, n) -> (N,)`` (see the module docstring)."""
 
-    def flow(x: np.ndarray) -> np.ndarray:
+    def flow(x: np.ndarray, held: bool = False) -> np.ndarray:
         value = barrier(x)
         # the condition binds where B >= 0: max(m, -B) is negative exactly where B > 0 and
         # m < 0, and continuous (for the adversarial search)
-        return np.maximum(problem.lie_derivative(gradient(x), x) + alpha * value, -value)
+        return np.maximum(problem.lie_derivative(gradient(x), x, held) + alpha * value, -value)
 
-    return {
+    margins = {
         "initial": (problem.initial, lambda x: barrier(x) - epsilon),
         "unsafe": (problem.unsafe, lambda x: -barrier(x) - epsilon),
         "flow": (problem.domain, flow),
     }
+    if problem.held_input is not None:
+        margins["held"] = (problem.domain, lambda x: flow(x, held=True))
+    return margins
 
 
 def _adversarial(

@@ -13,12 +13,17 @@ the field's interval bounds:
 
 - ``initial``: ``B - epsilon`` (lower bound of ``B``);
 - ``unsafe``: ``-B - epsilon`` (upper bound of ``B``);
-- ``flow``: ``grad B . f + alpha B`` in interval arithmetic, on the domain where ``B >= 0``
+- ``flow``: ``grad B . f + alpha B`` (best input, worst disturbance) in interval arithmetic, on
+  the domain where ``B >= 0``
   (boxes on which ``B < 0`` throughout are vacuous): with ``B >= epsilon > 0`` initially,
   ``B`` cannot reach zero, since on ``B >= 0`` it decays no faster than ``exp(-alpha t)``;
-- ``inside_domain`` (optional, reported beside the certificate): ``-B`` on every face of the
-  domain, so that ``{B >= 0}`` lies inside it and the proof holds for all time, not only while
-  trajectories stay in the domain.
+- ``held`` (a problem with a held input): ``flow`` with the input held there;
+- ``inside_domain`` (optional, reported beside the certificate): ``-B`` on every ``outside``
+  face of the domain, so that ``{B >= 0}`` lies inside it and the proof holds for all time, not
+  only while trajectories stay in the domain, and ``B`` on every ``inside`` face (the other
+  kinds are the problem's statements:
+  :mod:`~verifiers.certify.problems.problem`); with no face of either kind it holds with
+  nothing to prove.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from verifiers.certify.algebra.expressions import VectorField
 from verifiers.certify.algebra.intervals import Interval
 from verifiers.certify.problems.problem import BarrierProblem
 from verifiers.certify.problems.sets import Box, StateSet
+from verifiers.certify.sampling import condition_margins
 
 from .barrier_models import BoundedBarrier
 
@@ -215,18 +221,21 @@ def _flow_lower(
     alpha: float,
     enclose: Callable[[VectorField, float], Interval],
     value: Interval,
+    held: bool = False,
 ) -> np.ndarray:
     """The lower bound of ``L_f + alpha B`` plus each input's best term ``max(u_lo L_j,
-    u_hi L_j)`` (``L_j = grad B . g_j``) on the part of each box where ``B >= 0``, the only part
-    where the condition binds, from an enclosure ``enclose(field, weight)`` of ``grad B . field
-    + weight B`` and the barrier's ``value`` over the boxes.
+    u_hi L_j)`` (``L_j = grad B . g_j``; with ``held``, the held input's ``u_j L_j``) plus each
+    disturbance's worst term ``min(w_lo L_j, w_hi L_j)``, on the part of each box where
+    ``B >= 0``, the only part where the condition binds, from an enclosure
+    ``enclose(field, weight)`` of ``grad B . field + weight B`` and the barrier's ``value``
+    over the boxes.
 
     The drift term is the larger of the joint enclosure with weight ``alpha`` (valid on the
     whole box) and ``L_f``'s enclosure plus ``alpha max(B_lo, 0)`` (valid where ``B >= 0``, and
     tighter on boxes across ``{B = 0}``); ``L_f`` is exactly ``0`` for a zero field. An input's
     best term is bounded below by the larger of its two lower bounds, and by ``0`` when ``u = 0``
-    is in its interval. The terms' lower bounds are summed rounding down, and the sum is at
-    least ``0`` where every term's is."""
+    is in its interval; a disturbance's worst term by the smaller of its two. The terms' lower
+    bounds are summed rounding down, and the sum is at least ``0`` where every term's is."""
     clamped = (Interval(np.maximum(value.lo, 0.0), np.inf) * alpha).lo
     if problem.field.is_zero:
         terms = [np.maximum(clamped, 0.0)]  # alpha max(B, 0) >= 0 where B >= 0
@@ -237,24 +246,36 @@ def _flow_lower(
             drift = np.maximum(drift, separate.lo)
         terms = [drift]
     if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
-        for g, u_low, u_high in zip(problem.inputs, problem.input_box.low,
-                                    problem.input_box.high, strict=True):  # fmt: skip
+        held_input = problem.held_input if held else (None,) * len(problem.inputs)
+        box = problem.input_box
+        for g, u_low, u_high, u in zip(problem.inputs, box.low, box.high, held_input, strict=True):
             along = enclose(g, 0.0)
+            if u is not None:
+                terms.append((along * float(u)).lo)
+                continue
             best = np.maximum((along * u_low).lo, (along * u_high).lo)
             if u_low <= 0.0 <= u_high:  # u = 0 is allowed, and gives 0
                 best = np.maximum(best, 0.0)
             terms.append(best)
+    if problem.disturbance_box is not None:  # min(a, b) >= min(lower a, lower b)
+        for h, w_low, w_high in zip(problem.disturbances, problem.disturbance_box.low,
+                                    problem.disturbance_box.high, strict=True):  # fmt: skip
+            along = enclose(h, 0.0)
+            terms.append(np.minimum((along * w_low).lo, (along * w_high).lo))
     total = Interval(terms[0], np.inf)
     for term in terms[1:]:
         total = total + Interval(term, np.inf)  # rounded down
     return np.where(np.all(np.stack(terms) >= 0.0, axis=0), np.maximum(total.lo, 0.0), total.lo)
 
 
-def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: float) -> LowerBound:
+def flow_lower_bound(
+    problem: BarrierProblem, barrier: BoundedBarrier, alpha: float, held: bool = False
+) -> LowerBound:
     """Sound lower bounds of ``grad B . f + alpha B`` over boxes (plus the best input's term for
-    a control-affine system, :func:`_flow_lower`): interval arithmetic first, and on the boxes it
-    does not prove, the tighter mean-value form (:func:`_mean_value_lie`, whose Hessian bounds
-    cost most of the time)."""
+    a control-affine system, or with ``held`` the held input's, and the worst disturbance's,
+    :func:`_flow_lower`): interval arithmetic first, and on the boxes it does not prove, the
+    tighter mean-value form (:func:`_mean_value_lie`, whose Hessian bounds cost most of the
+    time)."""
 
     def bound(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         b_low, b_high, g_low, g_high = barrier.value_and_gradient_bounds(low, high)
@@ -267,7 +288,7 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
         value = Interval(b_low[needed], b_high[needed])
         slopes = [Interval(g_low[needed, i], g_high[needed, i]) for i in range(problem.dim)]
         naive = _flow_lower(problem, alpha, partial(_interval_lie, boxes=boxes, value=value,
-                                                    slopes=slopes), value)  # fmt: skip
+                                                    slopes=slopes), value, held)  # fmt: skip
         result[needed] = naive
         open_ = naive < 0
         if not open_.any():
@@ -283,20 +304,24 @@ def flow_lower_bound(problem: BarrierProblem, barrier: BoundedBarrier, alpha: fl
         hessian = barrier.hessian_bounds(*boxes)
         tighter = partial(_mean_value_lie, boxes=boxes, value=value, slopes=slopes,
                           hessian=hessian, centre=centre)  # fmt: skip
-        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter, value))
+        result[picked] = np.maximum(naive[open_], _flow_lower(problem, alpha, tighter, value, held))
         return result
 
     return bound
 
 
-def _faces(domain: Box) -> list[Box]:
-    """The ``2n`` faces of a box, as flat boxes."""
+def _faces(problem: BarrierProblem) -> list[tuple[str, Box]]:
+    """The domain's ``outside`` and ``inside`` faces (the ones with something to prove), each
+    with its kind, as flat boxes."""
+    domain = problem.domain
     faces = []
     for i in range(domain.dim):
-        for end in (domain.low[i], domain.high[i]):
-            low, high = domain.low.copy(), domain.high.copy()
-            low[i] = high[i] = end
-            faces.append(Box(low, high))
+        for high, end in ((False, domain.low[i]), (True, domain.high[i])):
+            kind = problem.face_kind(i, high)
+            if kind in ("outside", "inside"):
+                low, top = domain.low.copy(), domain.high.copy()
+                low[i] = top[i] = end
+                faces.append((kind, Box(low, top)))
     return faces
 
 
@@ -322,34 +347,36 @@ def prove_barrier(
     def value_high(low: np.ndarray, high: np.ndarray) -> np.ndarray:
         return barrier.value_bounds(low, high)[1]
 
-    def flow_margin(x: np.ndarray) -> np.ndarray:  # as the sampling validator's: max(m, -B)
-        value = barrier(x)
-        return np.maximum(problem.lie_derivative(barrier.gradient(x), x) + alpha * value, -value)
-
+    margins = condition_margins(problem, barrier, barrier.gradient, epsilon, alpha)
+    lower = {
+        "initial": lambda lo, hi: value_low(lo, hi) - epsilon,
+        "unsafe": lambda lo, hi: -value_high(lo, hi) - epsilon,
+        "flow": flow_lower_bound(problem, barrier, alpha),
+        "held": flow_lower_bound(problem, barrier, alpha, held=True),
+    }
     domain = problem.domain
-    plan = [
-        ("initial", problem.initial, lambda lo, hi: value_low(lo, hi) - epsilon,
-         lambda x: barrier(x) - epsilon),
-        ("unsafe", problem.unsafe, lambda lo, hi: -value_high(lo, hi) - epsilon,
-         lambda x: -barrier(x) - epsilon),
-        ("flow", domain, flow_lower_bound(problem, barrier, alpha), flow_margin),
-    ]  # fmt: skip
     proofs: dict[str, ConditionProof] = {}
-    for name, region, lower, margin in plan:
+    for name, (region, margin) in margins.items():
         start = domain if region is domain else region.bounded_region(domain)
-        proofs[name] = prove_condition(name, region, start, lower, margin, max_boxes, deadline,
-                                       progress=progress)  # fmt: skip
+        proofs[name] = prove_condition(name, region, start, lower[name], margin, max_boxes,
+                                       deadline, progress=progress)  # fmt: skip
         if not proofs[name].proven:
             return proofs
-    if check_inside_domain:
-        faces = [prove_condition("inside_domain", face, face, lambda lo, hi: -value_high(lo, hi),
-                                 lambda x: -barrier(x), max_boxes, deadline, progress=progress)
-                 for face in _faces(domain)]  # fmt: skip
-        worst = next((f for f in faces if not f.proven), faces[0])
+    faces = _faces(problem)
+    if check_inside_domain and not faces:
+        proofs["inside_domain"] = ConditionProof("inside_domain", "proven", 0, 0, 0, np.inf,
+                                                 None, 0.0)  # fmt: skip
+    elif check_inside_domain:
+        checks = {"outside": (lambda lo, hi: -value_high(lo, hi), lambda x: -barrier(x)),
+                  "inside": (value_low, barrier)}  # fmt: skip
+        face_proofs = [prove_condition("inside_domain", face, face, *checks[kind], max_boxes,
+                                       deadline, progress=progress)
+                       for kind, face in faces]  # fmt: skip
+        worst = next((f for f in face_proofs if not f.proven), face_proofs[0])
         proofs["inside_domain"] = ConditionProof(
-            "inside_domain", worst.status, sum(f.boxes_proven for f in faces),
-            sum(f.boxes_examined for f in faces), max(f.max_depth for f in faces),
-            min(f.smallest_lower_bound for f in faces), worst.counterexample,
-            sum(f.seconds for f in faces), any(f.time_limit_hit for f in faces),
+            "inside_domain", worst.status, sum(f.boxes_proven for f in face_proofs),
+            sum(f.boxes_examined for f in face_proofs), max(f.max_depth for f in face_proofs),
+            min(f.smallest_lower_bound for f in face_proofs), worst.counterexample,
+            sum(f.seconds for f in face_proofs), any(f.time_limit_hit for f in face_proofs),
         )  # fmt: skip
     return proofs

@@ -12,6 +12,7 @@ import numpy as np
 from verifiers.certify.algebra.expressions import VectorField, shorten
 from verifiers.certify.algebra.polynomial import Polynomial
 
+from .following import following_pair
 from .problem import BarrierProblem
 from .sets import Ball, Box, PolynomialSet
 
@@ -126,6 +127,7 @@ PROBLEMS: dict[str, Callable[[], BarrierProblem]] = {
     "barr_3": _prajna,
     "barr_4": _obstacle,
     "unicycle_obstacle": _unicycle_obstacle,
+    "following_pair": following_pair,
     "jet_engine": _jet_engine,
     "hi_ord_4": lambda: _high_order((576.0, 2400.0, 4180.0, 3980.0)),
     "hi_ord_6": lambda: _high_order((576.0, 2400.0, 4180.0, 3980.0, 2273.0, 800.0)),

@@ -9,6 +9,10 @@ A YAML problem file::
     field: ["y", "-x - y + x**3 / 3"]          # x' = f(x), text in the expressions' grammar
     inputs: [["0", "1"]]                          # optional: g_j(x), one list per input ...
     input_box: {low: [-1], high: [1]}             # ... and the inputs' box
+    disturbances: [["1", "0"]]                    # optional: h_j(x), worst case ...
+    disturbance_box: {low: [-0.1], high: [0.1]}   # ... over this box
+    faces: [[outside, outside], [closed, inside]] # optional: per variable, (low, high) kinds
+    held_input: [-1]                              # optional: the safety controller's input
     domain: {low: [-3, -2], high: [2.5, 1]}
     initial: {ball: {centre: [1.5, 0], radius: 0.5}}
     unsafe:
@@ -36,8 +40,11 @@ names the file, the problem and the field (``field[1]``, ``domain.low[0]``,
   Python's keywords);
 - numbers: ints or floats, finite (not ``.inf``, ``.nan``), not booleans (YAML's ``true`` is
   not 1) nor text (YAML reads ``1e-3`` as text: write ``1.0e-3``); every vector has one entry
-  per variable (per input for ``input_box``); ``low <= high`` (``<`` for the domain); a radius
+  per variable (per input for ``input_box``, per disturbance for ``disturbance_box``);
+  ``low <= high`` (``<`` for the domain); ``held_input`` inside ``input_box``; a radius
   ``> 0``; a half-space normal not zero;
+- faces: one ``[low, high]`` pair per variable, each one of
+  :data:`~verifiers.certify.problems.problem.FACE_KINDS`;
 - expressions: the grammar and limits of :mod:`verifiers.certify.algebra.expressions` (a
   ``polynomial`` set's text must expand as a polynomial);
 - sets: nested at most :data:`MAX_SET_DEPTH` levels, at most :data:`MAX_SET_PARTS` sets in
@@ -64,7 +71,7 @@ from verifiers.certify.algebra.expressions import (
 )
 from verifiers.certify.algebra.polynomial import Polynomial
 
-from .problem import BarrierProblem
+from .problem import FACE_KINDS, BarrierProblem
 from .sets import Ball, Box, Difference, HalfSpace, Intersection, PolynomialSet, StateSet, Union
 
 MAX_FILE_BYTES = 100_000
@@ -73,7 +80,20 @@ MAX_YAML_DEPTH = 64
 MAX_VARIABLES = 100
 MAX_SET_DEPTH = 16
 MAX_SET_PARTS = 256
-_FIELDS = ("name", "variables", "field", "domain", "initial", "unsafe", "inputs", "input_box")
+_FIELDS = (
+    "name",
+    "variables",
+    "field",
+    "domain",
+    "initial",
+    "unsafe",
+    "inputs",
+    "input_box",
+    "disturbances",
+    "disturbance_box",
+    "faces",
+    "held_input",
+)
 _REQUIRED = _FIELDS[:6]
 _SET_KINDS = "box, ball, halfspace, polynomial, union, intersection or difference"
 # the initial and unsafe sets must give this many points in this many batches (twice the rate
@@ -284,10 +304,17 @@ def problem_to_data(problem: BarrierProblem) -> dict[str, Any]:
         "initial": set_to_data(problem.initial, variables),
         "unsafe": set_to_data(problem.unsafe, variables),
     }
-    if problem.input_box is not None:
-        data["inputs"] = [g.sources for g in problem.inputs]
-        data["input_box"] = {"low": problem.input_box.low.tolist(),
-                             "high": problem.input_box.high.tolist()}  # fmt: skip
+    for key, columns, box in (
+        ("inputs", problem.inputs, problem.input_box),
+        ("disturbances", problem.disturbances, problem.disturbance_box),
+    ):
+        if box is not None:
+            data[key] = [g.sources for g in columns]
+            data[key[:-1] + "_box"] = {"low": box.low.tolist(), "high": box.high.tolist()}
+    if problem.faces:
+        data["faces"] = [list(pair) for pair in problem.faces]
+    if problem.held_input is not None:
+        data["held_input"] = [float(u) for u in problem.held_input]
     return data
 
 
@@ -329,20 +356,42 @@ def _problem_parts(data: dict) -> tuple:
     except ValueError as error:
         raise ValueError(f"variables: {error}") from None
     dim = len(variables)
-    inputs = _list(data.get("inputs", []), "inputs")
-    input_box = data.get("input_box")
-    if bool(inputs) != (input_box is not None):
-        raise ValueError("inputs and input_box go together: give both, or neither")
+    columns, boxes = [], []
+    for key in ("inputs", "disturbances"):
+        entries = _list(data.get(key, []), key)
+        box = data.get(key[:-1] + "_box")
+        if bool(entries) != (box is not None):
+            raise ValueError(f"{key} and {key[:-1]}_box go together: give both, or neither")
+        columns.append(tuple(_field(g, f"{key}[{j}]", variables) for j, g in enumerate(entries)))
+        boxes.append(None if box is None else _box(box, f"{key[:-1]}_box", len(entries),
+                                                    f"entries (one per {key[:-1]})"))  # fmt: skip
     reader = _SetReader(variables)
     return (
         _box(data["domain"], "domain", dim, strict=True),
         reader.read(data["initial"], "initial"),
         reader.read(data["unsafe"], "unsafe"),
         _field(data["field"], "field", variables),
-        tuple(_field(g, f"inputs[{j}]", variables) for j, g in enumerate(inputs)),
-        None if input_box is None
-        else _box(input_box, "input_box", len(inputs), "entries (one per input)"),
+        columns[0], boxes[0], columns[1], boxes[1],
+        _faces(data.get("faces", []), dim),
+        None if data.get("held_input") is None else tuple(
+            _vector(data["held_input"], "held_input", len(columns[0]), "entries (one per input)")),
     )  # fmt: skip
+
+
+def _faces(value: Any, dim: int) -> tuple[tuple[str, str], ...]:
+    """The faces' kinds: empty, or a ``[low, high]`` pair of kinds per variable."""
+    pairs = _list(value, "faces")
+    if pairs and len(pairs) != dim:
+        raise ValueError(f"faces: must give one [low, high] pair per variable ({dim}), got "
+                         f"{len(pairs)}")  # fmt: skip
+    result = []
+    for i, pair in enumerate(pairs):
+        if not (isinstance(pair, list) and len(pair) == 2
+                and all(isinstance(k, str) and k in FACE_KINDS for k in pair)):  # fmt: skip
+            raise ValueError(f"faces[{i}]: must be a [low, high] pair of {', '.join(FACE_KINDS)}, "
+                             f"got {_describe(pair)}")  # fmt: skip
+        result.append((pair[0], pair[1]))
+    return tuple(result)
 
 
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's, where installed

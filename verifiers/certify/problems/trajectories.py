@@ -47,9 +47,10 @@ def unsafe_trajectory(
     """Simulate ``starts`` uniform initial states (RK4, step ``dt`` s, at most ``horizon`` s,
     each until it leaves the domain) and return the first trajectory that enters the unsafe set,
     or None. Only autonomous problems: with inputs, one bad trajectory proves nothing."""
-    if problem.inputs:
-        raise ValueError(f"problem {problem.name!r} has inputs: an unsafe trajectory of one "
-                         "input does not show that no barrier exists")  # fmt: skip
+    if problem.inputs or problem.disturbances:
+        raise ValueError(f"problem {problem.name!r} has inputs or disturbances: an unsafe "
+                         "trajectory of one input does not show that no barrier "
+                         "exists")  # fmt: skip
     if not (starts >= 1 and horizon > 0 and dt > 0):
         raise ValueError("need starts >= 1, horizon > 0 s and dt > 0 s")
     origin = problem.initial.sample(starts, np.random.default_rng(seed), problem.domain)

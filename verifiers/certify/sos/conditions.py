@@ -40,9 +40,9 @@ def multiplier_name(condition: str, index: int) -> str:
 def field_polynomials(problem: BarrierProblem) -> tuple[Polynomial, ...]:
     """The problem's field as polynomials; ``ValueError`` for a controlled or non-polynomial
     problem (the SOS method takes autonomous polynomial systems)."""
-    if problem.inputs:
-        raise ValueError(f"problem {problem.name!r} has inputs: the SOS method takes autonomous "
-                         "systems; use the bounds method")  # fmt: skip
+    if problem.inputs or problem.disturbances:
+        raise ValueError(f"problem {problem.name!r} has inputs or disturbances: the SOS method "
+                         "takes autonomous systems; use the bounds method")  # fmt: skip
     if problem.polynomial_field is None:
         raise ValueError(f"problem {problem.name!r} has a non-polynomial field: SOS cannot "
                          "certify it; use the bounds method")  # fmt: skip
