@@ -11,9 +11,10 @@ samples lie outside the kernel (0 for a sound one):
 - the certified barrier's ``{B >= 0}`` (``controllers/models/following_barrier.json``,
   re-proven on load);
 - RSS's safe distance with its default parameters (1 s response at up to 3.5 m/s^2, then
-  braking at 4), and with the highway shield's (a response of one simulation step, 1/15 s, then
-  braking at the safety brake); the front vehicle brakes at ``OTHER_BRAKE`` in both, and the
-  gap kept is ``GAP_MIN``.
+  braking at 4), and with the highway shield's ego
+  (:func:`shield.highway.monitor.highway_rss_parameters`: a response of one simulation step of
+  ``highway-fast-v0``, 0.2 s, then braking at the safety brake); the front vehicle brakes at
+  ``OTHER_BRAKE`` in both, and the gap kept is ``GAP_MIN``.
 
 It draws a slice of the sets at a few speeds of the other (``--plot``).
 
@@ -31,6 +32,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from shield.highway.monitor import highway_rss_parameters
 from verifiers.certify.check import check_certificate
 from verifiers.certify.problems.coverage import coverage
 from verifiers.certify.problems.following import (
@@ -44,7 +46,7 @@ from verifiers.rss.distances import safe_distance_same_direction
 from verifiers.rss.parameters import RSSParameters
 
 CERTIFICATE = "controllers/models/following_barrier.json"
-SHIELD_STEP = 1.0 / 15.0  # s, highway-env's simulation step: the highway shield's response time
+SIMULATION_STEP = 0.2  # s, highway-fast-v0's (5 Hz): the highway shield's response time
 
 
 def in_kernel(x: np.ndarray) -> np.ndarray:
@@ -68,7 +70,7 @@ def candidates(certificate: str) -> dict[str, Callable[[np.ndarray], np.ndarray]
         "certified barrier {B >= 0}": lambda x: barrier(x) >= 0,
         "RSS, default parameters": rss_safe_set(RSSParameters()),
         "RSS, the highway shield's": rss_safe_set(
-            RSSParameters(response_time=SHIELD_STEP, brake_min=EGO_BRAKE, brake_max=OTHER_BRAKE)
+            highway_rss_parameters(SIMULATION_STEP, EGO_BRAKE)[0]
         ),
     }
 
@@ -127,8 +129,10 @@ def main() -> None:
                       f"{measured.outside:,}")  # fmt: skip
     console.print(table)
     kernel = coverage(in_kernel, in_kernel, domain, args.samples, args.seed)
-    console.print(f"the kernel holds {kernel.reference / args.samples:.1%} of the domain "
-                  f"(d 0-100 m, ego 1-32 m/s, other 0-32 m/s)")  # fmt: skip
+    (d_low, e_low, o_low), (d_high, e_high, o_high) = domain.low, domain.high
+    console.print(f"the kernel holds {kernel.reference / args.samples:.1%} of the domain (gap "
+                  f"{d_low:g}-{d_high:g} m, ego {e_low:g}-{e_high:g} m/s, other {o_low:g}-"
+                  f"{o_high:g} m/s)")  # fmt: skip
     if args.plot:
         plot(sets, args.plot)
         console.print(f"slices written to {args.plot}")

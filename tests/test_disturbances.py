@@ -45,8 +45,13 @@ def test_the_lie_derivative_takes_the_best_input_and_the_worst_disturbance(seed)
     gradient = rng.normal(size=(50, 3))
     inputs = np.linspace(PAIR.input_box.low[0], PAIR.input_box.high[0], 23)
     disturbances = np.linspace(PAIR.disturbance_box.low[0], PAIR.disturbance_box.high[0], 17)
-    rates = np.array([[[gradient[i] @ PAIR.rate(x[i], [u], [w]) for w in disturbances]
-                       for u in inputs] for i in range(len(x))])  # fmt: skip
+    drift, g, h = PAIR.field(x), PAIR.inputs[0](x), PAIR.disturbances[0](x)
+    # rates[i, j, k]: grad B . x' at point i with input j and disturbance k
+    rates = np.einsum("id,ijkd->ijk", gradient, drift[:, None, None]
+                      + g[:, None, None] * inputs[None, :, None, None]
+                      + h[:, None, None] * disturbances[None, None, :, None])  # fmt: skip
+    one = PAIR.rate(x[0], [inputs[3]], [disturbances[2]])  # the problem's own rate, once
+    assert np.isclose(rates[0, 3, 2], gradient[0] @ one)
     best_of_worst = rates.min(axis=2).max(axis=1)  # the grid holds both ends of each box
     np.testing.assert_allclose(PAIR.lie_derivative(gradient, x), best_of_worst, atol=1e-9)
     held = rates[:, 0].min(axis=1)  # inputs[0] is the held braking

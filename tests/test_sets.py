@@ -1,5 +1,6 @@
 """State sets: samples lie in their set, outer covers hold every sample, and the box
-classification the covers rest on is sound (checked against dense sampling of each box)."""
+classification the covers rest on is sound (checked against dense sampling of each box), box by
+box and in batches."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from verifiers.certify.algebra.polynomial import Polynomial
-from verifiers.certify.problems.sets import Ball, Box, HalfSpace, PolynomialSet
+from verifiers.certify.problems.sets import IN, OUT, Ball, Box, HalfSpace, PolynomialSet
 
 DOMAIN = Box([-2.0, -2.0], [2.0, 2.0])
 X, Y = Polynomial.variable(0, 2), Polynomial.variable(1, 2)
@@ -66,6 +67,22 @@ def test_the_classification_of_a_box_is_sound(name, corner, size):
         assert inside.all()
     elif place == "out":
         assert not inside.any()
+
+
+@given(st.sampled_from(sorted(SETS)), st.integers(0, 2**32 - 1))
+def test_the_batched_classification_is_the_box_by_box_one(name, seed):
+    """``classify_boxes`` (what branch and bound uses) against ``classify`` of each box, and
+    both against dense samples (the sound-classification test above, for a batch)."""
+    rng = np.random.default_rng(seed)
+    low = rng.uniform(-2, 2, size=(40, 2))
+    high = low + rng.uniform(0.0, 1.5, size=(40, 2))  # flat boxes (faces) too
+    high[:5, 0] = low[:5, 0]
+    codes = SETS[name].classify_boxes(low, high)
+    places = [SETS[name].classify(Box(lo, hi)) for lo, hi in zip(low, high, strict=True)]
+    assert [("out", "partial", "in")[c] for c in codes] == places
+    for lo, hi, code in zip(low, high, codes, strict=True):
+        inside = SETS[name].contains(rng.uniform(lo, hi, size=(200, 2)))
+        assert (code != IN or inside.all()) and (code != OUT or not inside.any())
 
 
 def test_a_ball_is_sampled_uniformly():

@@ -39,7 +39,7 @@ from verifiers.certify.algebra.derivatives import jacobian_bounds
 from verifiers.certify.algebra.expressions import VectorField
 from verifiers.certify.algebra.intervals import Interval
 from verifiers.certify.problems.problem import BarrierProblem
-from verifiers.certify.problems.sets import Box, StateSet
+from verifiers.certify.problems.sets import OUT, Box, StateSet
 from verifiers.certify.sampling import condition_margins
 
 from .barrier_models import BoundedBarrier
@@ -90,11 +90,6 @@ def _bisect(low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack([low, second_low]), np.vstack([first_high, high])
 
 
-def _classify(region: StateSet, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """The region's place (``in``, ``out``, ``partial``) for every box."""
-    return np.array([region.classify(Box(lo, hi)) for lo, hi in zip(low, high, strict=True)])
-
-
 def prove_condition(
     name: str,
     region: StateSet,
@@ -136,9 +131,9 @@ def prove_condition(
         b_low, b_high, b_depth = low[take], high[take], depth[take]
         low, high, depth = low[batch:], high[batch:], depth[batch:]
         examined += len(b_low)
-        places = np.full(len(b_low), "in") if whole else _classify(region, b_low, b_high)
-        keep = places != "out"
-        b_low, b_high, b_depth, places = b_low[keep], b_high[keep], b_depth[keep], places[keep]
+        if not whole:  # drop the boxes the region's classification puts outside it
+            keep = region.classify_boxes(b_low, b_high) != OUT
+            b_low, b_high, b_depth = b_low[keep], b_high[keep], b_depth[keep]
         if not len(b_low):
             continue
         bounds = lower_bound(b_low, b_high)

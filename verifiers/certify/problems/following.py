@@ -65,7 +65,7 @@ EGO_BRAKE = 6.0  # m/s^2, the shield's safety brake (shield.highway.presets.SAFE
 EGO_ACCEL = 5.0  # m/s^2, the most the ego's input may accelerate
 OTHER_BRAKE = 8.0  # m/s^2, RSS's brake_max: the hardest the other may brake
 GAP_MIN = 1.0  # m, the gap (bumper to bumper) kept: below it is unsafe
-V_REST = 1.0  # m/s, below it the ego, braking, stops within V_REST^2 / (2 EGO_BRAKE) m
+V_REST = 2.5  # m/s, below it the ego, braking, stops within V_REST^2 / (2 EGO_BRAKE) m
 V_MAX = 32.0  # m/s, the speeds' bound (highway-env's ego drives at most 30)
 D_MAX = 100.0  # m, more than GAP_MIN + V_MAX^2 / (2 EGO_BRAKE): the face d = D_MAX is all safe
 
@@ -111,10 +111,10 @@ def least_gap(
 def following_pair() -> BarrierProblem:
     """The following pair as a barrier problem (module docstring): domain ``d in [0, D_MAX]``
     m, ``v_e in [V_REST, V_MAX]``, ``v_o in [0, V_MAX]`` m/s; unsafe ``d <= GAP_MIN``; initial
-    the states that keep 2 m with the ego braking at 5.5 m/s^2 and the other at 8.5, both to a
-    stop: ``d >= 2`` and ``d >= 2 + v_e^2 / 11 - v_o^2 / 17``. With ``OTHER_BRAKE >=
+    the states that keep 5 m with the ego braking at 5.5 m/s^2 and the other at 9, both to a
+    stop: ``d >= 5`` and ``d >= 5 + v_e^2 / 11 - v_o^2 / 18``. With ``OTHER_BRAKE >=
     EGO_BRAKE`` the least gap is the smaller of the gap now and the gap once both have stopped,
-    so this set lies inside the kernel (95 % of its volume on the domain), and the barrier must
+    so this set lies inside the kernel (91 % of its volume on the domain), and the barrier must
     hold at least that much of it."""
     names = ["d", "v_e", "v_o"]
     domain = Box([0.0, V_REST, 0.0], [D_MAX, V_MAX, V_MAX])
@@ -122,7 +122,7 @@ def following_pair() -> BarrierProblem:
     return BarrierProblem(
         "following_pair",
         domain,
-        PolynomialSet(d - 2.0) & PolynomialSet(d - 2.0 - v_e**2 * (1 / 11) + v_o**2 * (1 / 17)),
+        PolynomialSet(d - 5.0) & PolynomialSet(d - 5.0 - v_e**2 * (1 / 11) + v_o**2 * (1 / 18)),
         Box([0.0, V_REST, 0.0], [GAP_MIN, V_MAX, V_MAX]),
         VectorField.parse(["v_o - v_e", "0", "0"], names),
         (VectorField.parse(["0", "1", "0"], names),),

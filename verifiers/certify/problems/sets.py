@@ -28,6 +28,10 @@ import numpy as np
 from verifiers.certify.algebra.polynomial import Polynomial
 
 Place = Literal["in", "out", "partial"]
+# places as codes, ordered so that an intersection's is its parts' least and a union's their
+# greatest (classify_boxes)
+OUT, PARTIAL, IN = 0, 1, 2
+_CODES = {"out": OUT, "partial": PARTIAL, "in": IN}
 # a relative margin far above the float error of the classifications' sums, so that rounding
 # never puts a box wholly in or out of a set when it is not
 _ROUNDING = 1e-12
@@ -57,6 +61,12 @@ class StateSet(ABC):
     def classify(self, box: Box) -> Place:
         """Soundly, where ``box`` lies: ``in`` only if every point of it is in the set,
         ``out`` only if none is, else ``partial``."""
+
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """:meth:`classify` for each box ``[low_k, high_k]`` (``(N, dim)``) at once, as the
+        codes :data:`OUT`, :data:`PARTIAL`, :data:`IN`: ``(N,)`` ints."""
+        return np.array([_CODES[self.classify(Box(lo, hi))]
+                         for lo, hi in zip(low, high, strict=True)], dtype=int)  # fmt: skip
 
     @abstractmethod
     def bounding_box(self) -> Box | None:
@@ -168,6 +178,11 @@ class Box(StateSet):
             return "out"
         return "partial"
 
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        inside = (low >= self.low).all(axis=1) & (high <= self.high).all(axis=1)
+        outside = (high < self.low).any(axis=1) | (low > self.high).any(axis=1)
+        return np.where(inside, IN, np.where(outside, OUT, PARTIAL))
+
     def bounding_box(self) -> Box:
         return self
 
@@ -225,18 +240,18 @@ class Ball(StateSet):
         return ((x - self.centre) ** 2).sum(axis=1) <= self.radius**2
 
     def classify(self, box: Box) -> Place:
-        nearest = np.clip(self.centre, box.low, box.high)
-        farthest = np.where(
-            np.abs(box.low - self.centre) > np.abs(box.high - self.centre), box.low, box.high
-        )
+        code = int(self.classify_boxes(box.low[None], box.high[None])[0])
+        return ("out", "partial", "in")[code]
+
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        nearest = np.clip(self.centre, low, high)
+        farthest = np.where(np.abs(low - self.centre) > np.abs(high - self.centre), low, high)
         r2 = self.radius**2
-        far2, near2 = ((farthest - self.centre) ** 2).sum(), ((nearest - self.centre) ** 2).sum()
-        slack = _ROUNDING * (r2 + far2 + ((np.abs(self.centre) + np.abs(farthest)) ** 2).sum())
-        if far2 + slack <= r2:
-            return "in"
-        if near2 - slack > r2:
-            return "out"
-        return "partial"
+        far2 = ((farthest - self.centre) ** 2).sum(axis=1)
+        near2 = ((nearest - self.centre) ** 2).sum(axis=1)
+        reach = ((np.abs(self.centre) + np.abs(farthest)) ** 2).sum(axis=1)
+        slack = _ROUNDING * (r2 + far2 + reach)
+        return np.where(far2 + slack <= r2, IN, np.where(near2 - slack > r2, OUT, PARTIAL))
 
     def bounding_box(self) -> Box:
         return Box(self.centre - self.radius, self.centre + self.radius)
@@ -328,6 +343,10 @@ class PolynomialSet(StateSet):
             return "in"
         return "out" if upper < 0 else "partial"
 
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        lower, upper = self.polynomial.interval(np.atleast_2d(low), np.atleast_2d(high))
+        return np.where(lower >= 0, IN, np.where(upper < 0, OUT, PARTIAL))
+
     def bounding_box(self) -> None:
         return None
 
@@ -398,6 +417,9 @@ class Union(_Combination):
             return "in"
         return "out" if all(p == "out" for p in places) else "partial"
 
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return np.max([p.classify_boxes(low, high) for p in self.parts], axis=0)
+
     def bounding_box(self) -> Box | None:
         boxes = [p.bounding_box() for p in self.parts]
         if any(b is None for b in boxes):
@@ -420,6 +442,9 @@ class Intersection(_Combination):
         if "out" in places:
             return "out"
         return "in" if all(p == "in" for p in places) else "partial"
+
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        return np.min([p.classify_boxes(low, high) for p in self.parts], axis=0)
 
     def bounding_box(self) -> Box | None:
         boxes = [b for b in (p.bounding_box() for p in self.parts) if b is not None]
@@ -451,6 +476,11 @@ class Difference(StateSet):
         if kept == "out" or removed == "in":
             return "out"
         return "in" if kept == "in" and removed == "out" else "partial"
+
+    def classify_boxes(self, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        # out where kept is out or removed in; in where kept is in and removed out
+        return np.minimum(self.kept.classify_boxes(low, high),
+                          IN - self.removed.classify_boxes(low, high))  # fmt: skip
 
     def bounding_box(self) -> Box | None:
         return self.kept.bounding_box()
