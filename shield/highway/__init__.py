@@ -5,8 +5,12 @@
 controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor of the
 meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
 ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicles),
-:mod:`~shield.highway.outcomes` (lane, time to collision and fault for the report) and
-:mod:`~shield.highway.presets` (``highway-discrete``, ``highway-continuous``).
+:mod:`~shield.highway.outcomes` (lane, time to collision and fault for the report),
+:mod:`~shield.highway.presets` (``highway-discrete``, ``highway-continuous``), and the data for
+learning: :mod:`~shield.highway.situation` (the RSS situation of a scene as it stands),
+:mod:`~shield.highway.transitions` (a step as a transition record, with SBF-DRL's 25-number
+state), :mod:`~shield.highway.collection` (policies driving episodes into records) and
+:mod:`~shield.highway.dataset` (the transitions ``.npz`` file, written and loaded).
 
 May import: :mod:`shield.runtime`, :mod:`controllers`, :mod:`verifiers`.
 """
