@@ -22,14 +22,24 @@ from shield.highway.collection import POLICIES, collect
 from shield.highway.dataset import save_transitions
 
 
+def positive(text: str) -> int:
+    """An integer of at least 1, for argparse."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> None:
     """Parse the arguments, collect with a progress bar of the episodes, write the file."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", nargs="+", choices=POLICIES, default=list(POLICIES))
     parser.add_argument("--densities", nargs="+", type=float, default=[1.0, 1.5],
                         help="vehicles_density values (1.0 1.5)")  # fmt: skip
-    parser.add_argument("--episodes", type=int, default=10, help="per policy and density (10)")
-    parser.add_argument("--max-steps", type=int, default=30, help="steps per episode at most (30)")
+    parser.add_argument("--episodes", type=positive, default=10, help="per policy and density (10)")
+    parser.add_argument(
+        "--max-steps", type=positive, default=30, help="steps per episode at most (30)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="episode i resets with seed + i (0)")
     parser.add_argument("--out", type=Path, default=Path("highway_transitions.npz"))
     args = parser.parse_args(argv)

@@ -153,8 +153,10 @@ def check_transitions(arrays: Mapping[str, np.ndarray]) -> None:
     width and padding)."""
     missing = [key for key in KEYS if key not in arrays]
     unexpected = sorted(set(arrays) - set(KEYS))
-    if missing or unexpected:
-        raise ValueError(f"missing keys {missing}, unexpected keys {unexpected}")
+    if missing:
+        raise ValueError(f"missing keys {missing}")
+    if unexpected:
+        raise ValueError(f"unexpected keys {unexpected}")
     count = np.shape(arrays["state"])[:1]  # (n,), or () for an array with no rows
     for key, (dtype, shape) in COLUMNS.items():
         array = np.asarray(arrays[key])
