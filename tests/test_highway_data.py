@@ -111,6 +111,13 @@ LATERAL_SAFE = (
     0.5 * 0.2 * 0.2**2 + (0.2 * 0.2) ** 2 / 1.6 + 0.5 * 0.2 * 0.5**2 + (0.2 * 0.5) ** 2 / 1.6 + 0.1
 )
 
+# a vehicle on the left drifting right (towards the ego) at 1 m/s: 0.5 s at up to 0.2 m/s^2
+# more, then braking at 0.8 m/s^2; the ego's share and the margin as above
+DRIFTING_SAFE = (
+    1 * 0.5 + 0.5 * 0.2 * 0.5**2 + (1 + 0.2 * 0.5) ** 2 / 1.6
+    + 0.5 * 0.2 * 0.2**2 + (0.2 * 0.2) ** 2 / 1.6 + 0.1
+)  # fmt: skip
+
 
 @pytest.mark.parametrize(
     ("ego", "other", "lon", "lat"),
@@ -119,6 +126,7 @@ LATERAL_SAFE = (
         ([0, 0, 30, 0], [60, 4, 20, 0], 55 - AHEAD_SAFE, 2 - LATERAL_SAFE),  # ahead, one right
         ([0, 0, 25, 0], [-40, 0, 25, 0], 35 - BEHIND_SAFE, -2 - LATERAL_SAFE),  # behind
         ([0, 1, 30, 0], [60, -3, 20, 0], 55 - AHEAD_SAFE, 2 - LATERAL_SAFE),  # ego off centre
+        ([0, 0, 30, 0], [60, -4, 20, 1], 55 - AHEAD_SAFE, 2 - DRIFTING_SAFE),  # drifting in
     ],
 )
 def test_the_situation_margins_are_rss_computed_by_hand(ego, other, lon, lat):
@@ -201,6 +209,8 @@ def _broken(arrays: dict, how: str) -> dict:
         arrays["action"] = arrays["action"].astype(np.int32)
     elif how == "width":
         arrays["scene"] = arrays["scene"][:, :-1]
+    elif how == "widths":
+        arrays["scene"] = np.pad(arrays["scene"], ((0, 0), (0, 8)), constant_values=np.nan)
     elif how == "nan":
         arrays["next_scene"] = arrays["next_scene"].copy()
         arrays["next_scene"][0, 12] = np.nan  # inside the ego's row
@@ -220,6 +230,7 @@ def _broken(arrays: dict, how: str) -> dict:
         ("rows", "'action' has shape \\(24,\\), expected \\(25,\\)"),
         ("dtype", "'action' has dtype int32, expected int64"),
         ("width", "'scene' has width 130"),
+        ("widths", "'scene' and 'next_scene' are padded to different widths"),
         ("nan", "'next_scene' holds NaN"),
         ("policy", "'policy' holds indices outside"),
         ("policies", "'policies' must be a 1-d str array"),

@@ -150,7 +150,7 @@ def load_transitions(path: str | Path) -> dict[str, np.ndarray]:
 def check_transitions(arrays: Mapping[str, np.ndarray]) -> None:
     """Raise ``ValueError`` naming the first key whose array does not fit the layout of the
     module docstring (missing or unexpected keys, dtypes, shapes, policy indices, the scenes'
-    width and padding)."""
+    widths and padding)."""
     missing = [key for key in KEYS if key not in arrays]
     unexpected = sorted(set(arrays) - set(KEYS))
     if missing:
@@ -168,6 +168,8 @@ def check_transitions(arrays: Mapping[str, np.ndarray]) -> None:
             raise ValueError(f"{key!r} has shape {array.shape}, expected {wanted}")
         if width is not None:
             _check_scenes(key, array)
+    if np.shape(arrays["scene"]) != np.shape(arrays["next_scene"]):
+        raise ValueError("'scene' and 'next_scene' are padded to different widths")
     for key, ndim in (("policies", 1), ("config", 0)):
         array = np.asarray(arrays[key])
         if array.dtype.kind != "U" or array.ndim != ndim:
