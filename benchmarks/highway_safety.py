@@ -1,14 +1,17 @@
 """Highway safety campaign: random, aggressive and the shipped DQN, raw and shielded.
 
-Each policy drives ``highway-fast-v0`` for N episodes raw and N shielded (the
-``highway-discrete`` preset; same seeds), at the default traffic and at ``vehicles_density``
-1.5. Prints, per policy and run: episodes, collision rate, ego-at-fault collision rate, mean
-speed, intervention rate, and the shield's decision latency (median and p99 µs, measured in
-the same run; with 20 vehicles on the road), then the shielded/raw speed ratio. Targets: no
-ego-at-fault collision shielded; a shielded collision rate of at most 0.5 % for every policy;
-the shielded DQN at least 90 % of the raw DQN's mean speed; median latency at most 100 µs.
+Each policy drives ``highway-fast-v0`` for N episodes raw and N shielded by each preset
+(``highway-discrete``, and ``highway-learned`` with the certified pair barrier beside RSS; same
+seeds), at the default traffic and at ``vehicles_density`` 1.5. Prints, per policy and run:
+episodes, collision rate, ego-at-fault collision rate, mean speed, intervention rate, and the
+shield's decision latency (median and p99 µs, measured in the same run; with 20 vehicles on the
+road), then each shielded/raw speed ratio. Targets: no ego-at-fault collision shielded; a
+shielded collision rate of at most 0.5 % for every policy; the shielded DQN at least 90 % of the
+raw DQN's mean speed; median latency at most 100 µs; ``highway-learned`` at least as fast as
+``highway-discrete``.
 
     python benchmarks/highway_safety.py [--episodes 200] [--workers 2] [--out runs/highway]
+        [--presets highway-discrete highway-learned]
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ POLICIES = {
     "aggressive": "controllers.highway.rule_based:aggressive_driver",
     "DQN (shipped)": "highway-dqn",
 }
+PRESETS = ("highway-discrete", "highway-learned")
 DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}
 
 
@@ -48,6 +52,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (2)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("runs/highway"), help="report folders")
+    parser.add_argument("--presets", nargs="+", default=list(PRESETS), choices=PRESETS)
     args = parser.parse_args()
     console = Console(width=150)
     columns = (
@@ -60,26 +65,32 @@ def main() -> None:
     with Progress(*columns, console=console) as progress:
         for density, env_kwargs in DENSITIES.items():
             for name, spec in POLICIES.items():
-                task = progress.add_task(f"{density}: {name}", total=2 * args.episodes)
-                config = EvalConfig(
-                    "highway-fast-v0", spec, args.episodes, args.seed, env_kwargs=env_kwargs
-                )
-                folder = args.out / f"{density.replace(' ', '_')}__{name.split()[0].lower()}"
-                run_evaluation(
-                    config, folder, ("raw", "shielded"), args.workers,
-                    on_episode=lambda run, record, task=task: progress.advance(task),
-                )  # fmt: skip
-                reports[density, name] = write_reports(folder)
+                task = progress.add_task(f"{density}: {name}",
+                                         total=(1 + len(args.presets)) * args.episodes)  # fmt: skip
+                for k, preset in enumerate(args.presets):
+                    config = EvalConfig("highway-fast-v0", spec, args.episodes, args.seed,
+                                        preset=preset, env_kwargs=env_kwargs)  # fmt: skip
+                    folder = (args.out / f"{density.replace(' ', '_')}__"
+                              f"{name.split()[0].lower()}__{preset}")  # fmt: skip
+                    run_evaluation(
+                        config, folder, ("raw", "shielded") if k == 0 else ("shielded",),
+                        args.workers,
+                        on_episode=lambda run, record, task=task: progress.advance(task),
+                    )  # fmt: skip
+                    reports[density, name, preset] = write_reports(folder)
     for density in DENSITIES:
         table = Table(title=f"highway-fast-v0, {density}: raw against shielded")
         for column in ("policy", "run", "episodes", "collisions", "ego at fault", "mean speed m/s",
                        "interventions", "latency median µs", "latency p99 µs"):  # fmt: skip
             table.add_column(column, justify="left" if column in ("policy", "run") else "right")
         for name in POLICIES:
-            summary = reports[density, name]["summary"]
-            for run in ("raw", "shielded"):
-                s = summary[run]
-                shielded = run == "shielded"
+            raw = reports[density, name, args.presets[0]]["summary"]["raw"]
+            rows = [("raw", raw)] + [
+                (preset, reports[density, name, preset]["summary"]["shielded"])
+                for preset in args.presets
+            ]
+            for run, s in rows:
+                shielded = run != "raw"
                 table.add_row(
                     name, run, str(s["episodes"]), percent(s["collision_rate"]),
                     percent(s["ego_at_fault_rate"]), number(s["mean_speed"]),
@@ -87,8 +98,9 @@ def main() -> None:
                     number(s["latency_median_us"]) if shielded else "–",
                     number(s["latency_p99_us"]) if shielded else "–",
                 )  # fmt: skip
-            ratio = summary["shielded"]["mean_speed"] / summary["raw"]["mean_speed"]
-            table.add_row(name, "speed shielded/raw", "", "", "", f"{100 * ratio:.1f} %")
+            for run, s in rows[1:]:
+                ratio = s["mean_speed"] / raw["mean_speed"]
+                table.add_row(name, f"speed {run}/raw", "", "", "", f"{100 * ratio:.1f} %")
         console.print(table)
     console.print(f"{args.episodes} episodes per policy and run; reports in {args.out}/")
 

@@ -127,7 +127,7 @@ class HighwayRSSMonitor:
         a stop, in the target lane), which is what drives while the SC acts."""
         return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
 
-    def _targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
         ego = scene.ego.tolist()
         index = scene.grid_index(ego[2] * math.cos(ego[4]) + ego[3] * math.sin(ego[4]))
@@ -159,7 +159,7 @@ class HighwayRSSMonitor:
 
         Plain floats and ``math``: for a handful of candidates and steps this is several times
         faster than numpy; candidates with the same targets share one rollout."""
-        target_speed, lane = targets if targets is not None else self._targets(scene, actions)
+        target_speed, lane = targets if targets is not None else self.targets(scene, actions)
         steps = max(1, round(scene.policy_dt / scene.sim_dt))
         ego = scene.ego
         start = (
@@ -260,7 +260,7 @@ class HighwayRSSMonitor:
             or not (header[0] > 0 and round(header[1] / header[0]) <= KERNEL_MAX_STEPS)
         ):
             scene = Scene.from_state(state)
-            return self._margins_python(scene, candidates, self._targets(scene, candidates))
+            return self._margins_python(scene, candidates, self.targets(scene, candidates))
         margins = np.empty((len(candidates), 3))
         self._kernel(state, self._kinds(candidates), self._rss(header[0])[3], margins)
         return margins

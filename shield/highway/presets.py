@@ -8,6 +8,11 @@
 :class:`~shield.highway.adapter.HighwayAdapter` that gives it the pedal. Switching: the SC takes
 over when no meta-action is safe, and hands back after two calm policy steps with every margin at
 least 0.5 m.
+
+``highway-learned`` (single-vehicle DiscreteMetaAction) adds the certified pair barrier
+(:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a
+meta-action is safe when both hold. Its certificate is re-proven when the preset is built, and
+is the shield's evidence.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
 from .monitor import HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
+from .pair_barrier import HighwayPairBarrierMonitor
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
 CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)
@@ -49,6 +55,8 @@ def fits(env: gym.Env, name: str) -> bool:
     )
 
     action_type = _action_type(env)
+    if name == "highway-learned":
+        return isinstance(action_type, DiscreteMetaAction)
     if name == "highway-discrete":
         if isinstance(action_type, MultiAgentAction):
             return all(isinstance(t, DiscreteMetaAction) for t in action_type.agents_action_types)
@@ -71,16 +79,31 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     if hasattr(action_type, "agents_action_types"):
         return _build_multi_agent(env, style)
     monitor = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
+    if name == "highway-learned":
+        return _build_learned(env, monitor, style)
     controller = RSSBrake(action_type.actions, SAFETY_BRAKE, monitor.braking_margins)
-    shield = _discrete_shield(monitor, controller, env.action_space, style)
+    shield = _discrete_shield([monitor], controller, env.action_space, style)
     return shield, HighwayAdapter(controller)
 
 
-def _discrete_shield(monitor, controller, space: gym.Space, style: InterventionStyle):
-    """One vehicle's RSS shield of the meta-actions (switching back after two calm steps with
+def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle):
+    """``highway-learned``: the RSS monitor and the certified pair barrier, both required."""
+    pair = HighwayPairBarrierMonitor(rss)
+
+    def braking_margins(state: np.ndarray) -> np.ndarray:
+        return np.concatenate([rss.braking_margins(state), pair.braking_margins(state)])
+
+    controller = RSSBrake(env.unwrapped.action_type.actions, SAFETY_BRAKE, braking_margins)
+    shield = _discrete_shield([rss, pair], controller, env.action_space, style)
+    shield.evidence = [pair.evidence]
+    return shield, HighwayAdapter(controller)
+
+
+def _discrete_shield(monitors, controller, space: gym.Space, style: InterventionStyle):
+    """One vehicle's shield of the meta-actions (switching back after two calm steps with
     every margin >= 0.5 m)."""
     return DiscreteShield(
-        [monitor],
+        monitors,
         controller,
         space,
         style=style,
@@ -101,7 +124,7 @@ def _build_multi_agent(env: gym.Env, style: InterventionStyle):
         )
         monitor = AgentMonitor(own, i)
         controllers.append(controller)
-        shields.append(_discrete_shield(monitor, controller, space, style))
+        shields.append(_discrete_shield([monitor], controller, space, style))
     commit = commit_rollout(HighwayRSSMonitor(types[0].actions, SAFETY_BRAKE))
     return MultiAgentShield(shields, commit), MultiAgentHighwayAdapter(controllers)
 

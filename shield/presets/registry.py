@@ -2,9 +2,9 @@
 
 A preset builds, for an environment instance, the shield and the state adapter that protect it:
 ``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
-``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete`` and
-``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction or
-ContinuousAction).
+``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete``,
+``highway-learned`` and ``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with
+DiscreteMetaAction, the same with the certified pair barrier, or ContinuousAction).
 """
 
 from __future__ import annotations
@@ -65,9 +65,9 @@ def _highway(name: str) -> Preset:
         return build_highway(env, name, style)
 
     kind = (
-        "highway-env (DiscreteMetaAction)"
-        if name == "highway-discrete"
-        else "highway-env (ContinuousAction)"
+        "highway-env (ContinuousAction)"
+        if name == "highway-continuous"
+        else "highway-env (DiscreteMetaAction)"
     )
     return Preset(kind, matches, build)
 
@@ -86,6 +86,7 @@ PRESETS: dict[str, Preset] = {
     ),
     "highway-discrete": _highway("highway-discrete"),
     "highway-continuous": _highway("highway-continuous"),
+    "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
 }
 
 

@@ -25,7 +25,7 @@ In the kernel: ``least_gap >= 0`` (``>= GAP_MIN`` for the kernel of keeping that
 
 The barrier problem (:func:`following_pair`) poses the same pair for the learner and the
 verifiers: state ``(d, v_e, v_o)``, ``d' = v_o - v_e``, the ego's acceleration as the input and
-the other's as a disturbance, braking at up to ``OTHER_BRAKE`` (RSS's ``brake_max``) or
+the other's as a disturbance, braking at up to ``OTHER_BRAKE`` (the highway shield's RSS ``brake_max`` of others) or
 coasting. Its faces, and why each is sound:
 
 - ``d = 0`` (outside): inside the unsafe set ``d <= GAP_MIN``;
@@ -63,7 +63,8 @@ ArrayLike = float | np.ndarray
 
 EGO_BRAKE = 6.0  # m/s^2, the shield's safety brake (shield.highway.presets.SAFETY_BRAKE)
 EGO_ACCEL = 5.0  # m/s^2, the most the ego's input may accelerate
-OTHER_BRAKE = 8.0  # m/s^2, RSS's brake_max: the hardest the other may brake
+OTHER_BRAKE = 6.0  # m/s^2, the hardest the other may brake: the highway shield's others.brake_max
+# (highway-env's IDM vehicles clip their acceleration to +-6 m/s^2)
 GAP_MIN = 1.0  # m, the gap (bumper to bumper) kept: below it is unsafe
 V_REST = 2.5  # m/s, below it the ego, braking, stops within V_REST^2 / (2 EGO_BRAKE) m
 V_MAX = 32.0  # m/s, the speeds' bound (highway-env's ego drives at most 30)
@@ -111,18 +112,21 @@ def least_gap(
 def following_pair() -> BarrierProblem:
     """The following pair as a barrier problem (module docstring): domain ``d in [0, D_MAX]``
     m, ``v_e in [V_REST, V_MAX]``, ``v_o in [0, V_MAX]`` m/s; unsafe ``d <= GAP_MIN``; initial
-    the states that keep 5 m with the ego braking at 5.5 m/s^2 and the other at 9, both to a
-    stop: ``d >= 5`` and ``d >= 5 + v_e^2 / 11 - v_o^2 / 18``. With ``OTHER_BRAKE >=
-    EGO_BRAKE`` the least gap is the smaller of the gap now and the gap once both have stopped,
-    so this set lies inside the kernel (91 % of its volume on the domain), and the barrier must
-    hold at least that much of it."""
+    the states 0.3 s of the ego's travel beyond 4 m that keep 4 m with the ego braking at 5.5
+    m/s^2 and the other at 6.5, both to a stop: ``d >= 4 + 0.3 v_e`` and ``d >= 4 + v_e^2 / 11
+    - v_o^2 / 13``. With ``OTHER_BRAKE >= EGO_BRAKE`` the least gap is the smaller of the gap
+    now and the gap once both have stopped, so this set lies inside the kernel (91 % of its
+    volume on the domain), and the barrier must hold at least that much of it. (The headway
+    term leaves the barrier room to rise where both brake alike: with equal brakes the gap
+    between two vehicles at one speed stays constant, and the kernel's edge there is tight.)"""
     names = ["d", "v_e", "v_o"]
     domain = Box([0.0, V_REST, 0.0], [D_MAX, V_MAX, V_MAX])
     d, v_e, v_o = (Polynomial.variable(i, 3) for i in range(3))
     return BarrierProblem(
         "following_pair",
         domain,
-        PolynomialSet(d - 5.0) & PolynomialSet(d - 5.0 - v_e**2 * (1 / 11) + v_o**2 * (1 / 18)),
+        PolynomialSet(d - 4.0 - 0.3 * v_e)
+        & PolynomialSet(d - 4.0 - v_e**2 * (1 / 11) + v_o**2 * (1 / 13)),
         Box([0.0, V_REST, 0.0], [GAP_MIN, V_MAX, V_MAX]),
         VectorField.parse(["v_o - v_e", "0", "0"], names),
         (VectorField.parse(["0", "1", "0"], names),),
