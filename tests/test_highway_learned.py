@@ -1,7 +1,7 @@
 """The certified pair barrier in the highway shield (``highway-learned``): a candidate with a
 non-negative pair margin leaves the ego able to stop whatever the vehicle ahead does (the exact
-kernel as the oracle), and the preset builds with the certificate as evidence and drives an
-aggressive policy without a collision."""
+kernel as the oracle), the compiled kernel gives the numpy margins, and the preset builds with
+the certificate as evidence and drives an aggressive policy without a collision."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401 - registers the environments
 import numpy as np
 import pytest
-from _highway_scenes import NAMES
+from _highway_scenes import NAMES, scenes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -58,6 +58,18 @@ def test_a_safe_pair_margin_leaves_the_ego_able_to_stop_whatever_the_other_does(
             end_gap = position - path[-1, 0, k] - 5.0  # both 5 m long, heading along the lane
             ego_end = path[-1, 2, k] * np.cos(path[-1, 3, k])
             assert float(least_gap(end_gap, ego_end, speed, EGO_BRAKE, OTHER_BRAKE)) >= GAP_MIN
+
+
+@settings(max_examples=150, deadline=None)
+@given(scenes())
+def test_the_compiled_kernel_gives_the_numpy_pair_margins(pair, state):
+    if pair._kernel is None:
+        pytest.skip("the compiled kernel was not built (no C compiler at install)")
+    state = state.copy()
+    state[0] = 0.2  # highway-fast-v0's simulation step (the network's inputs are the same)
+    compiled = pair.candidate_margins(state, CANDIDATES)
+    reference = pair._margins_python(state, CANDIDATES)
+    np.testing.assert_allclose(compiled, reference, rtol=1e-9, atol=1e-9)
 
 
 def test_a_close_slow_vehicle_ahead_makes_speeding_up_unsafe(pair):

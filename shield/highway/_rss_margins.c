@@ -11,6 +11,10 @@
  * situation margin max(lon, lat) at the end. Output rows: rss_ahead, rss_behind, road (metres,
  * > 0 safe, capped at the scene's range).
  *
+ * The certified pair barrier's margins (pair_margins), compiled: the same computation as
+ * shield.highway.pair_barrier.HighwayPairBarrierMonitor's numpy path (which documents it and
+ * which the tests check this against), on the same rollouts, with the barrier's tanh network.
+ *
  * Frame: the ego lane's, s forwards, d > 0 to the right, the ego's centre at s = 0.
  */
 #define PY_SSIZE_T_CLEAN
@@ -22,6 +26,8 @@
 #define MAX_STEPS 256
 #define MAX_CANDIDATES 64
 #define CACHED 256 /* other vehicles whose box spans are computed once per call */
+#define MAX_WIDTH 64 /* the pair barrier network's widest layer */
+#define MAX_LAYERS 8
 
 /* The parameter vector, in this order (see monitor.py's _kernel_parameters). */
 enum {
@@ -300,15 +306,160 @@ static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* The pair parameter vector, in this order (see pair_barrier.py's _kernel_parameters). */
+enum {
+    Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_MU, Q_RANGE,
+    Q_CROSSING_HEADING, Q_COUNT
+};
+
+/* The network: layers, then per layer its rows and columns, then each layer's weights (rows x
+ * columns, row-major) and biases; tanh between layers, one output. */
+static double network(const double *net, const double *x) {
+    int layers = (int)net[0];
+    const double *w = net + 1 + 2 * layers;
+    double a[MAX_WIDTH], z[MAX_WIDTH];
+    for (int i = 0; i < 3; ++i) a[i] = x[i];
+    for (int l = 0; l < layers; ++l) {
+        int rows = (int)net[1 + 2 * l], cols = (int)net[2 + 2 * l];
+        const double *b = w + rows * cols;
+        for (int r = 0; r < rows; ++r) {
+            double total = b[r];
+            for (int c = 0; c < cols; ++c) total += w[r * cols + c] * a[c];
+            z[r] = l + 1 < layers ? tanh(total) : total;
+        }
+        for (int r = 0; r < rows; ++r) a[r] = z[r];
+        w = b + rows;
+    }
+    return a[0];
+}
+
+static void pair_margins(const double *state, int m, const double *kinds, int n, const double *p,
+                         const double *q, const double *net, double *out) {
+    double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
+    targets(state, kinds, n, target_speed, target_d);
+    const double dt = state[0], *ego = state + HEADER;
+    int steps = (int)nearbyint(state[1] / dt);
+    if (steps < 1) steps = 1;
+    const double period = state[1], b = q[Q_OTHER_BRAKE];
+    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    for (int i = 0; i < n; ++i) {
+        out[i] = q[Q_RANGE];
+        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
+                d, speed, heading);
+        double e_low = INFINITY, e_high = -INFINITY, e_along_end = 0.0;
+        for (int k = 0; k <= steps; ++k) {
+            double row[ROW] = {0.0, 0.0, 0.0, 0.0, heading[k], ego[5], ego[6], 0.0};
+            double along, across;
+            half_extents(row, &along, &across);
+            if (d[k] - across < e_low) e_low = d[k] - across;
+            if (d[k] + across > e_high) e_high = d[k] + across;
+            e_along_end = along;
+        }
+        double ego_speed = speed[steps] * cos(heading[steps]);
+        if (ego_speed < 0.0) ego_speed = 0.0;
+        for (int j = 0; j < m; ++j) {
+            const double *o = ego + ROW * (j + 1);
+            if (!(o[0] > 0.0)) continue;
+            double o_along, o_across;
+            half_extents(o, &o_along, &o_across);
+            double moved = o[1] + o[3] * period;
+            double o_low = (o[1] < moved ? o[1] : moved) - o_across;
+            double o_high = (o[1] > moved ? o[1] : moved) + o_across;
+            double apart = o_low - e_high > e_low - o_high ? o_low - e_high : e_low - o_high;
+            if (apart > q[Q_MU] && !(fabs(o[4]) > q[Q_CROSSING_HEADING])) continue;
+            double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
+            double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
+            double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
+            double gap = o[0] + travelled - s[steps] - (e_along_end + o_along);
+            double value;
+            if (ego_speed > q[Q_V_MAX]) {
+                value = q[Q_OUTSIDE];
+            } else if (ego_speed < q[Q_V_REST]) {
+                value = gap - q[Q_GAP_MIN];
+            } else {
+                double x[3] = {clip(gap, 0.0, q[Q_D_MAX]), ego_speed,
+                               v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
+                value = network(net, x) * q[Q_METRES];
+                if (gap < 0.0 && gap < value) value = gap;
+            }
+            if (value < out[i]) out[i] = value;
+        }
+    }
+}
+
+static const char pair_margins_doc[] =
+    "pair_margins(state, kinds, parameters, pair_parameters, network, out) -> None\n\n"
+    "The pair barrier margin (m) of N candidates into out (N float64): state, kinds and\n"
+    "parameters as candidate_margins, the pair parameter vector, the flat tanh network.";
+
+static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer state, kinds, params, pair, net, out;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &out))
+        return NULL;
+    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t net_size = net.len / (Py_ssize_t)sizeof(double);
+    const double *layout = net.buf;
+    const char *error = NULL;
+    if (size < HEADER + ROW || (size - HEADER) % ROW)
+        error = "a highway scene has HEADER + ROW * (1 + M) float64 values";
+    else if (out.len != kinds.len || n > MAX_CANDIDATES)
+        error = "kinds needs N <= 64 values, out N";
+    else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double) ||
+             pair.len != Q_COUNT * (Py_ssize_t)sizeof(double))
+        error = "a parameter vector has the wrong length";
+    else if (!all_finite(state.buf, size))
+        error = "the highway scene holds NaN or inf";
+    else if (!(((const double *)state.buf)[0] > 0.0))
+        error = "the scene's simulation step must be > 0";
+    else if (nearbyint(((const double *)state.buf)[1] / ((const double *)state.buf)[0]) >
+             MAX_STEPS - 1)
+        error = "more than 255 simulation steps per policy step: use the numpy path";
+    else if (net_size < 1 || layout[0] < 1 || layout[0] > MAX_LAYERS ||
+             net_size < 1 + 2 * (Py_ssize_t)layout[0])
+        error = "the network's layout is malformed";
+    if (error == NULL) { /* the layers chain 3 -> ... -> 1, each at most MAX_WIDTH wide */
+        int layers = (int)layout[0], cols = 3;
+        Py_ssize_t total = 1 + 2 * layers;
+        for (int l = 0; l < layers && error == NULL; ++l) {
+            int rows = (int)layout[1 + 2 * l];
+            if ((int)layout[2 + 2 * l] != cols || rows < 1 || rows > MAX_WIDTH)
+                error = "the network's layers do not chain from 3 inputs";
+            total += (Py_ssize_t)rows * cols + rows;
+            cols = rows;
+        }
+        if (error == NULL && (cols != 1 || total != net_size))
+            error = "the network must give one output and hold exactly its weights";
+    }
+    if (error == NULL) {
+        int m = (int)((size - HEADER) / ROW) - 1;
+        Py_BEGIN_ALLOW_THREADS
+        pair_margins(state.buf, m, kinds.buf, (int)n, params.buf, pair.buf, net.buf, out.buf);
+        Py_END_ALLOW_THREADS
+    }
+    PyBuffer_Release(&state);
+    PyBuffer_Release(&kinds);
+    PyBuffer_Release(&params);
+    PyBuffer_Release(&pair);
+    PyBuffer_Release(&net);
+    PyBuffer_Release(&out);
+    if (error != NULL) {
+        PyErr_SetString(PyExc_ValueError, error);
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
+    {"pair_margins", py_pair_margins, METH_VARARGS, pair_margins_doc},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
     .m_base = PyModuleDef_HEAD_INIT,
     .m_name = "_rss_margins",
-    .m_doc = "The highway RSS monitor's candidate margins, compiled.",
+    .m_doc = "The highway monitors' candidate margins (RSS, the pair barrier), compiled.",
     .m_size = -1,
     .m_methods = methods,
 };

@@ -43,10 +43,22 @@ from verifiers.certify.problems.following import (
     following_pair,
 )
 
-from .monitor import BRAKE_CANDIDATE, HighwayRSSMonitor, highway_rss_parameters
+from .monitor import (
+    BRAKE_CANDIDATE,
+    KERNEL_MAX_CANDIDATES,
+    KERNEL_MAX_STEPS,
+    HighwayRSSMonitor,
+    highway_rss_parameters,
+)
+
+try:
+    from ._rss_margins import pair_margins as _compiled_pair_margins
+except ImportError:  # built without a C compiler: the numpy path serves every call
+    _compiled_pair_margins = None
 
 CERTIFICATE = Path(__file__).resolve().parents[2] / "controllers/models/following_barrier.json"
 OUTSIDE = -1.0  # m, the margin of a pair the certificate does not cover (an ego above V_MAX)
+KERNEL_MAX_WIDTH, KERNEL_MAX_LAYERS = 64, 8  # the tanh networks the compiled kernel holds
 
 
 class HighwayPairBarrierMonitor:
@@ -55,11 +67,18 @@ class HighwayPairBarrierMonitor:
     Args:
         rss_monitor: the highway RSS monitor whose rollout of the ego's law it uses.
         certificate: the certified pair barrier's JSON file, re-proven on load.
+        compiled: use the compiled kernel (``_rss_margins.pair_margins``, the same computation
+            as the numpy path, for tanh networks of at most 8 layers 64 wide).
     """
 
     names = ("pair_barrier",)
 
-    def __init__(self, rss_monitor: HighwayRSSMonitor, certificate: Path = CERTIFICATE) -> None:
+    def __init__(
+        self,
+        rss_monitor: HighwayRSSMonitor,
+        certificate: Path = CERTIFICATE,
+        compiled: bool = True,
+    ) -> None:
         data = json.loads(Path(certificate).read_text())
         _, self.barrier, _ = load_certified_barrier(data, problem=following_pair(),
                                                     require_invariant=True)  # fmt: skip
@@ -68,11 +87,43 @@ class HighwayPairBarrierMonitor:
         self.rss_monitor = rss_monitor
         self.metres_per_unit = _metres_per_unit(self.barrier)
         self.other_brake = -float(following_pair().disturbance_box.low[0])  # m/s^2, > 0
+        self._flat_network = _flat_network(self.network)
+        usable = compiled and self._flat_network is not None
+        self._kernel = _compiled_pair_margins if usable else None
+        self._parameters: dict[float, np.ndarray] = {}
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 1)``: each candidate's least pair margin (m, ``>= 0`` safe; ``RANGE`` with no
         vehicle ahead in lateral conflict)."""
         candidates = np.asarray(candidates).reshape(-1)
+        state = np.ascontiguousarray(state, dtype=float)
+        sim_dt, policy_dt = state[0], state[1]
+        if (
+            self._kernel is None
+            or len(candidates) > KERNEL_MAX_CANDIDATES
+            or not (sim_dt > 0 and round(policy_dt / sim_dt) <= KERNEL_MAX_STEPS)
+        ):
+            return self._margins_python(state, candidates)
+        margins = np.empty((len(candidates), 1))
+        rss = self.rss_monitor
+        self._kernel(state, rss._kinds(candidates), rss._rss(sim_dt)[3],
+                     self._pair_parameters(sim_dt), self._flat_network, margins)  # fmt: skip
+        return margins
+
+    def _pair_parameters(self, sim_dt: float) -> np.ndarray:
+        """The compiled kernel's pair parameter vector (its ``Q_`` order)."""
+        if sim_dt not in self._parameters:
+            ego_p, _, others_p = highway_rss_parameters(sim_dt, self.rss_monitor.safety_brake)
+            mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
+            self._parameters[sim_dt] = np.array([
+                self.other_brake, D_MAX, V_REST, V_MAX, GAP_MIN, OUTSIDE, self.metres_per_unit,
+                mu, RANGE, CROSSING_HEADING,
+            ], dtype=float)  # fmt: skip
+        return self._parameters[sim_dt]
+
+    def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """The margins in numpy: the reference the compiled kernel is tested against, and the
+        fallback where it was not built."""
         scene = Scene.from_state(state)
         margins = np.full((len(candidates), 1), RANGE)
         others = scene.others[scene.others[:, 0] > 0]
@@ -138,3 +189,16 @@ def _metres_per_unit(barrier) -> float:
     if not slope > 0:
         raise ValueError("the pair barrier does not grow with the gap near its zero")
     return 1.0 / slope
+
+
+def _flat_network(network) -> np.ndarray | None:
+    """The network as the compiled kernel reads it (layers, each layer's shape, then weights
+    and biases), or None when the kernel cannot hold it."""
+    shapes = [w.shape for w, _ in network.layers]
+    if (network.activation != "tanh" or len(shapes) > KERNEL_MAX_LAYERS
+            or max(rows for rows, _ in shapes) > KERNEL_MAX_WIDTH):  # fmt: skip
+        return None
+    parts = [np.array([len(shapes), *[n for shape in shapes for n in shape]], dtype=float)]
+    for w, b in network.layers:
+        parts += [np.ascontiguousarray(w, dtype=float).ravel(), np.asarray(b, dtype=float)]
+    return np.concatenate(parts)
