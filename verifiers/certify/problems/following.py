@@ -25,8 +25,8 @@ In the kernel: ``least_gap >= 0`` (``>= GAP_MIN`` for the kernel of keeping that
 
 The barrier problem (:func:`following_pair`) poses the same pair for the learner and the
 verifiers: state ``(d, v_e, v_o)``, ``d' = v_o - v_e``, the ego's acceleration as the input and
-the other's as a disturbance, braking at up to ``OTHER_BRAKE`` (the highway shield's RSS ``brake_max`` of others) or
-coasting. Its faces, and why each is sound:
+the other's as a disturbance, braking at up to ``OTHER_BRAKE`` (the highway shield's RSS
+``brake_max`` of the others) or coasting. Its faces, and why each is sound:
 
 - ``d = 0`` (outside): inside the unsafe set ``d <= GAP_MIN``;
 - ``d = D_MAX`` (inside): ``B >= 0`` is proven on it. The problem is monotone in the gap and
