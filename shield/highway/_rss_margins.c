@@ -264,6 +264,17 @@ static void candidate_margins(const double *state, int m, const double *kinds, i
     }
 }
 
+/* What is wrong with a flat scene of `size` values for the kernels, or NULL. */
+static const char *scene_error(const double *state, Py_ssize_t size) {
+    if (size < HEADER + ROW || (size - HEADER) % ROW)
+        return "a highway scene has HEADER + ROW * (1 + M) float64 values";
+    if (!all_finite(state, size)) return "the highway scene holds NaN or inf";
+    if (!(state[0] > 0.0)) return "the scene's simulation step must be > 0";
+    if (nearbyint(state[1] / state[0]) > MAX_STEPS - 1)
+        return "more than 255 simulation steps per policy step: use the numpy path";
+    return NULL;
+}
+
 static const char candidate_margins_doc[] =
     "candidate_margins(state, kinds, parameters, out) -> None\n\n"
     "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
@@ -276,19 +287,12 @@ static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args)
     Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
     Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
     const char *error = NULL;
-    if (size < HEADER + ROW || (size - HEADER) % ROW)
-        error = "a highway scene has HEADER + ROW * (1 + M) float64 values";
-    else if (out.len != 3 * kinds.len || n > MAX_CANDIDATES)
+    if (out.len != 3 * kinds.len || n > MAX_CANDIDATES)
         error = "kinds needs N <= 64 values, out 3 * N";
     else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
         error = "the parameter vector has the wrong length";
-    else if (!all_finite(state.buf, size))
-        error = "the highway scene holds NaN or inf";
-    else if (!(((const double *)state.buf)[0] > 0.0))
-        error = "the scene's simulation step must be > 0";
-    else if (nearbyint(((const double *)state.buf)[1] / ((const double *)state.buf)[0]) >
-             MAX_STEPS - 1)
-        error = "more than 255 simulation steps per policy step: use the numpy path";
+    else
+        error = scene_error(state.buf, size);
     if (error == NULL) {
         int m = (int)((size - HEADER) / ROW) - 1;
         Py_BEGIN_ALLOW_THREADS
@@ -401,23 +405,16 @@ static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
     Py_ssize_t net_size = net.len / (Py_ssize_t)sizeof(double);
     const double *layout = net.buf;
     const char *error = NULL;
-    if (size < HEADER + ROW || (size - HEADER) % ROW)
-        error = "a highway scene has HEADER + ROW * (1 + M) float64 values";
-    else if (out.len != kinds.len || n > MAX_CANDIDATES)
+    if (out.len != kinds.len || n > MAX_CANDIDATES)
         error = "kinds needs N <= 64 values, out N";
     else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double) ||
              pair.len != Q_COUNT * (Py_ssize_t)sizeof(double))
         error = "a parameter vector has the wrong length";
-    else if (!all_finite(state.buf, size))
-        error = "the highway scene holds NaN or inf";
-    else if (!(((const double *)state.buf)[0] > 0.0))
-        error = "the scene's simulation step must be > 0";
-    else if (nearbyint(((const double *)state.buf)[1] / ((const double *)state.buf)[0]) >
-             MAX_STEPS - 1)
-        error = "more than 255 simulation steps per policy step: use the numpy path";
     else if (net_size < 1 || layout[0] < 1 || layout[0] > MAX_LAYERS ||
              net_size < 1 + 2 * (Py_ssize_t)layout[0])
         error = "the network's layout is malformed";
+    else
+        error = scene_error(state.buf, size);
     if (error == NULL) { /* the layers chain 3 -> ... -> 1, each at most MAX_WIDTH wide */
         int layers = (int)layout[0], cols = 3;
         Py_ssize_t total = 1 + 2 * layers;
