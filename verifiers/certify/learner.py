@@ -137,13 +137,9 @@ def lie_derivative_torch(
 ) -> torch.Tensor:
     """The torch counterpart of :meth:`BarrierProblem.lie_derivative` (differentiable)."""
     value = (gradient * _torch_field(problem.field, x)).sum(dim=1)
-    if problem.input_box is not None:
-        held_input = problem.held_input if held else (None,) * len(problem.inputs)
-        for g, lo, hi, u in zip(problem.inputs, problem.input_box.low, problem.input_box.high,
-                                held_input, strict=True):  # fmt: skip
-            along = (gradient * _torch_field(g, x)).sum(dim=1)
-            value = value + (torch.maximum(float(lo) * along, float(hi) * along) if u is None
-                             else float(u) * along)  # fmt: skip
+    for g, lo, hi in zip(problem.inputs, *problem.input_bounds(held), strict=True):
+        along = (gradient * _torch_field(g, x)).sum(dim=1)
+        value = value + torch.maximum(float(lo) * along, float(hi) * along)
     if problem.disturbance_box is not None:
         for h, lo, hi in zip(problem.disturbances, problem.disturbance_box.low,
                              problem.disturbance_box.high, strict=True):  # fmt: skip

@@ -240,18 +240,13 @@ def _flow_lower(
             separate = Interval(enclose(problem.field, 0.0).lo, np.inf) + Interval(clamped, np.inf)
             drift = np.maximum(drift, separate.lo)
         terms = [drift]
-    if problem.input_box is not None:  # max(a, b) >= max(lower a, lower b)
-        held_input = problem.held_input if held else (None,) * len(problem.inputs)
-        box = problem.input_box
-        for g, u_low, u_high, u in zip(problem.inputs, box.low, box.high, held_input, strict=True):
-            along = enclose(g, 0.0)
-            if u is not None:
-                terms.append((along * float(u)).lo)
-                continue
-            best = np.maximum((along * u_low).lo, (along * u_high).lo)
-            if u_low <= 0.0 <= u_high:  # u = 0 is allowed, and gives 0
-                best = np.maximum(best, 0.0)
-            terms.append(best)
+    # max(a, b) >= max(lower a, lower b); a held input is an interval of one point
+    for g, u_low, u_high in zip(problem.inputs, *problem.input_bounds(held), strict=True):
+        along = enclose(g, 0.0)
+        best = np.maximum((along * u_low).lo, (along * u_high).lo)
+        if u_low <= 0.0 <= u_high:  # u = 0 is allowed, and gives 0
+            best = np.maximum(best, 0.0)
+        terms.append(best)
     if problem.disturbance_box is not None:  # min(a, b) >= min(lower a, lower b)
         for h, w_low, w_high in zip(problem.disturbances, problem.disturbance_box.low,
                                     problem.disturbance_box.high, strict=True):  # fmt: skip

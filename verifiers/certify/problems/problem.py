@@ -119,18 +119,25 @@ class BarrierProblem:
         """The kind of the low (``high=False``) or high face of coordinate ``axis``."""
         return self.faces[axis][int(high)] if self.faces else "outside"
 
+    def input_bounds(self, held: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """``(low, high)``: the inputs' interval the conditions take the best input over, the
+        input box, or with ``held`` the held input (a point: its best is itself)."""
+        if self.input_box is None:
+            return np.zeros(0), np.zeros(0)
+        if held:
+            point = np.asarray(self.held_input, dtype=float)
+            return point, point
+        return self.input_box.low, self.input_box.high
+
     def lie_derivative(self, gradient: np.ndarray, x: np.ndarray, held: bool = False) -> np.ndarray:
         """``grad B . f`` at points ``(N, n)``, plus for a control-affine system the best
         input's ``sum_j max(u_j grad B . g_j)`` over the input box (in closed form: each
         input at the end of its interval that helps; with ``held``, the held input instead),
         plus the worst disturbance's ``sum_j min(w_j grad B . h_j)`` over its box: ``(N,)``."""
         value = np.einsum("ij,ij->i", gradient, self.field(x))
-        if self.input_box is not None:
-            held_input = self.held_input if held else (None,) * len(self.inputs)
-            for g, lo, hi, u in zip(self.inputs, self.input_box.low, self.input_box.high,
-                                    held_input, strict=True):  # fmt: skip
-                along = np.einsum("ij,ij->i", gradient, g(x))
-                value = value + (np.maximum(lo * along, hi * along) if u is None else u * along)
+        for g, lo, hi in zip(self.inputs, *self.input_bounds(held), strict=True):
+            along = np.einsum("ij,ij->i", gradient, g(x))
+            value = value + np.maximum(lo * along, hi * along)
         if self.disturbance_box is not None:
             for h, lo, hi in zip(self.disturbances, self.disturbance_box.low,
                                  self.disturbance_box.high, strict=True):  # fmt: skip
