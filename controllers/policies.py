@@ -196,9 +196,52 @@ class TorchModulePolicy(PolicyAdapter):
         return None
 
 
-SHIPPED = {"highway-dqn": Path(__file__).parent / "models" / "highway_dqn.pt2"}
+class PerAgentPolicy(PolicyAdapter):
+    """One single-agent policy driving every agent of a Tuple action space: part ``i`` of the
+    observation (a Tuple, as highway-env's MultiAgentObservation gives) -> agent ``i``'s action.
+
+    Each agent decides on its own observation alone, as if it were the only one.
+    """
+
+    def __init__(self, policy: PolicyAdapter, agents: int) -> None:
+        self.policy, self.agents = policy, int(agents)
+        self.name = f"{policy.name} per agent"
+
+    def _parts(self, observation: Any) -> list[Any]:
+        parts = list(observation)
+        if len(parts) != self.agents:
+            raise ValueError(f"the observation has {len(parts)} parts, the policy {self.agents}")
+        return parts
+
+    def __call__(self, observation: Any) -> tuple:
+        """Every agent's action, in order."""
+        return tuple(self.policy(part) for part in self._parts(observation))
+
+    def q_values(self, observation: Any) -> list[np.ndarray | None]:
+        """Every agent's action values (None for an agent whose policy has none)."""
+        return [self.policy.q_values(part) for part in self._parts(observation)]
+
+    def seed(self, seed: int | None) -> None:
+        """Seed the shared policy."""
+        self.policy.seed(seed)
+
+    def mismatch(self, observation_space: gym.Space, action_space: gym.Space) -> str:
+        """The single-agent policy's mismatch with the first agent's spaces."""
+        if not isinstance(observation_space, gym.spaces.Tuple):
+            return f"a per-agent policy takes a Tuple observation, not {observation_space}"
+        return self.policy.mismatch(observation_space.spaces[0], action_space.spaces[0])
+
+
+SHIPPED = {
+    "highway-dqn": Path(__file__).parent / "models" / "highway_dqn.pt2",
+    "highway-dqn-sr": Path(__file__).parent / "models" / "highway_dqn_sr.pt2",
+}
 """Policies that ship with barrier-shield, by name: ``highway-dqn`` is the DQN of
-``examples/train_highway_dqn.py`` on highway-fast-v0 (Kinematics observation, meta-actions)."""
+``examples/train_highway_dqn.py`` on highway-fast-v0 (Kinematics observation, meta-actions),
+trained behind the shield; ``highway-dqn-sr`` the same DQN trained alone with a safety reward
+(SBF-DRL's "SR" policy, ``--no-shield --safety-reward``). For a Tuple action space of identical
+Discrete parts (several controlled vehicles) a shipped policy drives every agent
+(:class:`PerAgentPolicy`)."""
 
 
 def as_policy(policy: Any, action_space: gym.Space | None = None) -> PolicyAdapter:
@@ -227,10 +270,16 @@ def load_policy(spec: str, action_space: gym.Space, seed: int | None = None) -> 
         FileNotFoundError: for a model file that does not exist.
         ImportError: when a package the policy needs is not installed (``exc.name`` names it).
     """
-    forms = "random, highway-dqn, module.path:callable, sb3:ALGO:path.zip, torch:path.pt"
+    forms = (
+        "random, highway-dqn, highway-dqn-sr, module.path:callable, sb3:ALGO:path.zip, "
+        "torch:path.pt"
+    )
     if spec == "random":
         return RandomPolicy(action_space, seed)
     if spec in SHIPPED:
+        if _identical_parts(action_space):
+            agent = _exported_program(SHIPPED[spec], action_space.spaces[0])
+            return PerAgentPolicy(agent, len(action_space.spaces))
         return _exported_program(SHIPPED[spec], action_space)
     kind, _, rest = spec.partition(":")
     if kind == "sb3":
@@ -315,6 +364,14 @@ def _exported_program(path: str | Path, action_space: gym.Space) -> TorchModuleP
     finally:
         exporter.setLevel(level)
     return TorchModulePolicy.from_program(program, action_space)
+
+
+def _identical_parts(space: gym.Space) -> bool:
+    """Whether ``space`` is a Tuple of one Discrete space repeated."""
+    if not isinstance(space, gym.spaces.Tuple) or not space.spaces:
+        return False
+    first = space.spaces[0]
+    return isinstance(first, gym.spaces.Discrete) and all(s == first for s in space.spaces)
 
 
 def _require_file(path: str) -> None:

@@ -11,12 +11,17 @@ LANE_RIGHT, FASTER, SLOWER). Then a short evaluation prints the collision rate a
 The DQN learns behind the ``highway-discrete`` shield (safe exploration:
 :class:`~shield.runtime.wrapper.ShieldWrapper`), each step where the shield changed its action
 costing ``--penalty`` of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose
-what the shield lets through; ``--no-shield`` trains it alone. It is exported and evaluated alone.
+what the shield lets through; ``--no-shield`` trains it alone. ``--safety-reward`` (with
+``--no-shield``) makes SBF-DRL's "SR" policy, safe by reward only: each collision costs 1 more and
+each step that ends RSS-dangerous 0.5 (:class:`~shield.highway.safety_reward.SafetyRewardWrapper`);
+it ships as ``controllers/models/highway_dqn_sr.pt2`` (``highway-dqn-sr``), made by
+``--no-shield --safety-reward --out controllers/models/highway_dqn_sr.pt2``. Every policy is
+exported and evaluated alone.
 The shipped file is this script's output with its defaults (30,000 steps, penalty 0.3, seed 0; about
 12 minutes on one core).
 
     python examples/train_highway_dqn.py [--steps 30000] [--seed 0] [--penalty 0.3] \
-        [--no-shield] [--out PATH]
+        [--no-shield] [--safety-reward] [--out PATH]
 """
 
 from __future__ import annotations
@@ -88,9 +93,18 @@ def main() -> None:
         "--penalty", type=float, default=0.3, help="reward penalty per shield intervention (0.3)"
     )
     parser.add_argument("--no-shield", action="store_true", help="train without the shield")
+    parser.add_argument(
+        "--safety-reward", action="store_true", help="penalise collisions and RSS danger (SR)"
+    )
     args = parser.parse_args()
+    if args.safety_reward and not args.no_shield:
+        parser.error("--safety-reward makes the SR policy, trained alone: add --no-shield")
     torch.set_num_threads(1)
     env = gym.make("highway-fast-v0")
+    if args.safety_reward:
+        from shield.highway.safety_reward import SafetyRewardWrapper
+
+        env = SafetyRewardWrapper(env)
     if not args.no_shield:
         from shield.presets.registry import make_preset
         from shield.runtime.wrapper import ShieldWrapper

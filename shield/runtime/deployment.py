@@ -18,12 +18,17 @@ from .multi_agent import MultiAgentShield
 def policy_preferences(
     policy: PolicyAdapter, shield: ShieldBase | MultiAgentShield, observation: Any
 ) -> np.ndarray | None:
-    """The policy's Q-values as a :class:`~shield.runtime.discrete.DiscreteShield`'s preferences;
-    None for other shields, or when the policy has none or fails to give them (the shield then takes
-    the nearest safe action)."""
-    if not isinstance(shield, DiscreteShield):
-        return None
+    """The policy's Q-values as a :class:`~shield.runtime.discrete.DiscreteShield`'s preferences
+    (for a :class:`~shield.runtime.multi_agent.MultiAgentShield`, one entry per agent, when the
+    policy gives them per agent); None for other shields, or when the policy has none or fails to
+    give them (the shield then takes the nearest safe action)."""
     try:
+        if isinstance(shield, MultiAgentShield):
+            values = policy.q_values(observation)
+            fits = isinstance(values, list) and len(values) == len(shield.shields)
+            return values if fits else None
+        if not isinstance(shield, DiscreteShield):
+            return None
         return policy.q_values(observation)
     except Exception:
         return None
