@@ -12,7 +12,6 @@ from hypothesis import given
 from test_wrapper import make_shield
 
 from shield.envs.integrators import SingleIntegratorObstacles
-from shield.runtime.meta_controller import MetaController, SwitchingConfig
 from shield.testing.assertions import assert_never_violates
 from shield.testing.strategies import actions, adversarial_action_sequences, states_in_box
 
@@ -25,10 +24,24 @@ def test_our_shield_never_violates_under_adversarial_actions(sequence, never_vio
     assert never_violates(make_shield(env), env, sequence) >= 1
 
 
+class BlindMonitor:
+    """A monitor that sees no danger: every action has margin 1."""
+
+    names = ("blind",)
+
+    def rows(self, state):
+        return np.zeros((1, 2)), np.ones(1)
+
+    def margins(self, state, action):
+        return np.ones(1)
+
+
 def test_the_assertion_fails_on_a_shield_that_lets_everything_through():
+    # the shield executes no action its monitors reject, whatever its switching policy says
+    # (test_learned_meta_controller), so only monitors blind to the danger let everything through
     env = SingleIntegratorObstacles()
     shield = make_shield(env, style="switch")
-    shield.switching = MetaController(SwitchingConfig(-1e9, -1e9, 1))  # never switches
+    shield.monitors, shield.names = (BlindMonitor(),), BlindMonitor.names
     with pytest.raises(AssertionError, match=r"margin|violation"):
         assert_never_violates(shield, env, lambda observation: np.array([1.0, 0.0]), seed=0)
 

@@ -4,7 +4,9 @@ A preset builds, for an environment instance, the shield and the state adapter t
 ``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
 ``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete``,
 ``highway-learned`` and ``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with
-DiscreteMetaAction, the same with the certified pair barrier, or ContinuousAction).
+DiscreteMetaAction, the same with the certified pair barrier, or ContinuousAction), and
+``highway-learned-mc`` (``highway-learned`` switched by the shipped learned meta-controller,
+:mod:`shield.highway.meta_controller`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from shield.envs.integrators import MultiAgentIntegrators, SingleIntegratorObsta
 from shield.envs.unicycle import UnicycleObstacle
 from shield.runtime.adapters import ObservationState, StateAdapter
 from shield.runtime.core import STYLES, InterventionStyle, ShieldBase
+from shield.runtime.meta_controller import SwitchingPolicy
 from shield.runtime.multi_agent import MultiAgentShield
 
 from .integrators import integrator_agents, integrator_obstacles
@@ -52,14 +55,19 @@ def _is(kind: type) -> Callable[[gym.Env], bool]:
 
 
 def _highway(name: str) -> Preset:
-    """A highway-env preset, imported only when asked about (highway-env is slow to import)."""
+    """A highway-env preset, imported only when asked about (highway-env is slow to import).
+    ``highway-learned-mc`` fits where ``highway-learned`` does."""
 
     def matches(env: gym.Env) -> bool:
         from shield.highway.presets import fits
 
-        return fits(env, name)
+        return fits(env, name.removesuffix("-mc"))
 
     def build(env: gym.Env, style: InterventionStyle):
+        if name == "highway-learned-mc":
+            from shield.highway.meta_controller import build_learned_mc
+
+            return build_learned_mc(env, style)
         from shield.highway.presets import build_highway
 
         return build_highway(env, name, style)
@@ -87,6 +95,7 @@ PRESETS: dict[str, Preset] = {
     "highway-discrete": _highway("highway-discrete"),
     "highway-continuous": _highway("highway-continuous"),
     "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
+    "highway-learned-mc": _highway("highway-learned-mc"),
 }
 
 
@@ -102,9 +111,17 @@ def preset_for(env: gym.Env) -> str:
 
 
 def make_preset(
-    env: gym.Env, name: str | None = None, style: InterventionStyle = "hybrid"
+    env: gym.Env,
+    name: str | None = None,
+    style: InterventionStyle = "hybrid",
+    switching: SwitchingPolicy | None = None,
 ) -> tuple[ShieldBase | MultiAgentShield, StateAdapter]:
-    """The shield and state adapter of preset ``name`` (default: chosen from ``env``)."""
+    """The shield and state adapter of preset ``name`` (default: chosen from ``env``).
+
+    ``switching`` replaces the preset's switching policy (e.g. a
+    :class:`~shield.runtime.learned_switching.LearnedMetaController`); it needs a single-agent
+    preset in ``switch`` or ``hybrid`` style (``filter`` style does not switch).
+    """
     name = name or preset_for(env)
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
@@ -116,7 +133,18 @@ def make_preset(
         )
     if style not in STYLES:
         raise ValueError(f"style must be one of {STYLES}, got {style!r}")
-    return preset.build(env, style)
+    if switching is not None and not (
+        callable(getattr(switching, "decide", None)) and callable(getattr(switching, "reset", None))
+    ):
+        raise TypeError("switching must be a switching policy, with reset() and decide(...)")
+    if switching is not None and style == "filter":
+        raise ValueError("style 'filter' does not switch; pass switching with 'switch' or 'hybrid'")
+    shield, adapter = preset.build(env, style)
+    if switching is not None:
+        if isinstance(shield, MultiAgentShield):
+            raise ValueError(f"preset {name!r} is multi-agent: give each agent's shield its own")
+        shield.switching = switching
+    return shield, adapter
 
 
 def has_preset(env: gym.Env) -> bool:

@@ -14,7 +14,12 @@ intervention style,
 
 The switching policy judges margins with the QP solver's tolerance (an optimal answer's
 round-off below 0 is satisfied: :func:`~.monitors.judged_margins`); the decision records them as
-computed.
+computed. The hard rules stand above the switching policy, whatever it is (a learned one may hand
+control to the SC earlier or back later, never past them): the AC acts only on a step without a
+fault, with a correction (``hybrid``), and whose action to execute (the proposal in ``switch``
+style, the correction in ``hybrid``) has every judged margin ``>= 0``; otherwise the SC acts. A
+switching policy with an ``observe(state)`` method is shown the state before each decision
+(:class:`~.meta_controller.SwitchingPolicy`).
 
 Faults (NaN or inf in the state or the proposal, a proposal of the wrong shape or outside the action
 space, a monitor or solver error, an assessment over its time budget) never let the proposal
@@ -44,6 +49,7 @@ from .monitors import Monitor, judged_margins
 
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 _AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
+_SATISFIED = (0.0).__le__  # margin -> whether it is >= 0 (False for NaN)
 STYLES = ("filter", "switch", "hybrid")
 
 
@@ -326,8 +332,18 @@ class ShieldBase:
             mode = _AC if candidate is not None else _SC
             event, reason = None, ""
         else:
-            verdict = self.switching.decide(
-                self._judged(assessment, candidate, proposed_named, candidate_named),
+            switching = self.switching
+            rule_based = type(switching) is MetaController  # fast paths below: the rule's
+            observe = None if rule_based else getattr(switching, "observe", None)
+            if observe is not None:  # a policy that decides on the state too (a learned one)
+                try:
+                    observe(state)
+                except Exception as exc:
+                    message = f"the switching policy failed: {type(exc).__name__}: {exc}"
+                    fault = fault or self._fault(message)
+            judged = self._judged(assessment, candidate, proposed_named, candidate_named)
+            verdict = switching.decide(
+                judged,
                 correction_exists=self.style == "switch" or candidate is not None,
                 fault=bool(fault),
             )
@@ -336,6 +352,16 @@ class ShieldBase:
                 # a switching policy (a learned one, say) may not hand control to the AC here
                 mode, event = _SC, None
                 reason = f"{fault or 'no safe correction'} (overriding the switching policy)"
+            elif (
+                mode is _AC
+                and not (rule_based and switching.config.switch_threshold >= 0.0)
+                and not all(map(_SATISFIED, judged.values()))
+            ):
+                # nor execute an AC action the monitors reject (NaN is rejected); the rule with a
+                # threshold >= 0 never does (it hands the AC a step only when its lowest judged
+                # margin, NaN counted -inf, is at least the threshold), so it is not re-checked
+                mode, event = _SC, None
+                reason = "the AC's action fails a monitor (overriding the switching policy)"
         if mode is _AC and self.style == "switch":
             executed, executed_named = action, proposed_named
         elif mode is _AC:

@@ -106,7 +106,15 @@ class SwitchDecision:
 
 
 class SwitchingPolicy(Protocol):
-    """What decides the mode each step; the rule below or a learned policy."""
+    """What decides the mode each step; the rule below or a learned policy.
+
+    A policy that decides on the state as well (a learned one,
+    :class:`~shield.runtime.learned_switching.LearnedMetaController`) also defines
+    ``observe(state)``: the shield then calls it with the step's state (the float array the
+    adapter gave) just before :meth:`decide`. The rule-based :class:`MetaController` has no
+    ``observe`` and is called as before. Whatever the policy decides, the shield's hard rules
+    stand above it (:mod:`shield.runtime.core`): no action the monitors reject is executed.
+    """
 
     def reset(self) -> None:
         """Start an episode (in AC)."""
