@@ -100,15 +100,16 @@ class SwitchingInputs:
                 f"{self.feature_scale.size}"
             )
         try:
-            values = np.array([margins[name] for name in self.margin_names], dtype=float)
+            values = [float(margins[name]) for name in self.margin_names]
         except KeyError as exc:
             raise ValueError(
                 f"the network decides on the margins {list(self.margin_names)}, the shield "
                 f"gives {list(margins)}; use a meta-controller trained for this shield's monitors"
             ) from exc
-        clip = self.margin_clip
-        values = np.clip(np.nan_to_num(values, nan=-clip), -clip, clip) / clip
-        return np.concatenate([features / self.feature_scale, values, [float(mode is _SC)]])
+        clip = self.margin_clip  # a handful of numbers: plain Python is faster than numpy here
+        tail = [min(max(v, -clip), clip) / clip if v == v else -1.0 for v in values]
+        tail.append(float(mode is _SC))
+        return np.concatenate([features / self.feature_scale, tail])
 
 
 @dataclass(frozen=True)
@@ -249,10 +250,10 @@ class LearnedMetaController(ChoiceSwitching):
 
     def choose(self, margins: Mapping[str, float]) -> Choice:
         """The choice of highest value; ``ValueError`` if the values are not finite."""
-        values = self.values(margins)
-        if not np.isfinite(values).all():
+        values = self.values(margins).tolist()
+        if not math.isfinite(sum(values)):
             raise ValueError("the network's values are not finite")
-        return Choice(int(np.argmax(values)))
+        return Choice(values.index(max(values)))  # the first best, as argmax
 
     def save(self, path: str | Path) -> Path:
         """Write the network and its input layout to ``path`` (``.npz``, atomically)."""
