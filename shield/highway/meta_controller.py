@@ -18,9 +18,10 @@ import gymnasium as gym
 import numpy as np
 
 from controllers.highway.scene import Scene
-from shield.runtime.core import InterventionStyle
+from shield.runtime.core import InterventionStyle, ShieldBase
 from shield.runtime.learned_switching import LearnedMetaController, SwitchingInputs
 
+from .adapter import HighwayAdapter
 from .presets import build_highway
 from .transitions import STATE_VEHICLES, sbf_state
 
@@ -53,7 +54,7 @@ def load_meta_controller(path: str | Path = DEFAULT_MODEL) -> LearnedMetaControl
     return controller
 
 
-def build_learned_mc(env: gym.Env, style: InterventionStyle):
+def build_learned_mc(env: gym.Env, style: InterventionStyle) -> tuple[ShieldBase, HighwayAdapter]:
     """``highway-learned-mc``: ``highway-learned`` with the shipped learned meta-controller."""
     if style == "filter":
         raise ValueError(

@@ -16,12 +16,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from shield.runtime.learned_switching import QNetwork
 
 from .meta_env import MetaControlEnv, RewardShaping
+
+if TYPE_CHECKING:
+    import torch
 
 
 @dataclass(frozen=True)
@@ -62,7 +66,7 @@ class TrainConfig:
         return self.epsilon_start + progress * (self.epsilon_end - self.epsilon_start)
 
 
-def q_module(n_inputs: int, hidden: tuple[int, ...]):
+def q_module(n_inputs: int, hidden: tuple[int, ...]) -> torch.nn.Sequential:
     """The torch Q-network: ReLU layers of widths ``hidden``, then one value per choice."""
     import torch
 
@@ -75,7 +79,7 @@ def q_module(n_inputs: int, hidden: tuple[int, ...]):
     return torch.nn.Sequential(*layers).double()
 
 
-def to_network(module) -> QNetwork:
+def to_network(module: torch.nn.Sequential) -> QNetwork:
     """The NumPy :class:`~shield.runtime.learned_switching.QNetwork` of a :func:`q_module`."""
     import torch
 
@@ -97,7 +101,9 @@ class ReplayBuffer:
         self.done = np.zeros(size)
         self.size, self.count = size, 0
 
-    def add(self, x: np.ndarray, choice: int, reward: float, next_x: np.ndarray, done: bool):
+    def add(
+        self, x: np.ndarray, choice: int, reward: float, next_x: np.ndarray, done: bool
+    ) -> None:
         """Store one transition (the oldest is overwritten when full)."""
         i = self.count % self.size
         self.x[i], self.choice[i], self.reward[i] = x, choice, reward
