@@ -31,7 +31,7 @@ POLICIES = {
     "aggressive": "controllers.highway.rule_based:aggressive_driver",
     "DQN (shipped)": "highway-dqn",
 }
-PRESETS = ("highway-discrete", "highway-learned")
+PRESETS = ("highway-discrete", "highway-learned", "highway-learned-scene")
 DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}
 
 

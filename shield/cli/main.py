@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from .messages import OneLineParser, one_line
+from .scene import add_scene_parser
 from .verify import add_verify_parser
 
 ACC_MAX_STEPS = 1_000_000  # integration steps of the ACC demo (--duration / --dt)
@@ -324,6 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("dir", help="the folder `shield eval --out` wrote")
     report.set_defaults(handler=_report)
     add_verify_parser(commands)
+    add_scene_parser(commands)
     return parser
 
 

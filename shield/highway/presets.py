@@ -13,6 +13,12 @@ least 0.5 m.
 (:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a
 meta-action is safe when both hold. Its certificate is re-proven when the preset is built, and
 is the shield's evidence.
+
+``highway-learned-scene`` adds a third monitor to ``highway-learned``: the scene barrier over the
+25-number state (:class:`~shield.highway.scene_monitor.HighwaySceneBarrierMonitor`), validated by
+sampling and adversarial search, not certified. As one more monitor it can only make the shield
+more cautious (it removes candidates, never adds one); its margin is logged with the others and
+its validation record joins the evidence.
 """
 
 from __future__ import annotations
@@ -32,9 +38,11 @@ from .continuous import HighwayContinuousMonitor
 from .monitor import HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
 from .pair_barrier import HighwayPairBarrierMonitor
+from .scene_monitor import HighwaySceneBarrierMonitor
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
 CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)
+LEARNED = ("highway-learned", "highway-learned-scene")
 
 
 def _action_type(env: gym.Env):
@@ -55,7 +63,7 @@ def fits(env: gym.Env, name: str) -> bool:
     )
 
     action_type = _action_type(env)
-    if name == "highway-learned":
+    if name in LEARNED:
         return isinstance(action_type, DiscreteMetaAction)
     if name == "highway-discrete":
         if isinstance(action_type, MultiAgentAction):
@@ -79,23 +87,26 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     if hasattr(action_type, "agents_action_types"):
         return _build_multi_agent(env, style)
     monitor = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
-    if name == "highway-learned":
-        return _build_learned(env, monitor, style)
+    if name in LEARNED:
+        return _build_learned(env, monitor, style, scene=name == "highway-learned-scene")
     controller = RSSBrake(action_type.actions, SAFETY_BRAKE, monitor.braking_margins)
     shield = _discrete_shield([monitor], controller, env.action_space, style)
     return shield, HighwayAdapter(controller)
 
 
-def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle):
-    """``highway-learned``: the RSS monitor and the certified pair barrier, both required."""
-    pair = HighwayPairBarrierMonitor(rss)
+def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle, scene: bool):
+    """``highway-learned``: the RSS monitor and the certified pair barrier, both required;
+    with ``scene``, the validated scene barrier as well (``highway-learned-scene``)."""
+    monitors = [rss, HighwayPairBarrierMonitor(rss)]
+    if scene:
+        monitors.append(HighwaySceneBarrierMonitor(rss))
 
     def braking_margins(state: np.ndarray) -> np.ndarray:
-        return np.concatenate([rss.braking_margins(state), pair.braking_margins(state)])
+        return np.concatenate([m.braking_margins(state) for m in monitors])
 
     controller = RSSBrake(env.unwrapped.action_type.actions, SAFETY_BRAKE, braking_margins)
-    shield = _discrete_shield([rss, pair], controller, env.action_space, style)
-    shield.evidence = [pair.evidence]
+    shield = _discrete_shield(monitors, controller, env.action_space, style)
+    shield.evidence = [m.evidence for m in monitors[1:]]
     return shield, HighwayAdapter(controller)
 
 

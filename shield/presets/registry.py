@@ -3,8 +3,9 @@
 A preset builds, for an environment instance, the shield and the state adapter that protect it:
 ``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
 ``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete``,
-``highway-learned`` and ``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with
-DiscreteMetaAction, the same with the certified pair barrier, or ContinuousAction).
+``highway-learned``, ``highway-learned-scene`` and ``highway-continuous``
+(:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction, the same with the certified
+pair barrier, the same with the validated scene barrier as well, or ContinuousAction).
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ PRESETS: dict[str, Preset] = {
     "highway-discrete": _highway("highway-discrete"),
     "highway-continuous": _highway("highway-continuous"),
     "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
+    "highway-learned-scene": _highway("highway-learned-scene"),
 }
 
 

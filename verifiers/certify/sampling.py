@@ -78,6 +78,18 @@ class SamplingReport:
         return all(c.holds for c in self.conditions.values())
 
 
+def violation_bound(samples: int, delta: float) -> float:
+    """``ln(1 / delta) / samples``: with confidence ``1 - delta``, the probability that a point
+    drawn as the ``samples`` i.i.d. ones were violates the condition, when none of them did.
+
+    (If that probability were ``p`` above the bound, ``samples`` clean draws would happen with
+    probability ``(1 - p) ** samples <= exp(-p samples) < delta``.) ``ValueError`` unless
+    ``samples >= 1`` and ``0 < delta < 1``."""
+    if not (samples >= 1 and 0 < delta < 1):
+        raise ValueError(f"need samples >= 1 and 0 < delta < 1, got {samples} and {delta}")
+    return math.log(1 / delta) / samples
+
+
 def condition_margins(
     problem: BarrierProblem,
     barrier: Barrier,
@@ -177,7 +189,7 @@ def sampling_validate(
             samples,
             float(scores.min()),
             candidates[bad],
-            None if violated else math.log(1 / delta) / samples,
+            None if violated else violation_bound(samples, delta),
         )
     late = deadline is not None and time.perf_counter() > deadline
     return SamplingReport(reports, delta, stopped=late)

@@ -1,0 +1,113 @@
+"""Learn the scene barrier over SBF-DRL's 25-number state and validate it on held-out episodes:
+writes ``controllers/models/scene_barrier.npz`` (weights and the validation record;
+:mod:`shield.highway.scene_barrier`). Validated by sampling and adversarial search, not
+certified: sound methods do not reach 25 dimensions.
+
+    python examples/train_scene_barrier.py [--episodes 6] [--validation-episodes 6]
+        [--max-steps 30] [--seed 0] [--epochs 600] [--data more.npz ...]
+        [--out controllers/models/scene_barrier.npz]
+
+Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i`` and the
+adversarial search draws from ``seed + 20000``: the same arguments give the same file. About
+four minutes on one core with the defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+from shield.highway.collection import POLICIES, collect
+from shield.highway.dataset import load_transitions
+from shield.highway.monitor import HighwayRSSMonitor
+from shield.highway.presets import SAFETY_BRAKE
+from shield.highway.scene_barrier import MODEL, SceneBarrier, save_scene_barrier
+from shield.highway.scene_data import merge_sets, scene_sets
+from shield.highway.scene_learner import SceneTraining, train_scene_barrier
+from shield.highway.scene_validation import ValidationSettings, validate_scene_barrier
+
+VALIDATION_OFFSET, SEARCH_OFFSET = 10_000, 20_000
+ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
+
+
+def positive(text: str) -> int:
+    """An integer of at least 1, for argparse."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Collect, train, validate and write the barrier, with progress bars."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policies", nargs="+", choices=POLICIES, default=list(POLICIES))
+    parser.add_argument("--densities", nargs="+", type=float, default=[1.0, 1.5])
+    parser.add_argument("--episodes", type=positive, default=6, help="training, per policy "
+                        "and density (6)")  # fmt: skip
+    parser.add_argument("--validation-episodes", type=positive, default=6, help="held out (6)")
+    parser.add_argument("--max-steps", type=positive, default=30, help="per episode (30)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--epochs", type=positive, default=SceneTraining().epochs)
+    parser.add_argument("--delta", type=float, default=ValidationSettings().delta)
+    parser.add_argument("--data", nargs="*", type=Path, default=[],
+                        help="transitions files to train on as well")  # fmt: skip
+    parser.add_argument("--out", type=Path, default=MODEL)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    console = Console()
+    monitor = HighwayRSSMonitor(ACTIONS, SAFETY_BRAKE)
+    rng = np.random.default_rng(args.seed)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn())  # fmt: skip
+    per_run = len(args.policies) * len(args.densities)
+    with Progress(*columns, console=console) as progress:
+        runs = {}
+        for name, episodes, seed in (("training", args.episodes, args.seed),
+                                     ("validation", args.validation_episodes,
+                                      args.seed + VALIDATION_OFFSET)):  # fmt: skip
+            task = progress.add_task(f"{name} episodes", total=per_run * episodes)
+            runs[name] = collect(args.policies, args.densities, episodes, args.max_steps, seed,
+                                 on_episode=lambda task=task: progress.advance(task))  # fmt: skip
+        training = merge_sets([scene_sets(a, monitor, rng) for a in
+                               [runs["training"], *map(load_transitions, args.data)]])  # fmt: skip
+        held_out = scene_sets(runs["validation"], monitor, np.random.default_rng(args.seed + 1))
+        settings = SceneTraining(epochs=args.epochs)
+        task = progress.add_task("training epochs", total=settings.epochs)
+        barrier, _ = train_scene_barrier(training, settings, args.seed,
+                                         lambda *_: progress.advance(task))  # fmt: skip
+        with console.status("validating: held-out samples and the adversarial search..."):
+            validation = validate_scene_barrier(
+                barrier, held_out, settings.gamma, ValidationSettings(delta=args.delta),
+                args.seed + SEARCH_OFFSET, SAFETY_BRAKE,
+            )  # fmt: skip
+    record = {
+        **barrier.record, **validation,
+        "seeds": {"training": args.seed, "validation": args.seed + VALIDATION_OFFSET,
+                  "search": args.seed + SEARCH_OFFSET},
+        "data": {"training": training.counts(), "validation": held_out.counts(),
+                 "episodes": {"training": per_run * args.episodes,
+                              "validation": per_run * args.validation_episodes},
+                 "policies": list(args.policies), "densities": list(args.densities),
+                 "max_steps": args.max_steps, "files": [str(p) for p in args.data]},
+    }  # fmt: skip
+    path = save_scene_barrier(args.out, SceneBarrier(barrier.mean, barrier.scale, barrier.layers,
+                                                     record))  # fmt: skip
+    for name, c in record["conditions"].items():
+        found = (c["adversarial"] or {}).get("violations", "-")
+        bound = "none" if c["bound"] is None else f"{c['bound']:.2e}"
+        console.print(
+            f"{name}: {c['violations']} violations in {c['samples']} samples "
+            f"(rate {c['rate']:.4f}), bound {bound}, adversarial violations {found}"
+        )
+    console.print(f"status: {record['status']} (delta {args.delta:g}); {path} "
+                  f"({path.stat().st_size / 1024:.1f} KiB)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,145 @@
+"""The labelled sets the scene barrier is learned and validated on, from transitions files
+(:mod:`~shield.highway.dataset`): safe states, collision states and shield-allowed transitions,
+all SBF-DRL 25-number states (:func:`~shield.highway.transitions.sbf_state`).
+
+- ``safe``: the states before a step that are not RSS-dangerous (the RSS proper response, the
+  safety controller's braking, keeps them collision-free under RSS's assumptions) and from which
+  the step did not crash;
+- ``unsafe``: collision states: the states after a step in which the ego crashed, and overlap
+  states (:func:`overlap_states`: a safe state with a vehicle moved onto the ego's box, a
+  collision by geometry);
+- ``before``/``after``: the transitions whose meta-action the RSS monitor allows in the scene
+  before the step (every margin ``>= 0``), the states before and after.
+
+``safe_scenes`` keeps the flat scenes of the safe states, for the adversarial search of
+:mod:`~shield.highway.scene_validation` (it perturbs scenes and relabels them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.highway.scene import HEADER, RANGE, ROW, Scene
+
+from .dataset import scene_of
+from .monitor import HighwayRSSMonitor
+from .situation import rss_danger
+from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
+
+OVERLAP = (5.0, 2.0)  # m: highway-env's vehicles are 5 m long and 2 m wide
+_INSIDE = 0.9  # overlap states lie within 90 % of the overlap box (clearly colliding)
+SCENE_STEP = np.array([1.0, 0.3, 0.5, 0.1])  # m, m, m/s, m/s: s, d, v_s, v_d of the others
+
+
+@dataclass(frozen=True)
+class SceneSets:
+    """The labelled states (module docstring); every state array is ``(n, 25)``."""
+
+    safe: np.ndarray
+    unsafe: np.ndarray
+    before: np.ndarray
+    after: np.ndarray
+    safe_scenes: tuple[np.ndarray, ...]
+
+    def counts(self) -> dict[str, int]:
+        """How many states each set holds (``transitions`` for before/after)."""
+        return {"safe": len(self.safe), "unsafe": len(self.unsafe), "transitions": len(self.before)}
+
+
+def overlap_states(states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One collision state per state of ``states`` ``(n, 25)``: a vehicle placed on the ego, its
+    centre uniform within 90 % of the two boxes' overlap (``|x| < 4.5``, ``|y| < 1.8`` m), as
+    the nearest (row 1; the others move one row down, the farthest drops), with the former
+    nearest vehicle's relative velocity (uniform in ``[-10, 10]`` m/s along the lane when
+    there was none)."""
+    rows = np.array(states, dtype=float).reshape(-1, STATE_VEHICLES, len(STATE_FEATURES))
+    placed = rows[:, 1].copy()
+    count = len(rows)
+    absent = placed[:, 0] < 0.5
+    placed[absent, 3] = rng.uniform(-10.0, 10.0, size=int(absent.sum()))
+    placed[absent, 4] = 0.0
+    placed[:, 0] = 1.0
+    placed[:, 1] = rng.uniform(-1.0, 1.0, count) * _INSIDE * OVERLAP[0]
+    placed[:, 2] = rng.uniform(-1.0, 1.0, count) * _INSIDE * OVERLAP[1]
+    rows[:, 2:] = rows[:, 1:-1].copy()
+    rows[:, 1] = placed
+    return rows.reshape(-1, STATE_SIZE)
+
+
+def is_overlap(states: np.ndarray) -> np.ndarray:
+    """``(n,)``: whether some present vehicle's centre lies within the overlap box of the ego's
+    (``|x| < 5``, ``|y| < 2`` m relative: the boxes intersect, both along the lane)."""
+    rows = np.asarray(states, dtype=float).reshape(-1, STATE_VEHICLES, len(STATE_FEATURES))[:, 1:]
+    inside = (np.abs(rows[:, :, 1]) < OVERLAP[0]) & (np.abs(rows[:, :, 2]) < OVERLAP[1])
+    return (inside & (rows[:, :, 0] > 0.5)).any(axis=1)
+
+
+def perturbed_scenes(scene: np.ndarray, rng: np.random.Generator, count: int) -> np.ndarray:
+    """``(count, W)``: copies of the flat ``scene`` with the others' ``s, d, v_s, v_d`` moved by
+    normal steps of :data:`SCENE_STEP` (``s`` kept within ``RANGE``, ``v_s`` in [0, 40] m/s) and
+    the ego's ``v_s`` by 0.5 m/s (in [0, 40])."""
+    proposals = np.repeat(np.asarray(scene, dtype=float)[None], count, axis=0)
+    others = proposals[:, HEADER + ROW :].reshape(count, -1, ROW)
+    others[:, :, :4] += rng.normal(size=(*others.shape[:2], 4)) * SCENE_STEP
+    others[:, :, 0] = np.clip(others[:, :, 0], -RANGE, RANGE)
+    others[:, :, 2] = np.clip(others[:, :, 2], 0.0, 40.0)
+    ego_speed = proposals[:, HEADER + 2] + rng.normal(size=count) * 0.5
+    proposals[:, HEADER + 2] = np.clip(ego_speed, 0.0, 40.0)
+    return proposals
+
+
+def safe_states_of(scenes: np.ndarray, safety_brake: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, safe)``: the 25-number states of flat scenes ``(n, W)`` and whether each is
+    safe (not RSS-dangerous with ``safety_brake`` m/s^2, and no overlap)."""
+    decoded = [Scene.from_state(s) for s in scenes]
+    states = np.array([sbf_state(s) for s in decoded]).reshape(-1, STATE_SIZE)
+    dangerous = np.array([rss_danger(s, safety_brake)[0] for s in decoded], dtype=bool)
+    return states, ~dangerous & ~is_overlap(states)
+
+
+def allowed(arrays: Mapping[str, np.ndarray], monitor: HighwayRSSMonitor) -> np.ndarray:
+    """``(n,)``: whether the RSS monitor allows each transition's meta-action in its scene."""
+    return np.array([
+        bool((monitor.margins(scene_of(scene), np.array([action])) >= 0).all())
+        for scene, action in zip(arrays["scene"], arrays["action"].tolist(), strict=True)
+    ], dtype=bool)  # fmt: skip
+
+
+def scene_sets(
+    arrays: Mapping[str, np.ndarray],
+    monitor: HighwayRSSMonitor,
+    rng: np.random.Generator,
+    perturbed: int = 0,
+) -> SceneSets:
+    """The labelled sets of a transitions file's arrays (module docstring); ``rng`` places the
+    overlap states (one per safe state) and, with ``perturbed``, adds that many perturbed
+    copies of every safe scene (:func:`perturbed_scenes`) that stay safe to the safe states."""
+    safe_rows = ~arrays["rss_dangerous"] & ~arrays["collision"]
+    safe = arrays["state"][safe_rows]
+    if perturbed:
+        scenes = [perturbed_scenes(scene_of(s), rng, perturbed) for s in arrays["scene"][safe_rows]]
+        extra, kept = (
+            safe_states_of(np.vstack(scenes), monitor.safety_brake)
+            if scenes
+            else (safe[:0], np.zeros(0, bool))
+        )
+        safe = np.vstack([safe, extra[kept]])
+    unsafe = np.vstack([arrays["next_state"][arrays["collision"]], overlap_states(safe, rng)])
+    kept = allowed(arrays, monitor)
+    scenes = tuple(scene_of(scene) for scene in arrays["scene"][safe_rows])
+    return SceneSets(
+        safe, unsafe.reshape(-1, STATE_SIZE), arrays["state"][kept], arrays["next_state"][kept],
+        scenes,
+    )  # fmt: skip
+
+
+def merge_sets(parts: list[SceneSets]) -> SceneSets:
+    """The sets of several files, stacked in order."""
+    return SceneSets(
+        *(np.vstack([getattr(p, key) for p in parts]).reshape(-1, STATE_SIZE)
+          for key in ("safe", "unsafe", "before", "after")),
+        tuple(scene for part in parts for scene in part.safe_scenes),
+    )  # fmt: skip

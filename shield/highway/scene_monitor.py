@@ -1,0 +1,112 @@
+"""The validated scene barrier as a monitor of highway-env's meta-actions: each candidate's
+margin is the barrier at the 25-number state it is predicted to lead to.
+
+Prediction over one policy period: the ego's end-of-period ``s, d, speed, heading`` is the RSS
+monitor's rollout of highway-env's controller law for the candidate
+(:meth:`~shield.highway.monitor.HighwayRSSMonitor.rollout`); the other vehicles move at
+**constant velocity** (``s + v_s T``, ``d + v_d T``), the motion the barrier's training
+transitions show on average (the worst case is the RSS monitor's, which stays beside it). The
+predicted state is :func:`~shield.highway.transitions.sbf_state`'s layout: the four others
+nearest at the period's end, relative to the ego then.
+
+Margin: ``B(x+)`` in barrier units (the training margin ``epsilon`` is 1 unit), ``>= 0`` safe:
+the predicted state lies in the learned safe set, validated (not proven) to hold no collision
+state. As one more monitor beside the others it can only remove candidates, never add one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.highway.scene import Scene
+
+from .monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from .scene_barrier import MODEL, SceneBarrier, load_scene_barrier
+from .transitions import STATE_FEATURES, STATE_VEHICLES
+
+
+def scene_evidence(barrier: SceneBarrier) -> dict[str, Any]:
+    """What a run's report shows of the scene barrier: ``validated`` (never certified: its
+    evidence is sampling and adversarial search), and per condition its samples, violations
+    and bound ``ln(1/delta)/N``."""
+    record = barrier.record
+    conditions = {}
+    for name, c in record["conditions"].items():
+        bound = f"bound {c['bound']:.2g}" if c.get("bound") is not None else "no bound"
+        conditions[name] = f"{c['violations']} violations in {c['samples']} samples, {bound}"
+    return {
+        "problem": "scene_barrier (25-number state)",
+        "method": "sampling + adversarial search",
+        "certified": False,
+        "validated": record["status"] == "validated",
+        "status": record["status"],
+        "alpha": None,
+        "epsilon": record["epsilon"],
+        "delta": record["delta"],
+        "conditions": conditions,
+        "boxes": None,
+        "recheck": None,
+        "seconds": None,
+    }
+
+
+class HighwaySceneBarrierMonitor:
+    """The ``scene_barrier`` margin of every candidate meta-action (module docstring).
+
+    Args:
+        rss_monitor: the highway RSS monitor whose rollout of the ego's law it uses.
+        model: the scene barrier file (:func:`~shield.highway.scene_barrier.load_scene_barrier`).
+    """
+
+    names = ("scene_barrier",)
+
+    def __init__(self, rss_monitor: HighwayRSSMonitor, model: Path = MODEL) -> None:
+        self.rss_monitor = rss_monitor
+        self.barrier = load_scene_barrier(model)
+        self.evidence = scene_evidence(self.barrier)
+
+    def predicted_states(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, 25)``: the state each candidate leads to at the end of the policy period."""
+        scene = Scene.from_state(state)
+        candidates = np.asarray(candidates).reshape(-1)
+        end = self.rss_monitor.rollout(scene, candidates)[-1]  # (4, N): s, d, speed, heading
+        rows = np.zeros((len(candidates), STATE_VEHICLES, len(STATE_FEATURES)))
+        rows[:, 0, 0] = 1.0
+        rows[:, 0, 3] = end[2] * np.cos(end[3])
+        rows[:, 0, 4] = end[2] * np.sin(end[3])
+        others = scene.others
+        if not len(others):
+            return rows.reshape(len(candidates), -1)
+        period = scene.policy_dt
+        moved = others[:, :4].copy()
+        moved[:, 0] += others[:, 2] * period
+        moved[:, 1] += others[:, 3] * period
+        relative = (
+            moved[None] - np.stack([end[0], end[1], rows[:, 0, 3], rows[:, 0, 4]], 1)[:, None]
+        )  # (N, M, 4)
+        distance = np.hypot(relative[:, :, 0], relative[:, :, 1])
+        nearest = np.argsort(distance, axis=1, kind="stable")[:, : STATE_VEHICLES - 1]
+        count = nearest.shape[1]
+        rows[:, 1 : 1 + count, 0] = 1.0
+        rows[:, 1 : 1 + count, 1:] = np.take_along_axis(relative, nearest[:, :, None], axis=1)
+        return rows.reshape(len(candidates), -1)
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, 1)``: ``B`` at each candidate's predicted state (barrier units, ``>= 0``
+        safe); the candidates go through the network in one batch."""
+        return self.barrier(self.predicted_states(state, candidates))[:, None]
+
+    def braking_margins(self, state: np.ndarray) -> np.ndarray:
+        """The margin of the safety controller's braking override."""
+        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The margin of one meta-action."""
+        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
+
+    def rows(self, state: np.ndarray) -> None:
+        """Discrete monitors give no rows."""
+        return None

@@ -1,0 +1,238 @@
+"""The scene barrier over the 25-number state: its file is refused when tampered with, the numpy
+evaluation is the torch network's, the hinge losses and the bound are what they say, a training
+run works on the sample file, the monitor's margins are the barrier at the predicted state, the
+preset with it is never less cautious, and the word is ``validated``, never ``certified``."""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+from pathlib import Path
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+import pytest
+import torch
+from _highway_scenes import NAMES, scenes
+from hypothesis import given
+from hypothesis import strategies as st
+
+from controllers.highway.scene import Scene
+from shield.cli.main import main
+from shield.highway.dataset import load_transitions
+from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from shield.highway.scene_barrier import MODEL, load_scene_barrier, save_scene_barrier
+from shield.highway.scene_data import is_overlap, overlap_states, scene_sets
+from shield.highway.scene_learner import (
+    SceneTraining,
+    barrier_network,
+    hinge_losses,
+    to_scene_barrier,
+    train_scene_barrier,
+)
+from shield.highway.scene_monitor import HighwaySceneBarrierMonitor
+from shield.highway.scene_validation import ValidationSettings, validate_scene_barrier
+from shield.highway.transitions import sbf_state
+from shield.presets.registry import make_preset
+from verifiers.certify.sampling import violation_bound
+
+SAMPLE = Path(__file__).parent / "data" / "highway_transitions_sample.npz"
+CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
+RSS = HighwayRSSMonitor(NAMES, 6.0)
+MONITOR = HighwaySceneBarrierMonitor(RSS)
+
+
+def rewrite(path: Path, **changes: np.ndarray) -> Path:
+    """A copy of the shipped file at ``path`` with some arrays replaced (None: removed)."""
+    with np.load(MODEL, allow_pickle=False) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    arrays.update(changes)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+    return path
+
+
+def test_the_shipped_file_loads_small_and_validated_or_not_never_certified():
+    barrier = load_scene_barrier()
+    assert MODEL.stat().st_size < 2 * 1024 * 1024
+    assert barrier.status in ("validated", "not validated")
+    assert "certified" not in json.dumps(barrier.record).lower().replace("not certified", "")
+    for condition in barrier.record["conditions"].values():
+        n, k = condition["samples"], condition["violations"]
+        assert condition["rate"] == pytest.approx(k / n)
+        if k == 0:
+            assert condition["bound"] == pytest.approx(math.log(1 / barrier.record["delta"]) / n)
+        else:
+            assert condition["bound"] is None
+
+
+@pytest.mark.parametrize(
+    "changes, words",
+    [
+        ({"weight_0": np.zeros((24, 64))}, "layer 0"),
+        ({"bias_1": np.full(64, np.nan)}, "NaN"),
+        ({"scale": np.zeros(25)}, "scale"),
+        ({"weight_2": None}, "arrays"),
+        ({"record": np.array("not json")}, "JSON"),
+        ({"record": np.array(json.dumps({"status": "certified"}))}, "keys"),
+        ({"mean": np.zeros(25, dtype=np.float32)}, "float64"),
+    ],
+)
+def test_a_tampered_file_is_refused_saying_what_is_wrong(tmp_path, changes, words):
+    with pytest.raises(ValueError, match=words):
+        load_scene_barrier(rewrite(tmp_path / "bad.npz", **changes))
+
+
+def test_a_pickle_and_a_non_archive_are_refused(tmp_path):
+    pickled = rewrite(tmp_path / "pickle.npz", mean=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(ValueError, match="plain arrays"):
+        load_scene_barrier(pickled)
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="plain arrays"):
+        load_scene_barrier(tmp_path / "junk.npz")
+    with zipfile.ZipFile(tmp_path / "empty.npz", "w"):
+        pass
+    with pytest.raises(ValueError, match="arrays"):
+        load_scene_barrier(tmp_path / "empty.npz")
+    with pytest.raises(FileNotFoundError):
+        load_scene_barrier(tmp_path / "none.npz")
+
+
+def test_a_status_other_than_validated_is_refused(tmp_path):
+    record = {**load_scene_barrier().record, "status": "certified"}
+    with pytest.raises(ValueError, match="status"):
+        load_scene_barrier(rewrite(tmp_path / "c.npz", record=np.array(json.dumps(record))))
+
+
+@given(st.integers(0, 2**16), st.lists(st.floats(-50, 50), min_size=25, max_size=25))
+def test_the_numpy_evaluation_is_the_torch_network(seed, values):
+    torch.set_num_threads(1)
+    network = barrier_network([25, 16, 8, 1], seed)
+    mean, scale = np.linspace(-1, 1, 25), np.linspace(0.5, 2, 25)
+    barrier = to_scene_barrier(network, mean, scale, {})
+    state = np.array(values)
+    state[0] = 1.0
+    features = (barrier_features := np.vstack([state, state * 0.5]))
+    from shield.highway.scene_barrier import scene_features
+
+    expected = network(torch.from_numpy((scene_features(features) - mean) / scale))[:, 0]
+    np.testing.assert_allclose(barrier(barrier_features), expected.detach().numpy(), atol=1e-12)
+
+
+@given(
+    st.lists(st.floats(-5, 5), max_size=6), st.lists(st.floats(-5, 5), max_size=6),
+    st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), max_size=6),
+    st.floats(0.1, 2.0), st.floats(0.05, 1.0),
+)  # fmt: skip
+def test_the_hinge_losses_vanish_exactly_where_the_conditions_hold(
+    safe, unsafe, pairs, epsilon, gamma
+):
+    t = torch.tensor
+    before, after = (
+        t([p[0] for p in pairs], dtype=torch.float64),
+        t([p[1] for p in pairs], dtype=torch.float64),
+    )
+    losses = hinge_losses(t(safe, dtype=torch.float64), t(unsafe, dtype=torch.float64), before,
+                          after, epsilon, gamma)  # fmt: skip
+    assert all(float(v) >= 0 for v in losses.values())
+    assert (float(losses["safe"]) == 0) == all(b >= epsilon for b in safe)
+    assert (float(losses["unsafe"]) == 0) == all(b <= -epsilon for b in unsafe)
+    holds = all(a >= (1 - gamma) * b for b, a in pairs)
+    assert (float(losses["decrease"]) == 0) == holds
+
+
+@given(st.integers(1, 10**7), st.floats(1e-9, 0.999), st.integers(1, 1000))
+def test_the_bound_is_ln_one_over_delta_over_n_and_shrinks_with_more_samples(n, delta, more):
+    assert violation_bound(n, delta) == pytest.approx(math.log(1 / delta) / n)
+    assert violation_bound(n + more, delta) < violation_bound(n, delta)
+    assert violation_bound(n, min(0.9999, delta * 1.01)) <= violation_bound(n, delta)
+    with pytest.raises(ValueError):
+        violation_bound(0, delta)
+
+
+def test_overlap_states_are_collisions_by_geometry():
+    arrays = load_transitions(SAMPLE)
+    states = overlap_states(arrays["state"], np.random.default_rng(0))
+    assert is_overlap(states).all() and not is_overlap(arrays["state"][~arrays["collision"]]).any()
+
+
+def test_a_short_training_run_on_the_sample_file_gives_a_judged_barrier(tmp_path):
+    torch.set_num_threads(1)
+    arrays = load_transitions(SAMPLE)
+    sets = scene_sets(arrays, RSS, np.random.default_rng(0), perturbed=2)
+    assert len(sets.safe) > np.sum(~arrays["rss_dangerous"] & ~arrays["collision"])
+    barrier, losses = train_scene_barrier(sets, SceneTraining(hidden=(16,), epochs=30), seed=1)
+    again, _ = train_scene_barrier(sets, SceneTraining(hidden=(16,), epochs=30), seed=1)
+    np.testing.assert_array_equal(barrier(sets.safe), again(sets.safe))  # deterministic
+    record = validate_scene_barrier(barrier, sets, 0.2, ValidationSettings(starts=2, steps=2),
+                                    seed=2, safety_brake=6.0)  # fmt: skip
+    assert record["status"] in ("validated", "not validated") and set(losses) == {
+        "safe", "unsafe", "decrease"}  # fmt: skip
+    barrier.record.update(record)
+    assert (
+        load_scene_barrier(save_scene_barrier(tmp_path / "b.npz", barrier)).status
+        == (record["status"])
+    )
+
+
+@given(scenes())
+def test_the_monitor_margin_is_the_barrier_at_the_predicted_state(state):
+    margins = MONITOR.candidate_margins(state, CANDIDATES)
+    assert margins.shape == (len(CANDIDATES), 1) and np.isfinite(margins).all()
+    predicted = MONITOR.predicted_states(state, CANDIDATES)
+    np.testing.assert_allclose(margins[:, 0], MONITOR.barrier(predicted))
+    scene = Scene.from_state(state)
+    end = RSS.rollout(scene, CANDIDATES)[-1]
+    for k in (0, len(CANDIDATES) - 1):  # the predicted state is sbf_state of the moved scene
+        moved = scene.others.copy()
+        moved[:, :2] += moved[:, 2:4] * scene.policy_dt
+        ego = np.array([end[0, k], end[1, k], end[2, k] * np.cos(end[3, k]),
+                        end[2, k] * np.sin(end[3, k]), 0, 5, 2, 0])  # fmt: skip
+        flat = np.concatenate([state[:11], ego, moved.ravel()])
+        np.testing.assert_allclose(predicted[k], sbf_state(Scene.from_state(flat)), atol=1e-9)
+
+
+def test_a_vehicle_on_the_ego_gives_negative_margins():
+    header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0]
+    ego = [0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
+    other = [1.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
+    margins = MONITOR.candidate_margins(np.array(header + ego + other), CANDIDATES)
+    assert (margins < 0).all()
+
+
+@pytest.fixture(scope="module")
+def shields():
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=0)
+    return make_preset(env, "highway-learned")[0], make_preset(env, "highway-learned-scene")[0]
+
+
+@given(scenes())
+def test_the_scene_monitor_never_makes_an_unsafe_candidate_safe(shields, state):
+    without, with_scene = (s.candidate_margins(state) for s in shields)
+    safe_without, safe_with = (without >= 0).all(axis=1), (with_scene >= 0).all(axis=1)
+    assert not (safe_with & ~safe_without).any()
+    np.testing.assert_array_equal(with_scene[:, : without.shape[1]], without)
+
+
+def test_the_preset_reports_the_scene_barrier_as_validated_evidence(shields):
+    evidence = shields[1].evidence[-1]
+    assert evidence["certified"] is False and evidence["method"] == "sampling + adversarial search"
+    assert evidence["status"] == load_scene_barrier().status
+
+
+def test_the_cli_prints_the_record_in_the_words_validated_and_never_certified(capsys):
+    code = main(["scene-barrier"])
+    out = capsys.readouterr().out
+    status = load_scene_barrier().status
+    assert code == (0 if status == "validated" else 1)
+    assert f"status: {status}" in out and "ln(1/delta)/N" in out
+    assert "certified" not in out.lower()
+
+
+def test_the_cli_refuses_a_missing_or_tampered_file(tmp_path, capsys):
+    assert main(["scene-barrier", "--model", str(tmp_path / "none.npz")]) == 2
+    bad = rewrite(tmp_path / "bad.npz", bias_0=np.full(64, np.nan))
+    assert main(["scene-barrier", "--model", str(bad)]) == 2
+    assert "NaN" in capsys.readouterr().err
