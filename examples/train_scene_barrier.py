@@ -3,12 +3,16 @@ writes ``controllers/models/scene_barrier.npz`` (weights and the validation reco
 :mod:`shield.highway.scene_barrier`). Validated by sampling and adversarial search, not
 certified: sound methods do not reach 25 dimensions.
 
-    python examples/train_scene_barrier.py [--episodes 6] [--validation-episodes 6]
-        [--max-steps 30] [--seed 0] [--epochs 600] [--data more.npz ...]
+    python examples/train_scene_barrier.py [--episodes 24] [--validation-episodes 6]
+        [--max-steps 30] [--seed 0] [--epochs 600] [--rounds 2] [--data more.npz ...]
         [--out controllers/models/scene_barrier.npz]
 
 Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i`` and the
-adversarial search draws from ``seed + 20000``: the same arguments give the same file. About
+adversarial search draws from ``seed + 20000``: the same arguments give the same file. The
+training safe states are augmented with 5 perturbed copies of every safe scene that stay safe
+(relabelled by RSS; :func:`shield.highway.scene_data.scene_sets`); the held-out ones are not.
+Then ``--rounds`` rounds add the adversarial search's counterexamples on the training sets and
+train again (:func:`shield.highway.scene_learner.train_with_counterexamples`). About
 four minutes on one core with the defaults.
 """
 
@@ -19,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from collect_highway_data import positive  # this folder's: the script's own path comes first
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -28,19 +33,13 @@ from shield.highway.monitor import HighwayRSSMonitor
 from shield.highway.presets import SAFETY_BRAKE
 from shield.highway.scene_barrier import MODEL, SceneBarrier, save_scene_barrier
 from shield.highway.scene_data import merge_sets, scene_sets
-from shield.highway.scene_learner import SceneTraining, train_scene_barrier
+from shield.highway.scene_learner import SceneTraining, train_with_counterexamples
 from shield.highway.scene_validation import ValidationSettings, validate_scene_barrier
 
 VALIDATION_OFFSET, SEARCH_OFFSET = 10_000, 20_000
+PERTURBED = 5  # perturbed copies of every training safe scene, relabelled (scene_sets)
+TRAINING_STARTS = 100  # adversarial starts per condition in each counterexample round
 ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
-
-
-def positive(text: str) -> int:
-    """An integer of at least 1, for argparse."""
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -48,12 +47,13 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", nargs="+", choices=POLICIES, default=list(POLICIES))
     parser.add_argument("--densities", nargs="+", type=float, default=[1.0, 1.5])
-    parser.add_argument("--episodes", type=positive, default=6, help="training, per policy "
-                        "and density (6)")  # fmt: skip
+    parser.add_argument("--episodes", type=positive, default=24, help="training, per policy "
+                        "and density (24)")  # fmt: skip
     parser.add_argument("--validation-episodes", type=positive, default=6, help="held out (6)")
     parser.add_argument("--max-steps", type=positive, default=30, help="per episode (30)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--epochs", type=positive, default=SceneTraining().epochs)
+    parser.add_argument("--rounds", type=int, default=2, help="counterexample rounds (2)")
     parser.add_argument("--delta", type=float, default=ValidationSettings().delta)
     parser.add_argument("--data", nargs="*", type=Path, default=[],
                         help="transitions files to train on as well")  # fmt: skip
@@ -74,13 +74,15 @@ def main(argv: list[str] | None = None) -> None:
             task = progress.add_task(f"{name} episodes", total=per_run * episodes)
             runs[name] = collect(args.policies, args.densities, episodes, args.max_steps, seed,
                                  on_episode=lambda task=task: progress.advance(task))  # fmt: skip
-        training = merge_sets([scene_sets(a, monitor, rng) for a in
+        training = merge_sets([scene_sets(a, monitor, rng, PERTURBED) for a in
                                [runs["training"], *map(load_transitions, args.data)]])  # fmt: skip
         held_out = scene_sets(runs["validation"], monitor, np.random.default_rng(args.seed + 1))
         settings = SceneTraining(epochs=args.epochs)
-        task = progress.add_task("training epochs", total=settings.epochs)
-        barrier, _ = train_scene_barrier(training, settings, args.seed,
-                                         lambda *_: progress.advance(task))  # fmt: skip
+        task = progress.add_task("training epochs", total=settings.epochs * (1 + args.rounds))
+        barrier, _, _ = train_with_counterexamples(
+            training, settings, args.seed, args.rounds, ValidationSettings(starts=TRAINING_STARTS),
+            SAFETY_BRAKE, lambda *_: progress.advance(task),
+        )  # fmt: skip
         with console.status("validating: held-out samples and the adversarial search..."):
             validation = validate_scene_barrier(
                 barrier, held_out, settings.gamma, ValidationSettings(delta=args.delta),

@@ -23,7 +23,12 @@ from controllers.highway.scene import Scene
 from shield.cli.main import main
 from shield.highway.dataset import load_transitions
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
-from shield.highway.scene_barrier import MODEL, load_scene_barrier, save_scene_barrier
+from shield.highway.scene_barrier import (
+    MODEL,
+    load_scene_barrier,
+    save_scene_barrier,
+    scene_features,
+)
 from shield.highway.scene_data import is_overlap, overlap_states, scene_sets
 from shield.highway.scene_learner import (
     SceneTraining,
@@ -44,10 +49,15 @@ RSS = HighwayRSSMonitor(NAMES, 6.0)
 MONITOR = HighwaySceneBarrierMonitor(RSS)
 
 
+def shipped_arrays() -> dict[str, np.ndarray]:
+    """The shipped file's arrays."""
+    with np.load(MODEL, allow_pickle=False) as archive:
+        return {key: archive[key] for key in archive.files}
+
+
 def rewrite(path: Path, **changes: np.ndarray) -> Path:
     """A copy of the shipped file at ``path`` with some arrays replaced (None: removed)."""
-    with np.load(MODEL, allow_pickle=False) as archive:
-        arrays = {key: archive[key] for key in archive.files}
+    arrays = shipped_arrays()
     arrays.update(changes)
     np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
     return path
@@ -68,20 +78,24 @@ def test_the_shipped_file_loads_small_and_validated_or_not_never_certified():
 
 
 @pytest.mark.parametrize(
-    "changes, words",
+    "change, words",
     [
-        ({"weight_0": np.zeros((24, 64))}, "layer 0"),
-        ({"bias_1": np.full(64, np.nan)}, "NaN"),
-        ({"scale": np.zeros(25)}, "scale"),
-        ({"weight_2": None}, "arrays"),
-        ({"record": np.array("not json")}, "JSON"),
-        ({"record": np.array(json.dumps({"status": "certified"}))}, "keys"),
-        ({"mean": np.zeros(25, dtype=np.float32)}, "float64"),
+        (lambda a: {"weight_0": a["weight_0"][:24]}, "layer 0"),
+        (lambda a: {"weight_1": a["weight_1"].T[:, :3]}, "layer 1"),
+        (lambda a: {"bias_1": np.full_like(a["bias_1"], np.nan)}, "NaN"),
+        (lambda a: {"weight_0": np.where(a["weight_0"] > 0, np.inf, 0.0)}, "NaN or inf"),
+        (lambda a: {"scale": np.zeros(25)}, "scale"),
+        (lambda a: {"weight_2": None}, "arrays"),
+        (lambda a: {"extra": np.zeros(3)}, "arrays"),
+        (lambda a: {"record": np.array("not json")}, "JSON"),
+        (lambda a: {"record": np.array(json.dumps({"status": "certified"}))}, "keys"),
+        (lambda a: {"record": np.zeros(3)}, "record"),
+        (lambda a: {"mean": a["mean"].astype(np.float32)}, "float64"),
     ],
 )
-def test_a_tampered_file_is_refused_saying_what_is_wrong(tmp_path, changes, words):
+def test_a_tampered_file_is_refused_saying_what_is_wrong(tmp_path, change, words):
     with pytest.raises(ValueError, match=words):
-        load_scene_barrier(rewrite(tmp_path / "bad.npz", **changes))
+        load_scene_barrier(rewrite(tmp_path / "bad.npz", **change(shipped_arrays())))
 
 
 def test_a_pickle_and_a_non_archive_are_refused(tmp_path):
@@ -113,11 +127,9 @@ def test_the_numpy_evaluation_is_the_torch_network(seed, values):
     barrier = to_scene_barrier(network, mean, scale, {})
     state = np.array(values)
     state[0] = 1.0
-    features = (barrier_features := np.vstack([state, state * 0.5]))
-    from shield.highway.scene_barrier import scene_features
-
-    expected = network(torch.from_numpy((scene_features(features) - mean) / scale))[:, 0]
-    np.testing.assert_allclose(barrier(barrier_features), expected.detach().numpy(), atol=1e-12)
+    states = np.vstack([state, state * 0.5])
+    expected = network(torch.from_numpy((scene_features(states) - mean) / scale))[:, 0]
+    np.testing.assert_allclose(barrier(states), expected.detach().numpy(), atol=1e-12)
 
 
 @given(
@@ -180,8 +192,11 @@ def test_a_short_training_run_on_the_sample_file_gives_a_judged_barrier(tmp_path
 def test_the_monitor_margin_is_the_barrier_at_the_predicted_state(state):
     margins = MONITOR.candidate_margins(state, CANDIDATES)
     assert margins.shape == (len(CANDIDATES), 1) and np.isfinite(margins).all()
+    if MONITOR._kernel is not None:  # the compiled kernel gives the numpy margins
+        np.testing.assert_allclose(margins, MONITOR._margins_python(state, CANDIDATES),
+                                   rtol=1e-9, atol=1e-9)  # fmt: skip
     predicted = MONITOR.predicted_states(state, CANDIDATES)
-    np.testing.assert_allclose(margins[:, 0], MONITOR.barrier(predicted))
+    np.testing.assert_allclose(margins[:, 0], MONITOR.barrier(predicted), rtol=1e-9, atol=1e-9)
     scene = Scene.from_state(state)
     end = RSS.rollout(scene, CANDIDATES)[-1]
     for k in (0, len(CANDIDATES) - 1):  # the predicted state is sbf_state of the moved scene
@@ -233,6 +248,6 @@ def test_the_cli_prints_the_record_in_the_words_validated_and_never_certified(ca
 
 def test_the_cli_refuses_a_missing_or_tampered_file(tmp_path, capsys):
     assert main(["scene-barrier", "--model", str(tmp_path / "none.npz")]) == 2
-    bad = rewrite(tmp_path / "bad.npz", bias_0=np.full(64, np.nan))
+    bad = rewrite(tmp_path / "bad.npz", bias_0=np.full_like(shipped_arrays()["bias_0"], np.nan))
     assert main(["scene-barrier", "--model", str(bad)]) == 2
     assert "NaN" in capsys.readouterr().err

@@ -10,7 +10,12 @@ ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicl
 learning: :mod:`~shield.highway.situation` (the RSS situation of a scene as it stands),
 :mod:`~shield.highway.transitions` (a step as a transition record, with SBF-DRL's 25-number
 state), :mod:`~shield.highway.collection` (policies driving episodes into records) and
-:mod:`~shield.highway.dataset` (the transitions ``.npz`` file, written and loaded).
+:mod:`~shield.highway.dataset` (the transitions ``.npz`` file, written and loaded); the scene
+barrier over the 25-number state, validated and not certified:
+:mod:`~shield.highway.scene_barrier` (its numpy evaluation and file),
+:mod:`~shield.highway.scene_data` (the labelled sets), :mod:`~shield.highway.scene_learner`
+(the torch learner), :mod:`~shield.highway.scene_validation` (sampling and adversarial search)
+and :mod:`~shield.highway.scene_monitor` (the monitor of ``highway-learned-scene``).
 
 May import: :mod:`shield.runtime`, :mod:`controllers`, :mod:`verifiers`.
 """

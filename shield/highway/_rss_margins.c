@@ -15,6 +15,12 @@
  * shield.highway.pair_barrier.HighwayPairBarrierMonitor's numpy path (which documents it and
  * which the tests check this against), on the same rollouts, with the barrier's tanh network.
  *
+ * The scene barrier's predicted states (scene_states), compiled: the same computation as
+ * shield.highway.scene_monitor.HighwaySceneBarrierMonitor's numpy path (which documents it and
+ * which the tests check this against): per candidate, the 25-number state at the end of the
+ * period, the ego at its rollout's end and the others at constant velocity; and the barrier's
+ * tanh network on them (scene_margins).
+ *
  * Frame: the ego lane's, s forwards, d > 0 to the right, the ego's centre at s = 0.
  */
 #define PY_SSIZE_T_CLEAN
@@ -275,6 +281,17 @@ static const char *scene_error(const double *state, Py_ssize_t size) {
     return NULL;
 }
 
+/* Release a call's buffers (copies of them: the originals are not used again); raise
+ * ValueError(error) unless it is NULL. */
+static PyObject *release(Py_buffer *buffers, int count, const char *error) {
+    for (int i = 0; i < count; ++i) PyBuffer_Release(&buffers[i]);
+    if (error != NULL) {
+        PyErr_SetString(PyExc_ValueError, error);
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
 static const char candidate_margins_doc[] =
     "candidate_margins(state, kinds, parameters, out) -> None\n\n"
     "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
@@ -299,15 +316,7 @@ static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args)
         candidate_margins(state.buf, m, kinds.buf, (int)n, params.buf, out.buf);
         Py_END_ALLOW_THREADS
     }
-    PyBuffer_Release(&state);
-    PyBuffer_Release(&kinds);
-    PyBuffer_Release(&params);
-    PyBuffer_Release(&out);
-    if (error != NULL) {
-        PyErr_SetString(PyExc_ValueError, error);
-        return NULL;
-    }
-    Py_RETURN_NONE;
+    return release((Py_buffer[]){state, kinds, params, out}, 4, error);
 }
 
 /* The pair parameter vector, in this order (see pair_barrier.py's _kernel_parameters). */
@@ -322,7 +331,7 @@ static double network(const double *net, const double *x) {
     int layers = (int)net[0];
     const double *w = net + 1 + 2 * layers;
     double a[MAX_WIDTH], z[MAX_WIDTH];
-    for (int i = 0; i < 3; ++i) a[i] = x[i];
+    for (int i = 0; i < (int)net[2]; ++i) a[i] = x[i];
     for (int l = 0; l < layers; ++l) {
         int rows = (int)net[1 + 2 * l], cols = (int)net[2 + 2 * l];
         const double *b = w + rows * cols;
@@ -335,6 +344,24 @@ static double network(const double *net, const double *x) {
         w = b + rows;
     }
     return a[0];
+}
+
+/* What is wrong with a flat network of `size` values taking `inputs` inputs, or NULL: the
+ * layers chain inputs -> ... -> 1, each at most MAX_WIDTH wide, at most MAX_LAYERS of them. */
+static const char *network_error(const double *layout, Py_ssize_t size, int inputs) {
+    if (size < 1 || layout[0] < 1 || layout[0] > MAX_LAYERS || size < 1 + 2 * (Py_ssize_t)layout[0])
+        return "the network's layout is malformed";
+    int layers = (int)layout[0], cols = inputs;
+    Py_ssize_t total = 1 + 2 * layers;
+    for (int l = 0; l < layers; ++l) {
+        int rows = (int)layout[1 + 2 * l];
+        if ((int)layout[2 + 2 * l] != cols || rows < 1 || rows > MAX_WIDTH)
+            return "the network's layers do not chain from its inputs";
+        total += (Py_ssize_t)rows * cols + rows;
+        cols = rows;
+    }
+    if (cols != 1 || total != size) return "the network must give one output and hold exactly its weights";
+    return NULL;
 }
 
 static void pair_margins(const double *state, int m, const double *kinds, int n, const double *p,
@@ -410,46 +437,120 @@ static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
     else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double) ||
              pair.len != Q_COUNT * (Py_ssize_t)sizeof(double))
         error = "a parameter vector has the wrong length";
-    else if (net_size < 1 || layout[0] < 1 || layout[0] > MAX_LAYERS ||
-             net_size < 1 + 2 * (Py_ssize_t)layout[0])
-        error = "the network's layout is malformed";
-    else
+    else if ((error = network_error(layout, net_size, 3)) == NULL)
         error = scene_error(state.buf, size);
-    if (error == NULL) { /* the layers chain 3 -> ... -> 1, each at most MAX_WIDTH wide */
-        int layers = (int)layout[0], cols = 3;
-        Py_ssize_t total = 1 + 2 * layers;
-        for (int l = 0; l < layers && error == NULL; ++l) {
-            int rows = (int)layout[1 + 2 * l];
-            if ((int)layout[2 + 2 * l] != cols || rows < 1 || rows > MAX_WIDTH)
-                error = "the network's layers do not chain from 3 inputs";
-            total += (Py_ssize_t)rows * cols + rows;
-            cols = rows;
-        }
-        if (error == NULL && (cols != 1 || total != net_size))
-            error = "the network must give one output and hold exactly its weights";
-    }
     if (error == NULL) {
         int m = (int)((size - HEADER) / ROW) - 1;
         Py_BEGIN_ALLOW_THREADS
         pair_margins(state.buf, m, kinds.buf, (int)n, params.buf, pair.buf, net.buf, out.buf);
         Py_END_ALLOW_THREADS
     }
-    PyBuffer_Release(&state);
-    PyBuffer_Release(&kinds);
-    PyBuffer_Release(&params);
-    PyBuffer_Release(&pair);
-    PyBuffer_Release(&net);
-    PyBuffer_Release(&out);
-    if (error != NULL) {
-        PyErr_SetString(PyExc_ValueError, error);
-        return NULL;
+    return release((Py_buffer[]){state, kinds, params, pair, net, out}, 6, error);
+}
+
+#define STATE_VEHICLES 5
+#define STATE_FEATURES 5
+
+static void scene_states(const double *state, int m, const double *kinds, int n, const double *p,
+                         double *out) {
+    double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
+    targets(state, kinds, n, target_speed, target_d);
+    const double dt = state[0], period = state[1], *ego = state + HEADER;
+    int steps = (int)nearbyint(period / dt);
+    if (steps < 1) steps = 1;
+    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    for (int i = 0; i < n; ++i) {
+        double *rows = out + i * STATE_VEHICLES * STATE_FEATURES;
+        for (int k = 0; k < STATE_VEHICLES * STATE_FEATURES; ++k) rows[k] = 0.0;
+        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
+                d, speed, heading);
+        double vx = speed[steps] * cos(heading[steps]), vy = speed[steps] * sin(heading[steps]);
+        rows[0] = 1.0;
+        rows[3] = vx;
+        rows[4] = vy;
+        /* the four nearest at the end, nearest first, ties in the scene's order */
+        int nearest[STATE_VEHICLES - 1];
+        double distance[STATE_VEHICLES - 1];
+        int count = 0;
+        for (int j = 0; j < m; ++j) {
+            const double *o = ego + ROW * (j + 1);
+            double x = o[0] + o[2] * period - s[steps], y = o[1] + o[3] * period - d[steps];
+            double r = hypot(x, y);
+            int at = count;
+            while (at > 0 && r < distance[at - 1]) --at;
+            if (at >= STATE_VEHICLES - 1) continue;
+            int last = count < STATE_VEHICLES - 1 ? count : STATE_VEHICLES - 2;
+            for (int k = last; k > at; --k) {
+                nearest[k] = nearest[k - 1];
+                distance[k] = distance[k - 1];
+            }
+            nearest[at] = j;
+            distance[at] = r;
+            if (count < STATE_VEHICLES - 1) ++count;
+        }
+        for (int k = 0; k < count; ++k) {
+            const double *o = ego + ROW * (nearest[k] + 1);
+            double *row = rows + STATE_FEATURES * (k + 1);
+            row[0] = 1.0;
+            row[1] = o[0] + o[2] * period - s[steps];
+            row[2] = o[1] + o[3] * period - d[steps];
+            row[3] = o[2] - vx;
+            row[4] = o[3] - vy;
+        }
     }
-    Py_RETURN_NONE;
+}
+
+/* The scene barrier at each candidate's predicted state: absent rows read as a vehicle RANGE
+ * ahead (scene_barrier.scene_features), then the network (its normalisation folded into the
+ * first layer). */
+static void scene_margins(const double *state, int m, const double *kinds, int n, const double *p,
+                          const double *net, double *out) {
+    double states[MAX_CANDIDATES * STATE_VEHICLES * STATE_FEATURES];
+    scene_states(state, m, kinds, n, p, states);
+    for (int i = 0; i < n; ++i) {
+        double *x = states + i * STATE_VEHICLES * STATE_FEATURES;
+        for (int k = 1; k < STATE_VEHICLES; ++k) {
+            double *row = x + STATE_FEATURES * k;
+            if (!(row[0] >= 0.5)) {
+                row[1] = p[P_RANGE];
+                row[2] = row[3] = row[4] = 0.0;
+            }
+        }
+        out[i] = network(net, x);
+    }
+}
+
+static const char scene_margins_doc[] =
+    "scene_margins(state, kinds, parameters, network, out) -> None\n\n"
+    "The scene barrier at N candidates' predicted states into out (N float64): state, kinds\n"
+    "and parameters as candidate_margins, the flat tanh network of 25 inputs.";
+
+static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer state, kinds, params, net, out;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*w*", &state, &kinds, &params, &net, &out)) return NULL;
+    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
+    const char *error = NULL;
+    if (out.len != kinds.len || n > MAX_CANDIDATES)
+        error = "kinds needs N <= 64 values, out N";
+    else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
+        error = "the parameter vector has the wrong length";
+    else if ((error = network_error(net.buf, net.len / (Py_ssize_t)sizeof(double),
+                                    STATE_VEHICLES * STATE_FEATURES)) == NULL)
+        error = scene_error(state.buf, size);
+    if (error == NULL) {
+        int m = (int)((size - HEADER) / ROW) - 1;
+        Py_BEGIN_ALLOW_THREADS
+        scene_margins(state.buf, m, kinds.buf, (int)n, params.buf, net.buf, out.buf);
+        Py_END_ALLOW_THREADS
+    }
+    return release((Py_buffer[]){state, kinds, params, net, out}, 5, error);
 }
 
 static PyMethodDef methods[] = {
     {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
     {"pair_margins", py_pair_margins, METH_VARARGS, pair_margins_doc},
+    {"scene_margins", py_scene_margins, METH_VARARGS, scene_margins_doc},
     {NULL, NULL, 0, NULL},
 };
 

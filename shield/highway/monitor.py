@@ -73,6 +73,38 @@ def steering_command(
     return min(max_steering, max(-max_steering, math.atan(2 * math.tan(slip))))
 
 
+def kernel_fits(state: np.ndarray, candidates: int) -> bool:
+    """Whether the compiled kernels hold a call: at most :data:`KERNEL_MAX_CANDIDATES`
+    candidates and :data:`KERNEL_MAX_STEPS` simulation steps per policy step."""
+    sim_dt, policy_dt = float(state[0]), float(state[1])
+    return (
+        candidates <= KERNEL_MAX_CANDIDATES
+        and sim_dt > 0
+        and round(policy_dt / sim_dt) <= KERNEL_MAX_STEPS
+    )
+
+
+class CandidateMonitor:
+    """What a meta-action monitor derives from its ``candidate_margins(state, candidates)``:
+    one action's margins, the braking override's, and no rows (discrete monitors give none)."""
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: the margins of N candidates (the monitor's own)."""
+        raise NotImplementedError
+
+    def braking_margins(self, state: np.ndarray) -> np.ndarray:
+        """The margins of the safety controller's braking override."""
+        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
+
+    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """The margins of one meta-action."""
+        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
+
+    def rows(self, state: np.ndarray) -> None:
+        """Discrete monitors give no rows."""
+        return None
+
+
 @functools.lru_cache(maxsize=64)
 def highway_rss_parameters(
     sim_dt: float, safety_brake: float

@@ -43,13 +43,7 @@ from verifiers.certify.problems.following import (
     following_pair,
 )
 
-from .monitor import (
-    BRAKE_CANDIDATE,
-    KERNEL_MAX_CANDIDATES,
-    KERNEL_MAX_STEPS,
-    HighwayRSSMonitor,
-    highway_rss_parameters,
-)
+from .monitor import CandidateMonitor, HighwayRSSMonitor, highway_rss_parameters, kernel_fits
 
 try:
     from ._rss_margins import pair_margins as _compiled_pair_margins
@@ -61,7 +55,7 @@ OUTSIDE = -1.0  # m, the margin of a pair the certificate does not cover (an ego
 KERNEL_MAX_WIDTH, KERNEL_MAX_LAYERS = 64, 8  # the tanh networks the compiled kernel holds
 
 
-class HighwayPairBarrierMonitor:
+class HighwayPairBarrierMonitor(CandidateMonitor):
     """The ``pair_barrier`` margin of every candidate meta-action (module docstring).
 
     Args:
@@ -97,12 +91,8 @@ class HighwayPairBarrierMonitor:
         vehicle ahead in lateral conflict)."""
         candidates = np.asarray(candidates).reshape(-1)
         state = np.ascontiguousarray(state, dtype=float)
-        sim_dt, policy_dt = state[0], state[1]
-        if (
-            self._kernel is None
-            or len(candidates) > KERNEL_MAX_CANDIDATES
-            or not (sim_dt > 0 and round(policy_dt / sim_dt) <= KERNEL_MAX_STEPS)
-        ):
+        sim_dt = state[0]
+        if self._kernel is None or not kernel_fits(state, len(candidates)):
             return self._margins_python(state, candidates)
         margins = np.empty((len(candidates), 1))
         rss = self.rss_monitor
@@ -166,18 +156,6 @@ class HighwayPairBarrierMonitor:
         value = np.where(gap < 0.0, np.minimum(value, gap), value)  # below the domain: unsafe
         value = np.where(ego_speed < V_REST, gap - GAP_MIN, value)  # the handover: it stops
         return np.where(ego_speed > V_MAX, OUTSIDE, value)
-
-    def braking_margins(self, state: np.ndarray) -> np.ndarray:
-        """The margin of the safety controller's braking override."""
-        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
-
-    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """The margin of one meta-action."""
-        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
-
-    def rows(self, state: np.ndarray) -> None:
-        """Discrete monitors give no rows."""
-        return None
 
 
 def _metres_per_unit(barrier) -> float:

@@ -5,9 +5,13 @@ all SBF-DRL 25-number states (:func:`~shield.highway.transitions.sbf_state`).
 - ``safe``: the states before a step that are not RSS-dangerous (the RSS proper response, the
   safety controller's braking, keeps them collision-free under RSS's assumptions) and from which
   the step did not crash;
-- ``unsafe``: collision states: the states after a step in which the ego crashed, and overlap
-  states (:func:`overlap_states`: a safe state with a vehicle moved onto the ego's box, a
-  collision by geometry);
+- ``unsafe``: collision states, by geometry: a present vehicle's box overlaps the ego's
+  (:func:`is_overlap`). They are the overlap states of :func:`overlap_states` (a safe state with
+  a vehicle moved onto the ego's box) and the recorded states after a crash that overlap.
+  highway-env flags a crash when the boxes *will* meet within the simulation step (it moves
+  them by their velocities before the test), so most recorded post-crash states show no overlap
+  (1 of 39 in the default training data): those are left out, since vehicles beside or behind
+  the ego at that distance are everyday safe states;
 - ``before``/``after``: the transitions whose meta-action the RSS monitor allows in the scene
   before the step (every margin ``>= 0``), the states before and after.
 
@@ -17,7 +21,7 @@ all SBF-DRL 25-number states (:func:`~shield.highway.transitions.sbf_state`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,11 +54,11 @@ class SceneSets:
 
 
 def overlap_states(states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """One collision state per state of ``states`` ``(n, 25)``: a vehicle placed on the ego, its
-    centre uniform within 90 % of the two boxes' overlap (``|x| < 4.5``, ``|y| < 1.8`` m), as
-    the nearest (row 1; the others move one row down, the farthest drops), with the former
-    nearest vehicle's relative velocity (uniform in ``[-10, 10]`` m/s along the lane when
-    there was none)."""
+    """One collision state per state of ``states`` ``(n, 25)``: the nearest vehicle (row 1)
+    moved onto the ego, its centre uniform within 90 % of the two boxes' overlap
+    (``|x| < 4.5``, ``|y| < 1.8`` m), its relative velocity kept (uniform in ``[-10, 10]`` m/s
+    along the lane where there was no vehicle). The other rows stay as they were, so that the
+    overlap is all that tells the collision states from the safe ones."""
     rows = np.array(states, dtype=float).reshape(-1, STATE_VEHICLES, len(STATE_FEATURES))
     placed = rows[:, 1].copy()
     count = len(rows)
@@ -64,7 +68,6 @@ def overlap_states(states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     placed[:, 0] = 1.0
     placed[:, 1] = rng.uniform(-1.0, 1.0, count) * _INSIDE * OVERLAP[0]
     placed[:, 2] = rng.uniform(-1.0, 1.0, count) * _INSIDE * OVERLAP[1]
-    rows[:, 2:] = rows[:, 1:-1].copy()
     rows[:, 1] = placed
     return rows.reshape(-1, STATE_SIZE)
 
@@ -77,23 +80,27 @@ def is_overlap(states: np.ndarray) -> np.ndarray:
     return (inside & (rows[:, :, 0] > 0.5)).any(axis=1)
 
 
-def perturbed_scenes(scene: np.ndarray, rng: np.random.Generator, count: int) -> np.ndarray:
+def perturbed_scenes(
+    scene: np.ndarray, rng: np.random.Generator, count: int, scale: float = 1.0
+) -> np.ndarray:
     """``(count, W)``: copies of the flat ``scene`` with the others' ``s, d, v_s, v_d`` moved by
-    normal steps of :data:`SCENE_STEP` (``s`` kept within ``RANGE``, ``v_s`` in [0, 40] m/s) and
-    the ego's ``v_s`` by 0.5 m/s (in [0, 40])."""
+    normal steps of ``scale`` times :data:`SCENE_STEP` (``s`` kept within ``RANGE``, ``v_s`` in
+    [0, 40] m/s) and the ego's ``v_s`` by ``scale`` times 0.5 m/s (in [0, 40])."""
     proposals = np.repeat(np.asarray(scene, dtype=float)[None], count, axis=0)
     others = proposals[:, HEADER + ROW :].reshape(count, -1, ROW)
-    others[:, :, :4] += rng.normal(size=(*others.shape[:2], 4)) * SCENE_STEP
+    others[:, :, :4] += rng.normal(size=(*others.shape[:2], 4)) * (scale * SCENE_STEP)
     others[:, :, 0] = np.clip(others[:, :, 0], -RANGE, RANGE)
     others[:, :, 2] = np.clip(others[:, :, 2], 0.0, 40.0)
-    ego_speed = proposals[:, HEADER + 2] + rng.normal(size=count) * 0.5
+    ego_speed = proposals[:, HEADER + 2] + rng.normal(size=count) * (0.5 * scale)
     proposals[:, HEADER + 2] = np.clip(ego_speed, 0.0, 40.0)
     return proposals
 
 
-def safe_states_of(scenes: np.ndarray, safety_brake: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(states, safe)``: the 25-number states of flat scenes ``(n, W)`` and whether each is
-    safe (not RSS-dangerous with ``safety_brake`` m/s^2, and no overlap)."""
+def safe_states_of(
+    scenes: Sequence[np.ndarray], safety_brake: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, safe)``: the 25-number states of ``n`` flat scenes (of any widths) and whether
+    each is safe (not RSS-dangerous with ``safety_brake`` m/s^2, and no overlap)."""
     decoded = [Scene.from_state(s) for s in scenes]
     states = np.array([sbf_state(s) for s in decoded]).reshape(-1, STATE_SIZE)
     dangerous = np.array([rss_danger(s, safety_brake)[0] for s in decoded], dtype=bool)
@@ -113,21 +120,21 @@ def scene_sets(
     monitor: HighwayRSSMonitor,
     rng: np.random.Generator,
     perturbed: int = 0,
+    scale: float = 10.0,
 ) -> SceneSets:
     """The labelled sets of a transitions file's arrays (module docstring); ``rng`` places the
     overlap states (one per safe state) and, with ``perturbed``, adds that many perturbed
-    copies of every safe scene (:func:`perturbed_scenes`) that stay safe to the safe states."""
+    copies of every safe scene (:func:`perturbed_scenes` with ``scale``) that stay safe to the
+    safe states."""
     safe_rows = ~arrays["rss_dangerous"] & ~arrays["collision"]
     safe = arrays["state"][safe_rows]
     if perturbed:
-        scenes = [perturbed_scenes(scene_of(s), rng, perturbed) for s in arrays["scene"][safe_rows]]
-        extra, kept = (
-            safe_states_of(np.vstack(scenes), monitor.safety_brake)
-            if scenes
-            else (safe[:0], np.zeros(0, bool))
-        )
-        safe = np.vstack([safe, extra[kept]])
-    unsafe = np.vstack([arrays["next_state"][arrays["collision"]], overlap_states(safe, rng)])
+        scenes = [row for s in arrays["scene"][safe_rows]
+                  for row in perturbed_scenes(scene_of(s), rng, perturbed, scale)]  # fmt: skip
+        extra, stays = safe_states_of(scenes, monitor.safety_brake)
+        safe = np.vstack([safe, extra[stays]])
+    crashed = arrays["next_state"][arrays["collision"]]
+    unsafe = np.vstack([crashed[is_overlap(crashed)], overlap_states(safe, rng)])
     kept = allowed(arrays, monitor)
     scenes = tuple(scene_of(scene) for scene in arrays["scene"][safe_rows])
     return SceneSets(

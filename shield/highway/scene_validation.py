@@ -23,13 +23,14 @@ The adversarial search (random-perturbation hill climbing, from the samples of l
 perturbs safe *scenes* (the others' positions and speeds, the ego's speed) and keeps only those
 that stay RSS-safe (:func:`~shield.highway.situation.rss_danger`) without an overlap, lowering
 ``B``; and perturbs collision states within the overlap box (and the other vehicles) raising
-``B``. A point it finds with a negative margin is a violation too, and any makes the verdict
-``not validated``. Transitions are only sampled: a perturbed state has no simulated successor.
+``B``. A point it finds with a negative margin is a violation too (the record keeps up to five
+of them, as states), and any makes the verdict ``not validated``. Transitions are only
+sampled: a perturbed state has no simulated successor.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -40,7 +41,7 @@ from verifiers.certify.sampling import violation_bound
 
 from .scene_barrier import SceneBarrier
 from .scene_data import OVERLAP, SceneSets, is_overlap, perturbed_scenes, safe_states_of
-from .transitions import STATE_FEATURES, STATE_VEHICLES, sbf_state
+from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
 
 CONDITIONS = ("safe", "unsafe", "decrease")
 _STATE_STEP = np.array([1.0, 0.2, 0.5, 0.1])  # m, m, m/s, m/s: x, y, vx, vy of a state's rows
@@ -86,63 +87,79 @@ def condition_record(margins: np.ndarray, delta: float) -> dict[str, Any]:
     }
 
 
-def _search_safe(
+Proposer = Callable[[Any], tuple[Sequence[Any], np.ndarray, np.ndarray]]
+
+
+def hill_climb(
+    starts: Sequence[Any],
+    start_states: np.ndarray,
+    propose: Proposer,
+    margin: Callable[[np.ndarray], np.ndarray],
+    settings: ValidationSettings,
+) -> tuple[dict[str, Any], np.ndarray]:
+    """Random-perturbation hill climbing down a condition's margin from the ``settings.starts``
+    points of least margin (``starts``, with their 25-number states ``start_states``).
+    ``propose(point)`` gives ``(points, states, keep)``: perturbed points, their states and
+    whether each is still in the condition's set; a step moves to the kept one of least margin
+    when it is lower. Returns the summary (``starts``, ``evaluated``, ``violations``: starts
+    that ended below 0, ``worst_margin``) and the states they ended at ``(k, 25)``."""
+    values = margin(start_states)
+    ends, worst, evaluated = [], float(values.min(initial=np.inf)), 0
+    for start in np.argsort(values)[: settings.starts]:
+        point, state, value = starts[start], start_states[start], values[start]
+        for _ in range(settings.steps):
+            points, states, keep = propose(point)
+            evaluated += int(keep.sum())
+            if not keep.any():
+                continue
+            scores = margin(states[keep])
+            best = int(np.argmin(scores))
+            if scores[best] < value:
+                chosen = np.flatnonzero(keep)[best]
+                point, state, value = points[chosen], states[chosen], float(scores[best])
+        if value < 0:
+            ends.append(state)
+        worst = min(worst, value)
+    summary = {"starts": min(settings.starts, len(starts)), "evaluated": evaluated,
+               "violations": len(ends), "worst_margin": worst}  # fmt: skip
+    return summary, np.array(ends).reshape(-1, STATE_SIZE)
+
+
+def search_safe(
     barrier: SceneBarrier,
     scenes: Sequence[np.ndarray],
     settings: ValidationSettings,
     rng: np.random.Generator,
     safety_brake: float,
-) -> dict[str, Any]:
-    """Hill climbing down ``B`` over perturbed safe scenes that stay RSS-safe."""
-    values = barrier(np.array([sbf_state(Scene.from_state(s)) for s in scenes]))
-    found, evaluated, worst = 0, 0, float(values.min(initial=np.inf))
-    for start in np.argsort(values)[: settings.starts]:
-        scene, value = scenes[start], values[start]
-        for _ in range(settings.steps):
-            proposals = perturbed_scenes(scene, rng, settings.proposals)
-            states, keep = safe_states_of(proposals, safety_brake)
-            evaluated += int(keep.sum())
-            if not keep.any():
-                continue
-            scores = barrier(states[keep])
-            best = int(np.argmin(scores))
-            if scores[best] < value:
-                scene, value = proposals[keep][best], float(scores[best])
-        found += int(value < 0)
-        worst = min(worst, value)
-    return {"starts": min(settings.starts, len(scenes)), "evaluated": evaluated,
-            "violations": found, "worst_margin": worst}  # fmt: skip
+) -> tuple[dict[str, Any], np.ndarray]:
+    """:func:`hill_climb` down ``B`` over perturbed safe scenes that stay safe
+    (:func:`~shield.highway.scene_data.safe_states_of`)."""
+
+    def propose(scene: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        proposals = perturbed_scenes(scene, rng, settings.proposals)
+        return (proposals, *safe_states_of(proposals, safety_brake))
+
+    states = np.array([sbf_state(Scene.from_state(s)) for s in scenes]).reshape(-1, STATE_SIZE)
+    return hill_climb(scenes, states, propose, barrier, settings)
 
 
-def _search_unsafe(
+def search_unsafe(
     barrier: SceneBarrier,
     states: np.ndarray,
     settings: ValidationSettings,
     rng: np.random.Generator,
-) -> dict[str, Any]:
-    """Hill climbing up ``B`` over perturbed collision states that keep a vehicle within the
-    overlap box (the first such row is held inside it)."""
-    values = -barrier(states)
-    found, evaluated, worst = 0, 0, float(values.min(initial=np.inf))
-    shape = (settings.proposals, STATE_VEHICLES, len(STATE_FEATURES))
-    for start in np.argsort(values)[: settings.starts]:
-        state, value = states[start], values[start]
-        for _ in range(settings.steps):
-            rows = np.repeat(state.reshape(1, *shape[1:]), settings.proposals, axis=0)
-            rows[:, 1:, 1:] += rng.normal(size=(*shape[:1], shape[1] - 1, 4)) * _STATE_STEP
-            candidates = rows.reshape(settings.proposals, -1)
-            keep = is_overlap(candidates)
-            evaluated += int(keep.sum())
-            if not keep.any():
-                continue
-            scores = -barrier(candidates[keep])
-            best = int(np.argmin(scores))
-            if scores[best] < value:
-                state, value = candidates[keep][best], float(scores[best])
-        found += int(value < 0)
-        worst = min(worst, value)
-    return {"starts": min(settings.starts, len(states)), "evaluated": evaluated,
-            "violations": found, "worst_margin": worst}  # fmt: skip
+) -> tuple[dict[str, Any], np.ndarray]:
+    """:func:`hill_climb` up ``B`` over collision states, perturbing the other vehicles' rows
+    and keeping the proposals that still overlap the ego."""
+    rows = (STATE_VEHICLES, len(STATE_FEATURES))
+
+    def propose(state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        moved = np.repeat(state.reshape(1, *rows), settings.proposals, axis=0)
+        moved[:, 1:, 1:] += rng.normal(size=(settings.proposals, rows[0] - 1, 4)) * _STATE_STEP
+        moved = moved.reshape(settings.proposals, -1)
+        return moved, moved, is_overlap(moved)
+
+    return hill_climb(states, states, propose, lambda x: -barrier(x), settings)
 
 
 def validate_scene_barrier(
@@ -162,9 +179,12 @@ def validate_scene_barrier(
         for name, margins in condition_margins(barrier, sets, gamma).items()
     }
     collisions = sets.unsafe[is_overlap(sets.unsafe)]
-    conditions["safe"]["adversarial"] = _search_safe(barrier, sets.safe_scenes, settings, rng,
-                                                     safety_brake)  # fmt: skip
-    conditions["unsafe"]["adversarial"] = _search_unsafe(barrier, collisions, settings, rng)
+    searches = {
+        "safe": search_safe(barrier, sets.safe_scenes, settings, rng, safety_brake),
+        "unsafe": search_unsafe(barrier, collisions, settings, rng),
+    }
+    for name, (summary, found) in searches.items():
+        conditions[name]["adversarial"] = {**summary, "counterexamples": found[:5].tolist()}
     conditions["decrease"]["adversarial"] = None
     clean = all(
         c["samples"] and not c["violations"] and not (c["adversarial"] or {}).get("violations")
