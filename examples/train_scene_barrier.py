@@ -4,16 +4,14 @@ writes ``controllers/models/scene_barrier.npz`` (weights and the validation reco
 certified: sound methods do not reach 25 dimensions.
 
     python examples/train_scene_barrier.py [--episodes 24] [--validation-episodes 6]
-        [--max-steps 30] [--seed 0] [--epochs 600] [--rounds 2] [--data more.npz ...]
+        [--max-steps 30] [--seed 0] [--epochs 600] [--data more.npz ...]
         [--out controllers/models/scene_barrier.npz]
 
 Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i`` and the
 adversarial search draws from ``seed + 20000``: the same arguments give the same file. The
 training safe states are augmented with 5 perturbed copies of every safe scene that stay safe
 (relabelled by RSS; :func:`shield.highway.scene_data.scene_sets`); the held-out ones are not.
-Then ``--rounds`` rounds add the adversarial search's counterexamples on the training sets and
-train again (:func:`shield.highway.scene_learner.train_with_counterexamples`). About
-four minutes on one core with the defaults.
+About six minutes with the defaults on one core shared with other jobs.
 """
 
 from __future__ import annotations
@@ -33,12 +31,11 @@ from shield.highway.monitor import HighwayRSSMonitor
 from shield.highway.presets import SAFETY_BRAKE
 from shield.highway.scene_barrier import MODEL, SceneBarrier, save_scene_barrier
 from shield.highway.scene_data import merge_sets, scene_sets
-from shield.highway.scene_learner import SceneTraining, train_with_counterexamples
+from shield.highway.scene_learner import SceneTraining, train_scene_barrier
 from shield.highway.scene_validation import ValidationSettings, validate_scene_barrier
 
 VALIDATION_OFFSET, SEARCH_OFFSET = 10_000, 20_000
 PERTURBED = 5  # perturbed copies of every training safe scene, relabelled (scene_sets)
-TRAINING_STARTS = 100  # adversarial starts per condition in each counterexample round
 ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
 
 
@@ -53,7 +50,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-steps", type=positive, default=30, help="per episode (30)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--epochs", type=positive, default=SceneTraining().epochs)
-    parser.add_argument("--rounds", type=int, default=2, help="counterexample rounds (2)")
     parser.add_argument("--delta", type=float, default=ValidationSettings().delta)
     parser.add_argument("--data", nargs="*", type=Path, default=[],
                         help="transitions files to train on as well")  # fmt: skip
@@ -78,11 +74,9 @@ def main(argv: list[str] | None = None) -> None:
                                [runs["training"], *map(load_transitions, args.data)]])  # fmt: skip
         held_out = scene_sets(runs["validation"], monitor, np.random.default_rng(args.seed + 1))
         settings = SceneTraining(epochs=args.epochs)
-        task = progress.add_task("training epochs", total=settings.epochs * (1 + args.rounds))
-        barrier, _, _ = train_with_counterexamples(
-            training, settings, args.seed, args.rounds, ValidationSettings(starts=TRAINING_STARTS),
-            SAFETY_BRAKE, lambda *_: progress.advance(task),
-        )  # fmt: skip
+        task = progress.add_task("training epochs", total=settings.epochs)
+        barrier, _ = train_scene_barrier(training, settings, args.seed,
+                                         lambda *_: progress.advance(task))  # fmt: skip
         with console.status("validating: held-out samples and the adversarial search..."):
             validation = validate_scene_barrier(
                 barrier, held_out, settings.gamma, ValidationSettings(delta=args.delta),

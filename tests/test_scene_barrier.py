@@ -21,8 +21,9 @@ from hypothesis import strategies as st
 
 from controllers.highway.scene import Scene
 from shield.cli.main import main
+from shield.highway import presets
 from shield.highway.dataset import load_transitions
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from shield.highway.monitor import BRAKE_CANDIDATE, CandidateMonitor, HighwayRSSMonitor
 from shield.highway.scene_barrier import (
     MODEL,
     load_scene_barrier,
@@ -208,19 +209,37 @@ def test_the_monitor_margin_is_the_barrier_at_the_predicted_state(state):
         np.testing.assert_allclose(predicted[k], sbf_state(Scene.from_state(flat)), atol=1e-9)
 
 
-def test_a_vehicle_on_the_ego_gives_negative_margins():
+def test_a_vehicle_on_the_ego_at_the_step_end_gives_a_negative_margin():
     header = [0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0]
     ego = [0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
     other = [1.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0]
-    margins = MONITOR.candidate_margins(np.array(header + ego + other), CANDIDATES)
-    assert (margins < 0).all()
+    state = np.array(header + ego + other)
+    colliding = is_overlap(MONITOR.predicted_states(state, CANDIDATES))
+    assert colliding.sum() >= 3  # idling, speeding up, braking: still on the other vehicle
+    assert (MONITOR.candidate_margins(state, CANDIDATES)[colliding] < 0).all()
+
+
+class StubPair(CandidateMonitor):
+    """The pair monitor's place in the preset, without re-proving its certificate (about 25 s;
+    tests/test_highway_learned.py builds the real one): every candidate 1 m clear."""
+
+    names = ("pair_barrier",)
+
+    def __init__(self, rss_monitor: HighwayRSSMonitor) -> None:
+        self.rss_monitor, self.evidence = rss_monitor, {"problem": "following_pair"}
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        return np.ones((np.size(candidates), 1))
 
 
 @pytest.fixture(scope="module")
 def shields():
+    """``highway-learned`` and ``highway-learned-scene`` (the pair monitor stubbed)."""
     env = gym.make("highway-fast-v0")
     env.reset(seed=0)
-    return make_preset(env, "highway-learned")[0], make_preset(env, "highway-learned-scene")[0]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(presets, "HighwayPairBarrierMonitor", StubPair)
+        return make_preset(env, "highway-learned")[0], make_preset(env, "highway-learned-scene")[0]
 
 
 @given(scenes())
@@ -231,8 +250,15 @@ def test_the_scene_monitor_never_makes_an_unsafe_candidate_safe(shields, state):
     np.testing.assert_array_equal(with_scene[:, : without.shape[1]], without)
 
 
-def test_the_preset_reports_the_scene_barrier_as_validated_evidence(shields):
-    evidence = shields[1].evidence[-1]
+def test_the_preset_adds_the_scene_monitor_with_its_record_as_evidence(shields):
+    without, scene = shields
+    assert [m.names for m in scene.monitors] == [
+        *(m.names for m in without.monitors), ("scene_barrier",)]  # fmt: skip
+    state = np.array([0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0,
+                      0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0])  # fmt: skip
+    braking = scene.safety_controller.maneuver_margins(state)
+    assert braking.shape == (5,) and braking[-1] == scene.monitors[-1].braking_margins(state)[0]
+    evidence = scene.evidence[-1]
     assert evidence["certified"] is False and evidence["method"] == "sampling + adversarial search"
     assert evidence["status"] == load_scene_barrier().status
 

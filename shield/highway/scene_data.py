@@ -2,9 +2,13 @@
 (:mod:`~shield.highway.dataset`): safe states, collision states and shield-allowed transitions,
 all SBF-DRL 25-number states (:func:`~shield.highway.transitions.sbf_state`).
 
-- ``safe``: the states before a step that are not RSS-dangerous (the RSS proper response, the
-  safety controller's braking, keeps them collision-free under RSS's assumptions) and from which
-  the step did not crash;
+- ``safe``: the states before a step whose RSS situation margin is at least
+  :data:`SAFE_MARGIN` (1 m: not RSS-dangerous, so the RSS proper response, the safety
+  controller's braking, keeps them collision-free under RSS's assumptions, with a metre to
+  spare) and from which the step did not crash. The spare metre separates them from the
+  collision states, as a barrier's initial set lies inside its safe set: without it, RSS calls a
+  vehicle 0.3 m beside the ego safe, and ``B`` would have to fall from ``epsilon`` to
+  ``-epsilon`` within half a metre;
 - ``unsafe``: collision states, by geometry: a present vehicle's box overlaps the ego's
   (:func:`is_overlap`). They are the overlap states of :func:`overlap_states` (a safe state with
   a vehicle moved onto the ego's box) and the recorded states after a crash that overlap.
@@ -35,6 +39,7 @@ from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
 
 OVERLAP = (5.0, 2.0)  # m: highway-env's vehicles are 5 m long and 2 m wide
 _INSIDE = 0.9  # overlap states lie within 90 % of the overlap box (clearly colliding)
+SAFE_MARGIN = 1.0  # m, the least RSS situation margin of a safe state
 SCENE_STEP = np.array([1.0, 0.3, 0.5, 0.1])  # m, m, m/s, m/s: s, d, v_s, v_d of the others
 
 
@@ -100,11 +105,12 @@ def safe_states_of(
     scenes: Sequence[np.ndarray], safety_brake: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(states, safe)``: the 25-number states of ``n`` flat scenes (of any widths) and whether
-    each is safe (not RSS-dangerous with ``safety_brake`` m/s^2, and no overlap)."""
+    each is safe (RSS situation margin at least :data:`SAFE_MARGIN` with ``safety_brake``
+    m/s^2, and no overlap)."""
     decoded = [Scene.from_state(s) for s in scenes]
     states = np.array([sbf_state(s) for s in decoded]).reshape(-1, STATE_SIZE)
-    dangerous = np.array([rss_danger(s, safety_brake)[0] for s in decoded], dtype=bool)
-    return states, ~dangerous & ~is_overlap(states)
+    margins = np.array([rss_danger(s, safety_brake)[1] for s in decoded], dtype=float)
+    return states, (margins >= SAFE_MARGIN) & ~is_overlap(states)
 
 
 def allowed(arrays: Mapping[str, np.ndarray], monitor: HighwayRSSMonitor) -> np.ndarray:
@@ -126,7 +132,7 @@ def scene_sets(
     overlap states (one per safe state) and, with ``perturbed``, adds that many perturbed
     copies of every safe scene (:func:`perturbed_scenes` with ``scale``) that stay safe to the
     safe states."""
-    safe_rows = ~arrays["rss_dangerous"] & ~arrays["collision"]
+    safe_rows = (arrays["rss_margin"] >= SAFE_MARGIN) & ~arrays["collision"]
     safe = arrays["state"][safe_rows]
     if perturbed:
         scenes = [row for s in arrays["scene"][safe_rows]

@@ -9,10 +9,10 @@ labelled sets of :mod:`~shield.highway.scene_data`, by hinge losses on its three
   keeps ``{B >= 0}`` invariant along them.
 
 Full-batch Adam over a fixed number of epochs (never a clock), deterministic for a seed on one
-thread. :func:`train_with_counterexamples` adds rounds: the adversarial search of
-:mod:`~shield.highway.scene_validation` run on the *training* sets, its counterexamples added
-(repeated :data:`COUNTEREXAMPLE_WEIGHT` times) and the barrier trained again. torch is imported
-inside the functions: the rest of the library needs none of it.
+thread. torch is imported inside the functions: the rest of the library needs
+none of it. (Rounds that add the adversarial search's counterexamples on the training sets and
+train again were tried and made the held-out figures worse, 0 -> 2 safe and 2 -> 6 decrease
+violations with two rounds: fixing one side's counterexamples made the other's.)
 """
 
 from __future__ import annotations
@@ -25,14 +25,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .scene_barrier import SceneBarrier, scene_features
-from .scene_data import SceneSets, is_overlap
-from .scene_validation import ValidationSettings, search_safe, search_unsafe
+from .scene_data import SceneSets
 
 if TYPE_CHECKING:
     import torch
 
 LOSSES = ("safe", "unsafe", "decrease")
-COUNTEREXAMPLE_WEIGHT = 20  # copies of each counterexample in the next round's sets
 
 
 @dataclass(frozen=True)
@@ -161,34 +159,3 @@ def train_scene_barrier(
         "training": {**settings.as_dict(), "final_losses": final},
     }  # fmt: skip
     return to_scene_barrier(network, mean, scale, record), final
-
-
-def train_with_counterexamples(
-    sets: SceneSets,
-    settings: SceneTraining,
-    seed: int,
-    rounds: int,
-    search: ValidationSettings,
-    safety_brake: float,
-    on_epoch: Callable[[int, dict[str, float]], None] | None = None,
-) -> tuple[SceneBarrier, dict[str, float], list[dict[str, int]]]:
-    """:func:`train_scene_barrier`, then ``rounds`` rounds of: search the training sets for
-    counterexamples (``search``, drawing from ``seed + round``; ``safety_brake`` m/s^2 labels the
-    perturbed scenes), add them, train again from the same seed. Returns the last barrier, its
-    losses and per round how many safe and collision counterexamples were added."""
-    barrier, losses = train_scene_barrier(sets, settings, seed, on_epoch)
-    added = []
-    for round_number in range(rounds):
-        rng = np.random.default_rng(seed + 1 + round_number)
-        _, safe = search_safe(barrier, sets.safe_scenes, search, rng, safety_brake)
-        collisions = sets.unsafe[is_overlap(sets.unsafe)]
-        _, unsafe = search_unsafe(barrier, collisions, search, rng)
-        added.append({"safe": len(safe), "unsafe": len(unsafe)})
-        sets = SceneSets(
-            np.vstack([sets.safe, np.repeat(safe, COUNTEREXAMPLE_WEIGHT, axis=0)]),
-            np.vstack([sets.unsafe, np.repeat(unsafe, COUNTEREXAMPLE_WEIGHT, axis=0)]),
-            sets.before, sets.after, sets.safe_scenes,
-        )  # fmt: skip
-        barrier, losses = train_scene_barrier(sets, settings, seed, on_epoch)
-    barrier.record["training"]["counterexample_rounds"] = added
-    return barrier, losses, added

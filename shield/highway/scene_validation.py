@@ -21,7 +21,7 @@ bound assumes; it speaks of states drawn as those episodes draw them.
 
 The adversarial search (random-perturbation hill climbing, from the samples of least margin)
 perturbs safe *scenes* (the others' positions and speeds, the ego's speed) and keeps only those
-that stay RSS-safe (:func:`~shield.highway.situation.rss_danger`) without an overlap, lowering
+that stay safe (:func:`~shield.highway.scene_data.safe_states_of`) without an overlap, lowering
 ``B``; and perturbs collision states within the overlap box (and the other vehicles) raising
 ``B``. A point it finds with a negative margin is a violation too (the record keeps up to five
 of them, as states), and any makes the verdict ``not validated``. Transitions are only
