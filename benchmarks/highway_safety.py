@@ -1,8 +1,9 @@
 """Highway safety campaign: random, aggressive and the shipped DQN, raw and shielded.
 
 Each policy drives ``highway-fast-v0`` for N episodes raw and N shielded by each preset
-(``highway-discrete``, and ``highway-learned`` with the certified pair barrier beside RSS; same
-seeds), at the default traffic and at ``vehicles_density`` 1.5. Prints, per policy and run:
+(``highway-discrete``, ``highway-learned`` with the certified pair barrier beside RSS, and on
+request ``highway-learned-scene`` with the validated scene barrier as well; same seeds), at the
+default traffic and at ``vehicles_density`` 1.5. Prints, per policy and run:
 episodes, collision rate, ego-at-fault collision rate, mean speed, intervention rate, and the
 shield's decision latency (median and p99 µs, measured in the same run; with 20 vehicles on the
 road), then each shielded/raw speed ratio. Targets: no ego-at-fault collision shielded; a
@@ -11,7 +12,7 @@ raw DQN's mean speed; median latency at most 100 µs; ``highway-learned`` at lea
 ``highway-discrete``.
 
     python benchmarks/highway_safety.py [--episodes 200] [--workers 2] [--out runs/highway]
-        [--presets highway-discrete highway-learned]
+        [--presets highway-discrete highway-learned highway-learned-scene]
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ POLICIES = {
     "aggressive": "controllers.highway.rule_based:aggressive_driver",
     "DQN (shipped)": "highway-dqn",
 }
-PRESETS = ("highway-discrete", "highway-learned", "highway-learned-scene")
+PRESETS = ("highway-discrete", "highway-learned")  # the default campaign
+CHOICES = (*PRESETS, "highway-learned-scene")
 DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}
 
 
@@ -52,7 +54,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes (2)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("runs/highway"), help="report folders")
-    parser.add_argument("--presets", nargs="+", default=list(PRESETS), choices=PRESETS)
+    parser.add_argument("--presets", nargs="+", default=list(PRESETS), choices=CHOICES)
     args = parser.parse_args()
     console = Console(width=150)
     columns = (

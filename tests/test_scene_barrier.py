@@ -277,3 +277,11 @@ def test_the_cli_refuses_a_missing_or_tampered_file(tmp_path, capsys):
     bad = rewrite(tmp_path / "bad.npz", bias_0=np.full_like(shipped_arrays()["bias_0"], np.nan))
     assert main(["scene-barrier", "--model", str(bad)]) == 2
     assert "NaN" in capsys.readouterr().err
+
+
+def test_the_cli_command_has_help_in_the_same_words(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["scene-barrier", "--help"])
+    out = capsys.readouterr().out
+    assert exit_info.value.code == 0 and "usage: shield scene-barrier" in out
+    assert "validated" in out and "certified" not in out.lower()

@@ -86,6 +86,7 @@ class HighwaySceneBarrierMonitor(CandidateMonitor):
         numpy: with the barrier, the reference the compiled kernel is tested against, and the
         fallback where it was not built)."""
         scene = Scene.from_state(state)
+        candidates = np.asarray(candidates).reshape(-1)
         end = self.rss_monitor.rollout(scene, candidates)[-1]  # (4, N): s, d, speed, heading
         rows = np.zeros((len(candidates), STATE_VEHICLES, len(STATE_FEATURES)))
         rows[:, 0, 0] = 1.0
