@@ -20,12 +20,13 @@ holds finished episodes of the same configuration resumes from them (so an inter
 one extended to more methods, repeats no episode). The density sweep runs DRL, RSS
 and MC at ``vehicles_density`` 1.0, 1.5, 2.0 and 2.5; the AV sweep runs them with 1 to 4
 controlled vehicles (MultiAgentAction of meta-actions; the DQN drives each AV on its own
-observation; a collision is any AV crashing). The paper's figures are printed beside ours: they
-come from another set-up (their GAT-MDDQN policy, their traffic, their episode length), so
-only the shape compares.
+observation; a collision is any AV crashing); MC runs there with one AV only, since the pair
+barrier and the learned meta-controller are built for one controlled vehicle. The paper's
+figures are printed beside ours: they come from another set-up (their GAT-MDDQN policy, their
+traffic, their episode length), so only the shape compares.
 
     python benchmarks/sbf_drl_table.py [--episodes 200] [--sweep-episodes 50] [--workers 2]
-        [--out runs/sbf_drl] [--plots docs] [--skip-sweeps]
+        [--out runs/sbf_drl] [--plots docs] [--skip-sweeps | --skip-table] [--methods ...]
 """
 
 from __future__ import annotations
@@ -64,6 +65,7 @@ METHODS = {
     "MC": Method("highway-dqn", "highway-learned-mc", "switch"),
 }
 SWEEP_METHODS = ("DRL", "RSS", "MC")
+SINGLE_AV = ("MC",)  # highway-learned-mc shields one controlled vehicle: no multi-AV points
 DENSITIES = (1.0, 1.5, 2.0, 2.5)
 AV_COUNTS = (1, 2, 3, 4)
 
@@ -159,8 +161,11 @@ def sweep_table(title: str, levels, cells: dict, key: str, paper, console: Conso
     for level in levels:
         row = [str(level)]
         for method in methods:
-            s = cells[method, level].summary
-            row += [f"{100 * s[key]:.1f} %", f"{s['mean_speed']:.1f}"]
+            cell = cells.get((method, level))
+            if cell is None:
+                row += ["–", "–"]
+                continue
+            row += [f"{100 * cell.summary[key]:.1f} %", f"{cell.summary['mean_speed']:.1f}"]
         table.add_row(*row)
     console.print(table)
     rows = "; ".join(" / ".join(f"{v:g}" for v in row) for row in paper)
@@ -179,9 +184,10 @@ def plot_sweep(path: Path, xlabel: str, levels, cells: dict, key: str) -> None:
 
     figure, axis = plt.subplots(figsize=(6, 4))
     for method in sorted({m for m, _ in cells}, key=SWEEP_METHODS.index):
-        rates = [100 * cells[method, level].summary[key] for level in levels]
-        episodes = cells[method, levels[0]].summary["episodes"]
-        axis.plot(levels, rates, marker="o", label=f"{method} ({episodes} episodes per point)")
+        points = [level for level in levels if (method, level) in cells]
+        rates = [100 * cells[method, level].summary[key] for level in points]
+        episodes = cells[method, points[0]].summary["episodes"]
+        axis.plot(points, rates, marker="o", label=f"{method} ({episodes} episodes per point)")
     axis.set_xlabel(xlabel)
     axis.set_ylabel("collision rate (%)")
     axis.set_xticks(list(levels))
@@ -205,6 +211,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/sbf_drl"), help="report folders")
     parser.add_argument("--plots", type=Path, default=Path("docs"), help="folder for the plots")
     parser.add_argument("--skip-sweeps", action="store_true", help="the single-AV table only")
+    parser.add_argument("--skip-table", action="store_true", help="the sweeps only")
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     args = parser.parse_args()
     swept = [m for m in SWEEP_METHODS if m in args.methods]
@@ -215,8 +222,8 @@ def main() -> None:
                for m in swept for level in DENSITIES}  # fmt: skip
     avs = {(m, n): Cell(m, {"config": multi_agent_config(n)} if n > 1 else {},
                         args.out / f"avs_{n}__{m}")
-           for m in swept for n in AV_COUNTS}  # fmt: skip
-    jobs = [(cell, args.episodes) for cell in table]
+           for m in swept for n in AV_COUNTS if n == 1 or m not in SINGLE_AV}  # fmt: skip
+    jobs = [] if args.skip_table else [(cell, args.episodes) for cell in table]
     if not args.skip_sweeps:
         jobs += [(cell, args.sweep_episodes) for cell in [*density.values(), *avs.values()]]
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -226,7 +233,8 @@ def main() -> None:
         for cell, episodes in jobs:
             progress.update(task, description=f"{cell.folder.name}")
             run_cell(cell, episodes, args.seed, args.workers, lambda: progress.advance(task))
-    main_table(table, console)
+    if not args.skip_table:
+        main_table(table, console)
     if not args.skip_sweeps:
         sweep_table("vehicles_density sweep (one AV)", DENSITIES, density, "collision_rate",
                     PAPER_SWEEPS["density"], console)  # fmt: skip

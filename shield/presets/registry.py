@@ -3,8 +3,9 @@
 A preset builds, for an environment instance, the shield and the state adapter that protect it:
 ``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
 ``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete``,
-``highway-learned`` and ``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with
-DiscreteMetaAction, the same with the certified pair barrier, or ContinuousAction), and
+``highway-learned``, ``highway-learned-scene`` and ``highway-continuous``
+(:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction, the same with the certified
+pair barrier, the same with the validated scene barrier as well, or ContinuousAction), and
 ``highway-learned-mc`` (``highway-learned`` switched by the shipped learned meta-controller,
 :mod:`shield.highway.meta_controller`).
 """
@@ -96,6 +97,7 @@ PRESETS: dict[str, Preset] = {
     "highway-continuous": _highway("highway-continuous"),
     "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
     "highway-learned-mc": _highway("highway-learned-mc"),
+    "highway-learned-scene": _highway("highway-learned-scene"),
 }
 
 
