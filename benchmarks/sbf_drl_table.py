@@ -156,7 +156,7 @@ def sweep_table(title: str, levels, cells: dict, key: str, paper, console: Conso
     table.add_column("level", justify="left")
     methods = sorted({m for m, _ in cells}, key=SWEEP_METHODS.index)
     for method in methods:
-        table.add_column(f"{method} collisions", justify="right")
+        table.add_column(f"{method} collisions (ego at fault)", justify="right")
         table.add_column(f"{method} speed", justify="right")
     for level in levels:
         row = [str(level)]
@@ -165,7 +165,9 @@ def sweep_table(title: str, levels, cells: dict, key: str, paper, console: Conso
             if cell is None:
                 row += ["–", "–"]
                 continue
-            row += [f"{100 * cell.summary[key]:.1f} %", f"{cell.summary['mean_speed']:.1f}"]
+            s = cell.summary
+            rates = f"{100 * s[key]:.1f} % ({100 * s['ego_at_fault_rate']:.1f} %)"
+            row += [rates, f"{s['mean_speed']:.1f}"]
         table.add_row(*row)
     console.print(table)
     rows = "; ".join(" / ".join(f"{v:g}" for v in row) for row in paper)
@@ -245,7 +247,8 @@ def main() -> None:
         plot_sweep(args.plots / "sbf_drl_avs.png", "controlled AVs", AV_COUNTS, avs,
                    "any_av_collision_rate")  # fmt: skip
     console.print(f"{args.episodes} episodes per table row, {args.sweep_episodes} per sweep "
-                  f"point, seeds from {args.seed}; reports in {args.out}/")  # fmt: skip
+                  f"point, seeds from {args.seed}; reports in {args.out}/; ego at fault: the first "
+                  "AV's collision, attributed as RSS does")  # fmt: skip
 
 
 if __name__ == "__main__":
