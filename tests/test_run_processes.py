@@ -55,11 +55,18 @@ def survivors(family: dict[int, str], seconds: float = 10.0) -> dict[int, str]:
     return {pid: family[pid] for pid in family if alive(pid)}
 
 
+def default_sigint() -> None:
+    """In the child before ``exec``: SIGINT to its default, as a shell starts a command (a test
+    runner's worker may itself ignore SIGINT, and an ignored signal stays ignored across
+    ``exec``: Python would then install no KeyboardInterrupt handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_long_run(folder: Path) -> subprocess.Popen:
     process = subprocess.Popen(
         [sys.executable, "-m", "shield.cli.main", *LONG_RUN],
         cwd=folder, env=worktree_env(COLUMNS="120"), stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True, start_new_session=True,
+        stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=default_sigint,
     )  # fmt: skip
     log = folder / "run" / "shielded.jsonl"
     deadline = time.monotonic() + STARTUP_S
