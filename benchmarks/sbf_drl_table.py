@@ -19,7 +19,8 @@ steps), mean speed (m/s) and distance (m), over the same seeds. A cell whose rep
 holds finished episodes of the same configuration resumes from them (so an interrupted run, or
 one extended to more methods, repeats no episode). The density sweep runs DRL, RSS
 and MC at ``vehicles_density`` 1.0, 1.5, 2.0 and 2.5; the AV sweep runs them with 1 to 4
-controlled vehicles (MultiAgentAction of meta-actions; the DQN drives each AV on its own
+controlled vehicles (one: the density sweep's point 1.0; more: MultiAgentAction of
+meta-actions; the DQN drives each AV on its own
 observation; a collision is any AV crashing); MC runs there with one AV only, since the pair
 barrier and the learned meta-controller are built for one controlled vehicle. The paper's
 figures are printed beside ours: they come from another set-up (their GAT-MDDQN policy, their
@@ -222,12 +223,14 @@ def main() -> None:
     density = {(m, level): Cell(m, {"config": {"vehicles_density": level}},
                                 args.out / f"density_{level:g}__{m}")
                for m in swept for level in DENSITIES}  # fmt: skip
-    avs = {(m, n): Cell(m, {"config": multi_agent_config(n)} if n > 1 else {},
-                        args.out / f"avs_{n}__{m}")
-           for m in swept for n in AV_COUNTS if n == 1 or m not in SINGLE_AV}  # fmt: skip
+    several = {(m, n): Cell(m, {"config": multi_agent_config(n)}, args.out / f"avs_{n}__{m}")
+               for m in swept for n in AV_COUNTS[1:] if m not in SINGLE_AV}  # fmt: skip
+    # one AV at the default traffic is the density sweep's first point (1.0, highway-fast-v0's
+    # own vehicles_density): the same episodes, run once
+    avs = {**{(m, 1): density[m, DENSITIES[0]] for m in swept}, **several}
     jobs = [] if args.skip_table else [(cell, args.episodes) for cell in table]
     if not args.skip_sweeps:
-        jobs += [(cell, args.sweep_episodes) for cell in [*density.values(), *avs.values()]]
+        jobs += [(cell, args.sweep_episodes) for cell in [*density.values(), *several.values()]]
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn())  # fmt: skip
     with Progress(*columns, console=console) as progress:
