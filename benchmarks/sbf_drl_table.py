@@ -17,12 +17,12 @@ The mechanisms of SBF-DRL's single-AV table (Peng et al. 2026), as this library 
 Each row: cumulative reward (highway-env's, per episode), collision rate, episode length (policy
 steps), mean speed (m/s) and distance (m), over the same seeds. A cell whose report folder
 holds finished episodes of the same configuration resumes from them (so an interrupted run, or
-one extended to more methods, repeats no episode). The density sweep runs DRL, RSS
-and MC at ``vehicles_density`` 1.0, 1.5, 2.0 and 2.5; the AV sweep runs them with 1 to 4
-controlled vehicles (one: the density sweep's point 1.0; more: MultiAgentAction of
-meta-actions; the DQN drives each AV on its own
-observation; a collision is any AV crashing); MC runs there with one AV only, since the pair
-barrier and the learned meta-controller are built for one controlled vehicle. The paper's
+one extended to more methods, repeats no episode). The density sweep runs DRL, RSS and MC at
+``vehicles_density`` 1.0, 1.5, 2.0 and 2.5; the AV sweep runs them with 1 to 4 controlled
+vehicles (one: the density sweep's point 1.0; more: MultiAgentAction of meta-actions, the DQN
+driving each AV on its own observation, a collision being any AV crashing); MC runs there with
+one AV only, since the pair barrier and the learned meta-controller are built for one
+controlled vehicle. The paper's
 figures are printed beside ours: they come from another set-up (their GAT-MDDQN policy, their
 traffic, their episode length), so only the shape compares.
 
