@@ -39,9 +39,7 @@ The test sample ``tests/data/highway_transitions_sample.npz`` was made by::
 
 from __future__ import annotations
 
-import io
 import json
-import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -49,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from controllers.highway.scene import HEADER, ROW
-from shield.files import atomic_write
+from shield.files import load_arrays, save_arrays
 
 from .transitions import STATE_SIZE
 
@@ -73,7 +71,6 @@ COLUMNS: dict[str, tuple[np.dtype, tuple[int | None, ...]]] = {
 }
 """Per-transition keys: dtype and the shape after the row axis (None: the scene width W)."""
 KEYS = (*COLUMNS, "policies", "config")
-_STAMP = (1980, 1, 1, 0, 0, 0)  # the zip format's earliest date
 
 
 def transition_arrays(
@@ -105,16 +102,9 @@ def scene_of(padded: np.ndarray) -> np.ndarray:
 
 def save_transitions(path: str | Path, arrays: Mapping[str, np.ndarray]) -> Path:
     """Check ``arrays`` and write them to ``path`` as a compressed ``.npz``, atomically
-    (:func:`shield.files.atomic_write`); returns the path."""
+    (:func:`shield.files.save_arrays`); returns the path."""
     check_transitions(arrays)
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for key in KEYS:
-            entry = zipfile.ZipInfo(f"{key}.npy", date_time=_STAMP)
-            entry.compress_type = zipfile.ZIP_DEFLATED
-            with archive.open(entry, "w", force_zip64=True) as file:
-                np.lib.format.write_array(file, np.asarray(arrays[key]), allow_pickle=False)
-    return atomic_write(path, buffer.getvalue())
+    return save_arrays(path, {key: arrays[key] for key in KEYS})
 
 
 def load_transitions(path: str | Path) -> dict[str, np.ndarray]:
@@ -126,21 +116,7 @@ def load_transitions(path: str | Path) -> dict[str, np.ndarray]:
         FileNotFoundError: there is no file at ``path``.
     """
     try:
-        archive = np.load(path, allow_pickle=False)
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{path}: not an .npz of plain arrays ({exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise ValueError(f"{path}: one .npy array, not an .npz archive of the transitions")
-    with archive:
-        arrays = {}
-        for key in archive.files:
-            try:
-                arrays[key] = archive[key]
-            except ValueError as exc:  # an object array, which would need unpickling
-                raise ValueError(f"{path}: {key!r} does not load without pickle ({exc})") from exc
-    try:
+        arrays = load_arrays(path)
         check_transitions(arrays)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None

@@ -16,9 +16,7 @@ reach 25 dimensions.
 
 from __future__ import annotations
 
-import io
 import json
-import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -26,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from controllers.highway.scene import RANGE
-from shield.files import atomic_write
+from shield.files import load_arrays, save_arrays
 
 from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES
 
@@ -34,7 +32,6 @@ MODEL = Path(__file__).resolve().parents[2] / "controllers/models/scene_barrier.
 MAX_BYTES = 2 * 1024 * 1024  # the shipped file stays under 2 MB
 STATUSES = ("validated", "not validated")
 RECORD_KEYS = ("status", "delta", "conditions", "seeds", "data", "epsilon", "gamma", "training")
-_STAMP = (1980, 1, 1, 0, 0, 0)  # the zip format's earliest date: the same weights, the same bytes
 
 
 def scene_features(states: np.ndarray) -> np.ndarray:
@@ -94,22 +91,14 @@ class SceneBarrier:
 
 
 def save_scene_barrier(path: str | Path, barrier: SceneBarrier) -> Path:
-    """Write ``barrier`` to ``path`` as a compressed ``.npz`` without pickles, atomically;
-    ``ValueError`` when it would exceed :data:`MAX_BYTES`. Returns the path."""
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for key, array in barrier.arrays().items():
-            entry = zipfile.ZipInfo(f"{key}.npy", date_time=_STAMP)
-            entry.compress_type = zipfile.ZIP_DEFLATED
-            with archive.open(entry, "w") as file:
-                np.lib.format.write_array(file, np.asarray(array), allow_pickle=False)
-    data = buffer.getvalue()
-    if len(data) > MAX_BYTES:
-        raise ValueError(
-            f"the scene barrier takes {len(data)} bytes, more than {MAX_BYTES}: use fewer or "
-            "narrower hidden layers"
-        )
-    return atomic_write(path, data)
+    """Write ``barrier`` to ``path`` as a compressed ``.npz`` without pickles, atomically
+    (:func:`shield.files.save_arrays`); ``ValueError`` when it would exceed :data:`MAX_BYTES`.
+    Returns the path."""
+    try:
+        return save_arrays(path, barrier.arrays(), MAX_BYTES)
+    except ValueError as exc:
+        raise ValueError(f"the scene barrier is too large ({exc}): use fewer or narrower "
+                         "hidden layers") from None  # fmt: skip
 
 
 def load_scene_barrier(path: str | Path = MODEL) -> SceneBarrier:
@@ -122,15 +111,9 @@ def load_scene_barrier(path: str | Path = MODEL) -> SceneBarrier:
             unexpected array, a shape, a NaN, the record).
         FileNotFoundError: there is no file at ``path``.
     """
-    path = Path(path)
     try:
-        if path.stat().st_size > MAX_BYTES:
-            raise ValueError(f"larger than {MAX_BYTES} bytes: not a scene barrier file")
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {key: archive[key] for key in archive.files}
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, AttributeError) as exc:
+        arrays = load_arrays(path, MAX_BYTES)
+    except ValueError as exc:
         raise ValueError(
             f"{path}: not a scene barrier .npz of plain arrays ({exc}); make it with "
             "examples/train_scene_barrier.py"

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import IntEnum
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from shield.files import atomic_write
+from shield.files import load_arrays, save_arrays
 
 from .meta_controller import Mode, SwitchDecision, SwitchEvent, _lowest
 
@@ -291,15 +290,12 @@ def _digest(arrays: Mapping[str, np.ndarray]) -> str:
 
 
 def save_network(path: str | Path, network: QNetwork, inputs: SwitchingInputs) -> Path:
-    """Write ``network`` and ``inputs`` to ``path`` as an ``.npz`` with their digest."""
-    import io
-
+    """Write ``network`` and ``inputs`` to ``path`` as an ``.npz`` with their digest
+    (:func:`shield.files.save_arrays`)."""
     if network.n_inputs != inputs.size:
         raise ValueError(f"the network takes {network.n_inputs} inputs, the layout {inputs.size}")
     arrays = _arrays(network, inputs)
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays, digest=np.array(_digest(arrays)))
-    return atomic_write(path, buffer.getvalue())
+    return save_arrays(path, {**arrays, "digest": np.array(_digest(arrays))}, MAX_FILE_BYTES)
 
 
 def load_network(path: str | Path) -> tuple[QNetwork, SwitchingInputs]:
@@ -314,15 +310,12 @@ def load_network(path: str | Path) -> tuple[QNetwork, SwitchingInputs]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no meta-controller file at {path}")
-    size = path.stat().st_size
-    if size > MAX_FILE_BYTES:
-        raise ValueError(f"{path} has {size} bytes; a meta-controller file has at most 2 MB")
     try:
-        with np.load(path, allow_pickle=False) as file:
-            arrays = {name: file[name] for name in file.files}
-    except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
+        arrays = load_arrays(path, MAX_FILE_BYTES)
+    except ValueError as exc:
         raise ValueError(
-            f"{path} is not a meta-controller file (an .npz without pickled objects): {exc}"
+            f"{path} is not a meta-controller file (an .npz of at most 2 MB without pickled "
+            f"objects): {exc}"
         ) from exc
     if str(arrays.get("format", "")) != FORMAT:
         raise ValueError(f"{path} is not a {FORMAT!r} file; write it with save_network")
