@@ -26,7 +26,7 @@ from controllers.highway.scene import Scene
 from .monitor import CandidateMonitor, HighwayRSSMonitor, kernel_fits
 from .pair_barrier import KERNEL_MAX_LAYERS, KERNEL_MAX_WIDTH
 from .scene_barrier import MODEL, SceneBarrier, load_scene_barrier
-from .transitions import STATE_FEATURES, STATE_VEHICLES
+from .transitions import sbf_states
 
 try:
     from ._rss_margins import scene_margins as _compiled_scene_margins
@@ -88,26 +88,10 @@ class HighwaySceneBarrierMonitor(CandidateMonitor):
         scene = Scene.from_state(state)
         candidates = np.asarray(candidates).reshape(-1)
         end = self.rss_monitor.rollout(scene, candidates)[-1]  # (4, N): s, d, speed, heading
-        rows = np.zeros((len(candidates), STATE_VEHICLES, len(STATE_FEATURES)))
-        rows[:, 0, 0] = 1.0
-        rows[:, 0, 3] = end[2] * np.cos(end[3])
-        rows[:, 0, 4] = end[2] * np.sin(end[3])
-        others = scene.others
-        if not len(others):
-            return rows.reshape(len(candidates), -1)
-        period = scene.policy_dt
-        moved = others[:, :4].copy()
-        moved[:, 0] += others[:, 2] * period
-        moved[:, 1] += others[:, 3] * period
-        relative = (
-            moved[None] - np.stack([end[0], end[1], rows[:, 0, 3], rows[:, 0, 4]], 1)[:, None]
-        )  # (N, M, 4)
-        distance = np.hypot(relative[:, :, 0], relative[:, :, 1])
-        nearest = np.argsort(distance, axis=1, kind="stable")[:, : STATE_VEHICLES - 1]
-        count = nearest.shape[1]
-        rows[:, 1 : 1 + count, 0] = 1.0
-        rows[:, 1 : 1 + count, 1:] = np.take_along_axis(relative, nearest[:, :, None], axis=1)
-        return rows.reshape(len(candidates), -1)
+        egos = np.stack([end[0], end[1], end[2] * np.cos(end[3]), end[2] * np.sin(end[3])], 1)
+        moved = scene.others[:, :4].copy()
+        moved[:, :2] += scene.others[:, 2:4] * scene.policy_dt
+        return sbf_states(egos, moved)
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 1)``: ``B`` at each candidate's predicted state (barrier units, ``>= 0``

@@ -33,15 +33,25 @@ STATE_SIZE = STATE_VEHICLES * len(STATE_FEATURES)
 def sbf_state(scene: Scene) -> np.ndarray:
     """The ``(25,)`` state of ``scene`` (layout, units and signs: the module docstring); ties in
     distance keep the scene's order."""
-    ego, others = scene.ego, scene.others
-    rows = np.zeros((STATE_VEHICLES, len(STATE_FEATURES)))
-    rows[0] = (1.0, 0.0, 0.0, ego[2], ego[3])
-    relative = others[:, :4] - ego[:4]  # s, d, v_s, v_d
-    distance = np.hypot(relative[:, 0], relative[:, 1])
-    nearest = np.argsort(distance, kind="stable")[: STATE_VEHICLES - 1]
-    rows[1 : 1 + len(nearest), 0] = 1.0
-    rows[1 : 1 + len(nearest), 1:] = relative[nearest]
-    return rows.reshape(-1)
+    return sbf_states(scene.ego[None, :4], scene.others[:, :4])[0]
+
+
+def sbf_states(egos: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """``(N, 25)``: the states of ``N`` egos among the same other vehicles, each ego's
+    ``s, d, v_s, v_d`` a row of ``egos`` ``(N, 4)``, the others' a row of ``others`` ``(M, 4)``
+    (lane coordinates, m and m/s): per ego the four others nearest to it, relative to it, as in
+    :func:`sbf_state` (ties in distance keep the others' order)."""
+    egos = np.asarray(egos, dtype=float).reshape(-1, 4)
+    rows = np.zeros((len(egos), STATE_VEHICLES, len(STATE_FEATURES)))
+    rows[:, 0, 0] = 1.0
+    rows[:, 0, 3:] = egos[:, 2:]
+    relative = np.asarray(others, dtype=float).reshape(1, -1, 4) - egos[:, None]  # (N, M, 4)
+    distance = np.hypot(relative[:, :, 0], relative[:, :, 1])
+    nearest = np.argsort(distance, axis=1, kind="stable")[:, : STATE_VEHICLES - 1]
+    count = nearest.shape[1]
+    rows[:, 1 : 1 + count, 0] = 1.0
+    rows[:, 1 : 1 + count, 1:] = np.take_along_axis(relative, nearest[:, :, None], axis=1)
+    return rows.reshape(len(egos), -1)
 
 
 def transition_record(
