@@ -4,14 +4,17 @@ writes ``controllers/models/scene_barrier.npz`` (weights and the validation reco
 certified: sound methods do not reach 25 dimensions.
 
     python examples/train_scene_barrier.py [--episodes 24] [--validation-episodes 6]
-        [--max-steps 30] [--seed 0] [--epochs 600] [--data more.npz ...]
-        [--out controllers/models/scene_barrier.npz]
+        [--max-steps 30] [--seed 0] [--epochs 600] [--rounds 3] [--round-epochs 300]
+        [--data more.npz ...] [--out controllers/models/scene_barrier.npz]
 
-Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i`` and the
-adversarial search draws from ``seed + 20000``: the same arguments give the same file. The
-training safe states are augmented with 5 perturbed copies of every safe scene that stay safe
-(relabelled by RSS; :func:`shield.highway.scene_data.scene_sets`); the held-out ones are not.
-About six minutes with the defaults on one core shared with other jobs.
+Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i``, the
+validation's adversarial search draws from ``seed + 20000`` and the refinement round ``r``'s
+searches (on the training sets) from ``seed + 30000 + r``: the same arguments give the same
+file. The training safe states are augmented with 5 perturbed copies of every safe scene that
+stay safe (relabelled by RSS; :func:`shield.highway.scene_data.scene_sets`); the held-out ones
+are not. After the first ``--epochs``, ``--rounds`` of counterexample-guided refinement
+(:mod:`shield.highway.scene_refinement`) add what the searches find on the training sets and
+train ``--round-epochs`` more each.
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ from shield.highway.presets import SAFETY_BRAKE
 from shield.highway.scene_barrier import MODEL, SceneBarrier, save_scene_barrier
 from shield.highway.scene_data import merge_sets, scene_sets
 from shield.highway.scene_learner import SceneTraining, train_scene_barrier
+from shield.highway.scene_refinement import RefinementSettings, refine_scene_barrier
 from shield.highway.scene_validation import ValidationSettings, validate_scene_barrier
 
-VALIDATION_OFFSET, SEARCH_OFFSET = 10_000, 20_000
+VALIDATION_OFFSET, SEARCH_OFFSET, REFINEMENT_OFFSET = 10_000, 20_000, 30_000
 PERTURBED = 5  # perturbed copies of every training safe scene, relabelled (scene_sets)
 ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
 
@@ -50,6 +54,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-steps", type=positive, default=30, help="per episode (30)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--epochs", type=positive, default=SceneTraining().epochs)
+    parser.add_argument("--rounds", type=int, default=RefinementSettings().rounds,
+                        help="refinement rounds (3)")  # fmt: skip
+    parser.add_argument("--round-epochs", type=positive, default=RefinementSettings().epochs,
+                        help="epochs per refinement round (300)")  # fmt: skip
     parser.add_argument("--delta", type=float, default=ValidationSettings().delta)
     parser.add_argument("--data", nargs="*", type=Path, default=[],
                         help="transitions files to train on as well")  # fmt: skip
@@ -77,6 +85,17 @@ def main(argv: list[str] | None = None) -> None:
         task = progress.add_task("training epochs", total=settings.epochs)
         barrier, _ = train_scene_barrier(training, settings, args.seed,
                                          lambda *_: progress.advance(task))  # fmt: skip
+        refinement = RefinementSettings(rounds=args.rounds, epochs=args.round_epochs)
+        task = progress.add_task("refinement rounds", total=refinement.rounds)
+
+        def on_round(round_: int, summaries: dict) -> None:
+            found = ", ".join(f"{n} {s['violations']}" for n, s in summaries.items())
+            progress.console.print(f"round {round_}: the searches found {found}")
+            progress.advance(task)
+
+        barrier, _ = refine_scene_barrier(barrier, training, settings, refinement,
+                                          args.seed + REFINEMENT_OFFSET, SAFETY_BRAKE,
+                                          on_round)  # fmt: skip
         with console.status("validating: held-out samples and the adversarial search..."):
             validation = validate_scene_barrier(
                 barrier, held_out, settings.gamma, ValidationSettings(delta=args.delta),
@@ -85,7 +104,8 @@ def main(argv: list[str] | None = None) -> None:
     record = {
         **barrier.record, **validation,
         "seeds": {"training": args.seed, "validation": args.seed + VALIDATION_OFFSET,
-                  "search": args.seed + SEARCH_OFFSET},
+                  "search": args.seed + SEARCH_OFFSET,
+                  "refinement": args.seed + REFINEMENT_OFFSET},
         "data": {"training": training.counts(), "validation": held_out.counts(),
                  "episodes": {"training": per_run * args.episodes,
                               "validation": per_run * args.validation_episodes},
@@ -93,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
                  "max_steps": args.max_steps, "files": [str(p) for p in args.data]},
     }  # fmt: skip
     path = save_scene_barrier(args.out, SceneBarrier(barrier.mean, barrier.scale, barrier.layers,
-                                                     record))  # fmt: skip
+                                                     record, barrier.cap))  # fmt: skip
     for name, c in record["conditions"].items():
         found = (c["adversarial"] or {}).get("violations", "-")
         bound = "none" if c["bound"] is None else f"{c['bound']:.2e}"

@@ -92,6 +92,10 @@ def test_the_shipped_file_loads_small_and_validated_or_not_never_certified():
         (lambda a: {"record": np.array(json.dumps({"status": "certified"}))}, "keys"),
         (lambda a: {"record": np.zeros(3)}, "record"),
         (lambda a: {"mean": a["mean"].astype(np.float32)}, "float64"),
+        (lambda a: {"cap": np.array(0.0)}, "cap"),
+        (lambda a: {"cap": np.array(np.nan)}, "cap"),
+        (lambda a: {"cap": np.ones(2)}, "cap"),
+        (lambda a: {"cap": None}, "arrays"),
     ],
 )
 def test_a_tampered_file_is_refused_saying_what_is_wrong(tmp_path, change, words):
@@ -120,17 +124,25 @@ def test_a_status_other_than_validated_is_refused(tmp_path):
         load_scene_barrier(rewrite(tmp_path / "c.npz", record=np.array(json.dumps(record))))
 
 
-@given(st.integers(0, 2**16), st.lists(st.floats(-50, 50), min_size=25, max_size=25))
-def test_the_numpy_evaluation_is_the_torch_network(seed, values):
+@given(st.integers(0, 2**16), st.lists(st.floats(-50, 50), min_size=25, max_size=25),
+       st.sampled_from([np.inf, 0.05, 1.0]))  # fmt: skip
+def test_the_numpy_evaluation_is_the_torch_network_capped(seed, values, cap):
     torch.set_num_threads(1)
     network = barrier_network([25, 16, 8, 1], seed)
     mean, scale = np.linspace(-1, 1, 25), np.linspace(0.5, 2, 25)
-    barrier = to_scene_barrier(network, mean, scale, {})
+    barrier = to_scene_barrier(network, mean, scale, {}, cap)
     state = np.array(values)
     state[0] = 1.0
     states = np.vstack([state, state * 0.5])
     expected = network(torch.from_numpy((scene_features(states) - mean) / scale))[:, 0]
-    np.testing.assert_allclose(barrier(states), expected.detach().numpy(), atol=1e-12)
+    expected = np.minimum(expected.detach().numpy(), cap)
+    np.testing.assert_allclose(barrier(states), expected, atol=1e-12)
+
+
+def test_the_shipped_barrier_is_capped_at_the_training_margin():
+    barrier = load_scene_barrier()
+    assert barrier.cap == barrier.record["epsilon"]
+    assert barrier(load_transitions(SAMPLE)["state"]).max() <= barrier.cap
 
 
 @given(

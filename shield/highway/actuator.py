@@ -13,31 +13,31 @@ from typing import Any
 
 from .scene_reader import read_scene
 
-_FLAG = "_barrier_shield_acceleration"
+PEDAL_FLAG = "_barrier_shield_acceleration"  # the vehicle attribute holding the command
 
 
 def _install(vehicle: Any, sim_dt: float) -> None:
     """Wrap the vehicle's ``act`` once so that a commanded acceleration replaces its own."""
-    if hasattr(vehicle, _FLAG):
+    if hasattr(vehicle, PEDAL_FLAG):
         return
     own_act = vehicle.act
 
     def act(action: Any = None) -> None:
         own_act(action)
-        commanded = getattr(vehicle, _FLAG)
+        commanded = getattr(vehicle, PEDAL_FLAG)
         if commanded is not None and not vehicle.crashed:
             if commanded < 0:  # brake to a stop, not into reverse
                 commanded = max(commanded, -max(vehicle.speed, 0.0) / sim_dt)
             vehicle.action["acceleration"] = commanded
 
-    setattr(vehicle, _FLAG, None)
+    setattr(vehicle, PEDAL_FLAG, None)
     vehicle.act = act
 
 
 def command_acceleration(vehicle: Any, acceleration: float | None, sim_dt: float) -> None:
     """Command ``acceleration`` (m/s^2, signed) for the next policy period, or release."""
     _install(vehicle, sim_dt)
-    setattr(vehicle, _FLAG, None if acceleration is None else float(acceleration))
+    setattr(vehicle, PEDAL_FLAG, None if acceleration is None else float(acceleration))
 
 
 def controller_action(env: Any, controller: Any) -> Any:

@@ -1,14 +1,20 @@
 """The learned scene barrier ``B`` over SBF-DRL's 25-number state, evaluated in numpy, and its
 file (``controllers/models/scene_barrier.npz``), checked on loading.
 
-``B`` is a tanh MLP (no torch needed to evaluate it): ``B >= 0`` is the learned safe set,
-``B < 0`` the unsafe side, in barrier units (the training margin ``epsilon`` is 1 unit). Its
-input is :func:`scene_features` of the state (:func:`~shield.highway.transitions.sbf_state`),
-normalised by the mean and scale stored in the file.
+``B`` is a tanh MLP capped from above, ``B = min(MLP, cap)`` (no torch needed to evaluate it):
+``B >= 0`` is the learned safe set, ``B < 0`` the unsafe side, in barrier units (the training
+margin ``epsilon`` is 1 unit, and the cap is ``epsilon``). The cap changes no sign, so not the
+set; it makes the discrete-time decrease condition ``B(x+) >= (1 - gamma) B(x)`` speak of the
+approach to the boundary only: without it, a step from deep inside the safe set (``B = 2.4``,
+say) to well inside it (``B = 0.9``) would break the condition though nothing came near
+``B = 0``. Its input is :func:`scene_features` of the state
+(:func:`~shield.highway.transitions.sbf_state`), normalised by the mean and scale stored in the
+file.
 
 The file is an ``.npz`` of float64 arrays, read with ``allow_pickle=False``: ``mean`` and
-``scale`` ``(25,)``, then ``weight_0, bias_0, ..., weight_{L-1}, bias_{L-1}`` (``weight_i``
-``(n_i, n_{i+1})``, ``n_0 = 25``, ``n_L = 1``), and ``record`` (a 0-d str: the JSON validation
+``scale`` ``(25,)``, ``cap`` (0-d, ``> 0``, ``inf`` for none), then ``weight_0, bias_0, ...,
+weight_{L-1}, bias_{L-1}`` (``weight_i`` ``(n_i, n_{i+1})``, ``n_0 = 25``, ``n_L = 1``), and
+``record`` (a 0-d str: the JSON validation
 record of :mod:`~shield.highway.scene_validation`, with the training configuration). The
 barrier is **validated** by sampling and adversarial search, never proven: sound methods do not
 reach 25 dimensions.
@@ -53,6 +59,7 @@ class SceneBarrier:
         mean, scale: ``(25,)`` input normalisation (``scale > 0``).
         layers: ``[(weight, bias), ...]``, tanh between them, linear output of width 1.
         record: the validation record (JSON-ready dict, :mod:`~shield.highway.scene_validation`).
+        cap: the cap (barrier units, ``> 0``; ``inf``: none).
     """
 
     def __init__(
@@ -61,7 +68,11 @@ class SceneBarrier:
         scale: np.ndarray,
         layers: Sequence[tuple[np.ndarray, np.ndarray]],
         record: dict[str, Any],
+        cap: float = np.inf,
     ) -> None:
+        if not float(cap) > 0:  # NaN too
+            raise ValueError(f"the cap must be > 0 (inf for none), got {cap}")
+        self.cap = float(cap)
         self.mean = np.asarray(mean, dtype=float)
         self.scale = np.asarray(scale, dtype=float)
         self.layers = [(np.asarray(w, dtype=float), np.asarray(b, dtype=float)) for w, b in layers]
@@ -70,6 +81,11 @@ class SceneBarrier:
 
     def __call__(self, states: np.ndarray) -> np.ndarray:
         """``B`` of ``(N, 25)`` states (or one ``(25,)``): ``(N,)``; one matmul per layer."""
+        return np.minimum(self.uncapped(states), self.cap)
+
+    def uncapped(self, states: np.ndarray) -> np.ndarray:
+        """The network's value before the cap, ``(N,)``: of the same sign as ``B``, and not flat
+        where ``B`` is (an adversarial search climbs it)."""
         z = (scene_features(states) - self.mean) / self.scale
         for w, b in self.layers[:-1]:
             z = np.tanh(z @ w + b)
@@ -83,7 +99,7 @@ class SceneBarrier:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The file's arrays (module docstring)."""
-        arrays = {"mean": self.mean, "scale": self.scale}
+        arrays = {"mean": self.mean, "scale": self.scale, "cap": np.array(self.cap)}
         for i, (w, b) in enumerate(self.layers):
             arrays[f"weight_{i}"], arrays[f"bias_{i}"] = w, b
         arrays["record"] = np.array(json.dumps(self.record, sort_keys=True))
@@ -127,12 +143,12 @@ def load_scene_barrier(path: str | Path = MODEL) -> SceneBarrier:
 def _from_arrays(arrays: dict[str, np.ndarray]) -> SceneBarrier:
     """The barrier of a file's arrays; ``ValueError`` saying which array does not fit."""
     count = sum(1 for key in arrays if key.startswith("weight_"))
-    expected = {"mean", "scale", "record", *(f"{k}_{i}" for i in range(count)
+    expected = {"mean", "scale", "cap", "record", *(f"{k}_{i}" for i in range(count)
                                              for k in ("weight", "bias"))}  # fmt: skip
     if set(arrays) != expected or count < 1:
         raise ValueError(
-            f"arrays {sorted(arrays)}, expected mean, scale, record and weight_i/bias_i pairs "
-            "numbered from 0"
+            f"arrays {sorted(arrays)}, expected mean, scale, cap, record and weight_i/bias_i "
+            "pairs numbered from 0"
         )
     for key, array in arrays.items():
         if key != "record" and array.dtype != np.float64:
@@ -148,8 +164,10 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> SceneBarrier:
         raise ValueError(f"'record' must be a JSON object with the keys {', '.join(RECORD_KEYS)}")
     if record["status"] not in STATUSES:
         raise ValueError(f"'record' status {record['status']!r} is none of {STATUSES}")
+    if arrays["cap"].ndim != 0 or not arrays["cap"] > 0:
+        raise ValueError(f"'cap' must be a 0-d number > 0 (inf for none), got {arrays['cap']}")
     layers = [(arrays[f"weight_{i}"], arrays[f"bias_{i}"]) for i in range(count)]
-    return SceneBarrier(arrays["mean"], arrays["scale"], layers, record)
+    return SceneBarrier(arrays["mean"], arrays["scale"], layers, record, float(arrays["cap"]))
 
 
 def _check_network(mean: np.ndarray, scale: np.ndarray, layers: list) -> None:

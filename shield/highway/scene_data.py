@@ -17,7 +17,9 @@ all SBF-DRL 25-number states (:func:`~shield.highway.transitions.sbf_state`).
   (1 of 39 in the default training data): those are left out, since vehicles beside or behind
   the ego at that distance are everyday safe states;
 - ``before``/``after``: the transitions whose meta-action the RSS monitor allows in the scene
-  before the step (every margin ``>= 0``), the states before and after.
+  before the step (every margin ``>= 0``), the states before and after; ``replays`` says how to
+  rebuild each in the simulator (:mod:`~shield.highway.scene_replay`), for the adversarial
+  search of the decrease condition.
 
 ``safe_scenes`` keeps the flat scenes of the safe states, for the adversarial search of
 :mod:`~shield.highway.scene_validation` (it perturbs scenes and relabels them).
@@ -34,6 +36,7 @@ from controllers.highway.scene import HEADER, RANGE, ROW, Scene
 
 from .dataset import scene_of
 from .monitor import HighwayRSSMonitor
+from .scene_replay import Replay, replays_of
 from .situation import rss_danger
 from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
 
@@ -45,13 +48,15 @@ SCENE_STEP = np.array([1.0, 0.3, 0.5, 0.1])  # m, m, m/s, m/s: s, d, v_s, v_d of
 
 @dataclass(frozen=True)
 class SceneSets:
-    """The labelled states (module docstring); every state array is ``(n, 25)``."""
+    """The labelled states (module docstring); every state array is ``(n, 25)``; ``replays`` is
+    empty or one per transition (``before``; None for one found by a search)."""
 
     safe: np.ndarray
     unsafe: np.ndarray
     before: np.ndarray
     after: np.ndarray
     safe_scenes: tuple[np.ndarray, ...]
+    replays: tuple[Replay | None, ...] = ()
 
     def counts(self) -> dict[str, int]:
         """How many states each set holds (``transitions`` for before/after)."""
@@ -145,7 +150,7 @@ def scene_sets(
     scenes = tuple(scene_of(scene) for scene in arrays["scene"][safe_rows])
     return SceneSets(
         safe, unsafe.reshape(-1, STATE_SIZE), arrays["state"][kept], arrays["next_state"][kept],
-        scenes,
+        scenes, replays_of(arrays, kept),
     )  # fmt: skip
 
 
@@ -155,4 +160,5 @@ def merge_sets(parts: list[SceneSets]) -> SceneSets:
         *(np.vstack([getattr(p, key) for p in parts]).reshape(-1, STATE_SIZE)
           for key in ("safe", "unsafe", "before", "after")),
         tuple(scene for part in parts for scene in part.safe_scenes),
+        tuple(replay for part in parts for replay in part.replays),
     )  # fmt: skip

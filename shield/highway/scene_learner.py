@@ -1,6 +1,10 @@
 """Learning the scene barrier (:mod:`~shield.highway.scene_barrier`) with torch, from the
 labelled sets of :mod:`~shield.highway.scene_data`, by hinge losses on its three conditions
-(``B`` in barrier units; each loss is 0 exactly where its condition holds with the margin):
+(``B = min(U, epsilon)`` in barrier units, ``U`` the network, capped as the barrier is; each
+loss is 0 exactly where its condition holds with the margin). The safe and collision losses take
+``U`` itself (the same hinge as on ``B``, since the cap is ``epsilon``, but with a gradient where
+``U`` is above the cap: a collision state there must still be pushed down); the decrease loss
+takes ``B``:
 
 - ``safe``: ``mean(relu(epsilon - B(x)))`` over the safe states (``B >= epsilon``);
 - ``unsafe``: ``mean(relu(epsilon + B(x)))`` over the collision states (``B <= -epsilon``);
@@ -10,9 +14,8 @@ labelled sets of :mod:`~shield.highway.scene_data`, by hinge losses on its three
 
 Full-batch Adam over a fixed number of epochs (never a clock), deterministic for a seed on one
 thread. torch is imported inside the functions: the rest of the library needs
-none of it. (Rounds that add the adversarial search's counterexamples on the training sets and
-train again were tried and made the held-out figures worse, 0 -> 2 safe and 2 -> 6 decrease
-violations with two rounds: fixing one side's counterexamples made the other's.)
+none of it. Training can go on from a barrier (``start``), as the counterexample rounds of
+:mod:`~shield.highway.scene_refinement` do.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ class SceneTraining:
     hidden: tuple[int, ...] = (32, 32)
     epochs: int = 600
     learning_rate: float = 3e-3
-    weight_decay: float = 1e-2
+    weight_decay: float = 1e-4
     epsilon: float = 1.0
     gamma: float = 0.5
 
@@ -105,13 +108,33 @@ def barrier_network(widths: list[int], seed: int) -> torch.nn.Sequential:
     return torch.nn.Sequential(*layers)
 
 
+def load_layers(network: torch.nn.Sequential, barrier: SceneBarrier, widths: list[int]) -> None:
+    """Set ``network``'s weights to ``barrier``'s; ``ValueError`` when its layer widths are not
+    ``widths``."""
+    import torch
+
+    have = [barrier.layers[0][0].shape[0], *(w.shape[1] for w, _ in barrier.layers)]
+    if have != widths:
+        raise ValueError(f"the starting barrier's layer widths are {have}, the training's {widths}")
+    linear = [m for m in network if hasattr(m, "weight")]
+    with torch.no_grad():
+        for module, (weight, bias) in zip(linear, barrier.layers, strict=True):
+            module.weight.copy_(torch.from_numpy(weight.T))
+            module.bias.copy_(torch.from_numpy(bias))
+
+
 def to_scene_barrier(
-    network: torch.nn.Sequential, mean: np.ndarray, scale: np.ndarray, record: dict[str, Any]
+    network: torch.nn.Sequential,
+    mean: np.ndarray,
+    scale: np.ndarray,
+    record: dict[str, Any],
+    cap: float = np.inf,
 ) -> SceneBarrier:
-    """The numpy barrier of a trained network (the normalisation applied before it)."""
+    """The numpy barrier of a trained network (the normalisation applied before it, ``cap``
+    after it)."""
     linear = [m for m in network if hasattr(m, "weight")]
     layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy()) for m in linear]
-    return SceneBarrier(mean, scale, layers, record)
+    return SceneBarrier(mean, scale, layers, record, cap)
 
 
 def train_scene_barrier(
@@ -119,10 +142,13 @@ def train_scene_barrier(
     settings: SceneTraining,
     seed: int,
     on_epoch: Callable[[int, dict[str, float]], None] | None = None,
+    start: SceneBarrier | None = None,
 ) -> tuple[SceneBarrier, dict[str, float]]:
     """Train on ``sets``; returns the barrier (its record holds the settings and the final
     losses, status ``not validated`` until :mod:`~shield.highway.scene_validation` judges it)
-    and the final losses. ``on_epoch(epoch, losses)`` is called after every epoch."""
+    and the final losses. ``on_epoch(epoch, losses)`` is called after every epoch. With
+    ``start``, training goes on from its weights and normalisation (its hidden widths must be
+    ``settings.hidden``); otherwise from torch's initialisation drawn from ``seed``."""
     import torch
 
     if not (len(sets.safe) and len(sets.unsafe)):
@@ -131,8 +157,13 @@ def train_scene_barrier(
             "collect more episodes (more policies or densities)"
         )
     everything = np.vstack([sets.safe, sets.unsafe, sets.before, sets.after])
-    mean, scale = normalisation(everything)
-    network = barrier_network([everything.shape[1], *settings.hidden, 1], seed)
+    widths = [everything.shape[1], *settings.hidden, 1]
+    network = barrier_network(widths, seed)
+    if start is None:
+        mean, scale = normalisation(everything)
+    else:
+        mean, scale = start.mean, start.scale
+        load_layers(network, start, widths)
     inputs = {
         name: torch.from_numpy((scene_features(states) - mean) / scale)
         for name, states in (("safe", sets.safe), ("unsafe", sets.unsafe),
@@ -144,8 +175,9 @@ def train_scene_barrier(
     final: dict[str, float] = {}
     for epoch in range(settings.epochs):
         values = {name: network(x)[:, 0] for name, x in inputs.items()}
-        losses = hinge_losses(values["safe"], values["unsafe"], values["before"],
-                              values["after"], settings.epsilon, settings.gamma)  # fmt: skip
+        capped = {name: values[name].clamp(max=settings.epsilon) for name in ("before", "after")}
+        losses = hinge_losses(values["safe"], values["unsafe"], capped["before"],
+                              capped["after"], settings.epsilon, settings.gamma)  # fmt: skip
         total = sum(losses.values())
         optimiser.zero_grad()
         total.backward()
@@ -158,4 +190,4 @@ def train_scene_barrier(
         "data": sets.counts(), "epsilon": settings.epsilon, "gamma": settings.gamma,
         "training": {**settings.as_dict(), "final_losses": final},
     }  # fmt: skip
-    return to_scene_barrier(network, mean, scale, record), final
+    return to_scene_barrier(network, mean, scale, record, settings.epsilon), final

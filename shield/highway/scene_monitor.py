@@ -104,7 +104,7 @@ class HighwaySceneBarrierMonitor(CandidateMonitor):
         rss = self.rss_monitor
         self._kernel(state, rss._kinds(candidates), rss._rss(state[0])[3], self._flat_network,
                      margins)  # fmt: skip
-        return margins
+        return np.minimum(margins, self.barrier.cap, out=margins)  # the kernel's is uncapped
 
     def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The margins in numpy (see :meth:`candidate_margins`)."""

@@ -20,12 +20,19 @@ states come from whole episodes, and the steps of one episode are not independen
 bound assumes; it speaks of states drawn as those episodes draw them.
 
 The adversarial search (random-perturbation hill climbing, from the samples of least margin)
-perturbs safe *scenes* (the others' positions and speeds, the ego's speed) and keeps only those
-that stay safe (:func:`~shield.highway.scene_data.safe_states_of`) without an overlap, lowering
-``B``; and perturbs collision states within the overlap box (and the other vehicles) raising
-``B``. A point it finds with a negative margin is a violation too (the record keeps up to five
-of them, as states), and any makes the verdict ``not validated``. Transitions are only
-sampled: a perturbed state has no simulated successor.
+climbs the barrier's uncapped value (:meth:`~shield.highway.scene_barrier.SceneBarrier.uncapped`,
+of ``B``'s sign: the capped ``B`` is flat deep inside the safe set, where a climb would not
+move; :func:`decrease_guide` for the decrease condition), so its ``worst_margin`` is in those
+units. It perturbs safe *scenes* (the others' positions and speeds, the ego's speed) and keeps
+only those that stay safe (:func:`~shield.highway.scene_data.safe_states_of`) without an
+overlap, lowering ``B``; and perturbs collision states within the overlap box (and the other
+vehicles) raising ``B``. For the decrease condition it searches the simulator itself: the
+transitions of least margin are rebuilt in highway-env (:mod:`~shield.highway.scene_replay`),
+the vehicles of a copy of the simulator moved and the copy stepped by the transition's
+meta-action, kept when the RSS monitor still allows that action and no vehicle overlaps the
+ego; the successor is the simulator's. A point it finds with a negative margin is a violation
+too (the record keeps up to five of them, as states; a transition's two side by side), and any
+makes the verdict ``not validated``.
 """
 
 from __future__ import annotations
@@ -39,8 +46,10 @@ import numpy as np
 from controllers.highway.scene import Scene
 from verifiers.certify.sampling import violation_bound
 
+from .monitor import HighwayRSSMonitor
 from .scene_barrier import SceneBarrier
 from .scene_data import OVERLAP, SceneSets, is_overlap, perturbed_scenes, safe_states_of
+from .scene_replay import perturbed_copy, rebuild, step_copy
 from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
 
 CONDITIONS = ("safe", "unsafe", "decrease")
@@ -66,11 +75,10 @@ class ValidationSettings:
 
 def condition_margins(barrier: SceneBarrier, sets: SceneSets, gamma: float) -> dict[str, Any]:
     """Each condition's margins ``(n,)`` over ``sets`` (module docstring)."""
-    before = barrier(sets.before)
     return {
         "safe": barrier(sets.safe),
         "unsafe": -barrier(sets.unsafe),
-        "decrease": np.maximum(barrier(sets.after) - (1 - gamma) * before, -before),
+        "decrease": decrease_margins(barrier, sets.before, sets.after, gamma),
     }
 
 
@@ -90,22 +98,34 @@ def condition_record(margins: np.ndarray, delta: float) -> dict[str, Any]:
 Proposer = Callable[[Any], tuple[Sequence[Any], np.ndarray, np.ndarray]]
 
 
+@dataclass(frozen=True)
+class SearchResult:
+    """One adversarial search: its ``summary`` (``starts``, ``evaluated``, ``violations``:
+    starts that ended below 0, ``worst_margin``), the ``found`` states it ended at below 0
+    ``(k, width)`` and every point it moved to on the way, ``path`` ``(m, width)`` (the
+    counterexamples a refinement round trains on; :mod:`~shield.highway.scene_refinement`)."""
+
+    summary: dict[str, Any]
+    found: np.ndarray
+    path: np.ndarray
+
+
 def hill_climb(
     starts: Sequence[Any],
     start_states: np.ndarray,
     propose: Proposer,
     margin: Callable[[np.ndarray], np.ndarray],
     settings: ValidationSettings,
-) -> tuple[dict[str, Any], np.ndarray]:
+) -> SearchResult:
     """Random-perturbation hill climbing down a condition's margin from the ``settings.starts``
-    points of least margin (``starts``, with their 25-number states ``start_states``).
-    ``propose(point)`` gives ``(points, states, keep)``: perturbed points, their states and
-    whether each is still in the condition's set; a step moves to the kept one of least margin
-    when it is lower. Returns the summary (``starts``, ``evaluated``, ``violations``: starts
-    that ended below 0, ``worst_margin``) and the states they ended at ``(k, 25)``."""
+    points of least margin (``starts``, with their states ``start_states`` ``(n, width)``:
+    25-number states, or a transition's two side by side). ``propose(point)`` gives ``(points,
+    states, keep)``: perturbed points, their states and whether each is still in the
+    condition's set; a step moves to the kept one of least margin when it is lower."""
+    width = start_states.shape[1]
     values = margin(start_states)
-    ends, worst, evaluated = [], float(values.min(initial=np.inf)), 0
-    for start in np.argsort(values)[: settings.starts]:
+    ends, path, worst, evaluated = [], [], float(values.min(initial=np.inf)), 0
+    for start in np.argsort(values, kind="stable")[: settings.starts]:
         point, state, value = starts[start], start_states[start], values[start]
         for _ in range(settings.steps):
             points, states, keep = propose(point)
@@ -117,12 +137,14 @@ def hill_climb(
             if scores[best] < value:
                 chosen = np.flatnonzero(keep)[best]
                 point, state, value = points[chosen], states[chosen], float(scores[best])
+                path.append(state)
         if value < 0:
             ends.append(state)
         worst = min(worst, value)
     summary = {"starts": min(settings.starts, len(starts)), "evaluated": evaluated,
                "violations": len(ends), "worst_margin": worst}  # fmt: skip
-    return summary, np.array(ends).reshape(-1, STATE_SIZE)
+    return SearchResult(summary, np.array(ends).reshape(-1, width),
+                        np.array(path).reshape(-1, width))  # fmt: skip
 
 
 def search_safe(
@@ -131,16 +153,17 @@ def search_safe(
     settings: ValidationSettings,
     rng: np.random.Generator,
     safety_brake: float,
-) -> tuple[dict[str, Any], np.ndarray]:
+) -> SearchResult:
     """:func:`hill_climb` down ``B`` over perturbed safe scenes that stay safe
-    (:func:`~shield.highway.scene_data.safe_states_of`)."""
+    (:func:`~shield.highway.scene_data.safe_states_of`); it climbs the uncapped value, which has
+    ``B``'s sign and no plateau."""
 
     def propose(scene: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         proposals = perturbed_scenes(scene, rng, settings.proposals)
         return (proposals, *safe_states_of(proposals, safety_brake))
 
     states = np.array([sbf_state(Scene.from_state(s)) for s in scenes]).reshape(-1, STATE_SIZE)
-    return hill_climb(scenes, states, propose, barrier, settings)
+    return hill_climb(scenes, states, propose, barrier.uncapped, settings)
 
 
 def search_unsafe(
@@ -148,9 +171,10 @@ def search_unsafe(
     states: np.ndarray,
     settings: ValidationSettings,
     rng: np.random.Generator,
-) -> tuple[dict[str, Any], np.ndarray]:
-    """:func:`hill_climb` up ``B`` over collision states, perturbing the other vehicles' rows
-    and keeping the proposals that still overlap the ego."""
+) -> SearchResult:
+    """:func:`hill_climb` up ``B`` (its uncapped value, of the same sign) over collision
+    states, perturbing the other vehicles' rows and keeping the proposals that still overlap
+    the ego."""
     rows = (STATE_VEHICLES, len(STATE_FEATURES))
 
     def propose(state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -159,7 +183,95 @@ def search_unsafe(
         moved = moved.reshape(settings.proposals, -1)
         return moved, moved, is_overlap(moved)
 
-    return hill_climb(states, states, propose, lambda x: -barrier(x), settings)
+    return hill_climb(states, states, propose, lambda x: -barrier.uncapped(x), settings)
+
+
+def decrease_margins(
+    barrier: SceneBarrier, before: np.ndarray, after: np.ndarray, gamma: float
+) -> np.ndarray:
+    """``(n,)``: the decrease condition's margins of transitions (module docstring)."""
+    value = barrier(before)
+    return np.maximum(barrier(after) - (1 - gamma) * value, -value)
+
+
+def decrease_guide(
+    barrier: SceneBarrier, before: np.ndarray, after: np.ndarray, gamma: float
+) -> np.ndarray:
+    """``(n,)``: what the decrease search climbs down, ``max(U(x+) - (1 - gamma) B(x), -U(x))``
+    with ``U`` the uncapped value: equal to :func:`decrease_margins` where neither state's ``U``
+    exceeds the cap, negative exactly where it is, and not flat where it is (both states deep
+    inside the safe set)."""
+    value, uncapped = barrier(before), barrier.uncapped(before)
+    return np.maximum(barrier.uncapped(after) - (1 - gamma) * value, -uncapped)
+
+
+def search_decrease(
+    barrier: SceneBarrier,
+    sets: SceneSets,
+    gamma: float,
+    settings: ValidationSettings,
+    rng: np.random.Generator,
+    safety_brake: float,
+) -> SearchResult:
+    """:func:`hill_climb` down the decrease margin in the simulator: from the transitions of
+    least margin, rebuilt (:func:`~shield.highway.scene_replay.rebuild`), perturbed copies of
+    the simulator's state before the step (:func:`~shield.highway.scene_replay.perturbed_copy`)
+    stepped by the transition's meta-action; a copy is kept when the RSS monitor allows that
+    action in it and no vehicle overlaps the ego. States are ``(before, after)`` side by side
+    ``(n, 50)``; it climbs :func:`decrease_guide`. Transitions without a replay (found by a
+    search) are not starts; ``ValueError`` when ``sets`` has no replays."""
+    if len(sets.replays) != len(sets.before):
+        raise ValueError(
+            f"the decrease search needs one replay per transition, got {len(sets.replays)} for "
+            f"{len(sets.before)}: build the sets with scene_data.scene_sets"
+        )
+
+    def margin(pairs: np.ndarray) -> np.ndarray:
+        return decrease_guide(barrier, pairs[:, :STATE_SIZE], pairs[:, STATE_SIZE:], gamma)
+
+    recorded = np.array([r is not None for r in sets.replays], dtype=bool)
+    pairs = np.hstack([sets.before, sets.after])[recorded]
+    replays = [r for r in sets.replays if r is not None]
+    chosen = np.argsort(margin(pairs), kind="stable")[: settings.starts]
+    starts = []
+    for index in chosen.tolist():
+        replay = replays[index]
+        env = rebuild(replay)
+        monitor = HighwayRSSMonitor(env.action_type.actions, safety_brake)
+        starts.append((env, replay.action, monitor))
+
+    def propose(point: tuple) -> tuple[list[tuple], np.ndarray, np.ndarray]:
+        env, action, monitor = point
+        points, states, keep = [], [], []
+        for _ in range(settings.proposals):
+            moved = perturbed_copy(env, rng)
+            scene, next_scene, _ = step_copy(moved, action)
+            state = sbf_state(Scene.from_state(scene))
+            allowed = bool((monitor.margins(scene, np.array([action])) >= 0).all())
+            points.append((moved, action, monitor))
+            states.append(np.concatenate([state, sbf_state(Scene.from_state(next_scene))]))
+            keep.append(allowed and not is_overlap(state[None])[0])
+        return points, np.array(states), np.array(keep)
+
+    return hill_climb(starts, pairs[chosen], propose, margin, settings)
+
+
+def searches_of(
+    barrier: SceneBarrier,
+    sets: SceneSets,
+    gamma: float,
+    settings: ValidationSettings,
+    rng: np.random.Generator,
+    safety_brake: float,
+) -> dict[str, SearchResult]:
+    """The three conditions' adversarial searches over ``sets``, in the order of
+    :data:`CONDITIONS` (the collision search from the overlapping collision states)."""
+    collisions = sets.unsafe[is_overlap(sets.unsafe)]
+    return {
+        "safe": search_safe(barrier, sets.safe_scenes, settings, rng, safety_brake),
+        "unsafe": search_unsafe(barrier, collisions, settings, rng),
+        "decrease": search_decrease(barrier, sets, gamma, settings, rng, safety_brake),
+    }
 
 
 def validate_scene_barrier(
@@ -171,21 +283,17 @@ def validate_scene_barrier(
     safety_brake: float,
 ) -> dict[str, Any]:
     """The validation record's ``status``, ``delta``, ``conditions`` (per condition the
-    sampling verdict of :func:`condition_record` and its ``adversarial`` search, None for
-    ``decrease``) and ``statement``, from held-out ``sets``; ``seed`` seeds the search."""
+    sampling verdict of :func:`condition_record` and its ``adversarial`` search) and
+    ``statement``, from held-out ``sets``; ``seed`` seeds the search."""
     rng = np.random.default_rng(seed)
     conditions = {
         name: condition_record(margins, settings.delta)
         for name, margins in condition_margins(barrier, sets, gamma).items()
     }
-    collisions = sets.unsafe[is_overlap(sets.unsafe)]
-    searches = {
-        "safe": search_safe(barrier, sets.safe_scenes, settings, rng, safety_brake),
-        "unsafe": search_unsafe(barrier, collisions, settings, rng),
-    }
-    for name, (summary, found) in searches.items():
-        conditions[name]["adversarial"] = {**summary, "counterexamples": found[:5].tolist()}
-    conditions["decrease"]["adversarial"] = None
+    searches = searches_of(barrier, sets, gamma, settings, rng, safety_brake)
+    for name, search in searches.items():
+        found = search.found[:5].tolist()
+        conditions[name]["adversarial"] = {**search.summary, "counterexamples": found}
     clean = all(
         c["samples"] and not c["violations"] and not (c["adversarial"] or {}).get("violations")
         for c in conditions.values()
