@@ -15,6 +15,11 @@
  * shield.highway.pair_barrier.HighwayPairBarrierMonitor's numpy path (which documents it and
  * which the tests check this against), on the same rollouts, with the barrier's tanh network.
  *
+ * Both from one rollout per distinct candidate (highway_margins): the margins of
+ * shield.highway.learned_monitor.HighwayLearnedMonitor, in the columns it asks for, with
+ * boxes_ahead (the boxes' least distance over the period, vehicles ahead: rss_ahead's overlap
+ * check alone). candidate_margins and pair_margins are two of its column choices.
+ *
  * The scene barrier's predicted states (scene_states), compiled: the same computation as
  * shield.highway.scene_monitor.HighwaySceneBarrierMonitor's numpy path (which documents it and
  * which the tests check this against): per candidate, the 25-number state at the end of the
@@ -155,119 +160,133 @@ static void targets(const double *state, const double *kinds, int n, double *spe
     }
 }
 
-static void candidate_margins(const double *state, int m, const double *kinds, int n,
-                              const double *p, double *out) {
-    double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
-    targets(state, kinds, n, target_speed, target_d);
+/* The margins a call computes per candidate, in this order; `columns` maps each to a column of
+ * the output (or -1: not asked for). */
+enum { C_RSS_AHEAD, C_RSS_BEHIND, C_ROAD, C_BOXES_AHEAD, C_PAIR, C_COUNT };
+
+/* One candidate's path (s, d, speed, heading at steps 0..steps) and its box's half spans along
+ * and across the lane at each step. */
+typedef struct {
+    int steps;
+    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    double along[MAX_STEPS], across[MAX_STEPS];
+} Path;
+
+/* The other vehicles' half spans along and across the lane, computed once per call for the
+ * first CACHED of them. */
+typedef struct {
+    int count;
+    double along[CACHED], across[CACHED];
+} Spans;
+
+static void spans_of(const Spans *spans, int j, const double *o, double *along, double *across) {
+    if (j < spans->count) {
+        *along = spans->along[j];
+        *across = spans->across[j];
+    } else {
+        half_extents(o, along, across);
+    }
+}
+
+/* One candidate's rss_ahead, rss_behind, road and boxes_ahead (the least distance between the
+ * boxes over the period, vehicles ahead) from its path, into row[C_RSS_AHEAD..C_BOXES_AHEAD]. */
+static void rss_row(const double *state, int m, const double *p, double target_d,
+                    const Path *path, const Spans *spans, double *row) {
     const double dt = state[0], lane_width = state[2], range = p[P_RANGE];
     const int known = (int)state[10]; /* the first rows whose motion is known: no guessing */
     const double left_edge = -(state[3] * lane_width + 0.5 * lane_width);
     const double right_edge = state[4] * lane_width + 0.5 * lane_width;
     const double *ego = state + HEADER;
-    int steps = (int)nearbyint(state[1] / dt); /* ties to even, as Python's round */
-    if (steps < 1) steps = 1;
+    const int steps = path->steps;
     const double horizon = steps * dt;
     const double b = p[P_OTHER_BRAKE_MAX], a = p[P_OTHER_ACCEL];
-    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
-    double along[CACHED], across[CACHED];
-    for (int j = 0; j < m && j < CACHED; ++j)
-        half_extents(ego + ROW * (j + 1), &along[j], &across[j]);
-    for (int i = 0; i < n; ++i) {
-        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
-                d, speed, heading);
-        double road = INFINITY;
-        for (int k = 0; k <= steps; ++k) {
-            double edge = d[k] - left_edge < right_edge - d[k] ? d[k] - left_edge : right_edge - d[k];
-            if (edge < road) road = edge;
-        }
-        double ahead_margin = range, behind_margin = range;
-        int changes_lane = fabs(target_d[i] - ego[1]) > 0.5 * lane_width;
-        double e_along[MAX_STEPS], e_across[MAX_STEPS];
-        for (int k = 0; k <= steps; ++k) {
-            double row[ROW] = {0.0, 0.0, 0.0, 0.0, heading[k], ego[5], ego[6], 0.0};
-            half_extents(row, &e_along[k], &e_across[k]);
-        }
-        double e_vs = speed[steps] * cos(heading[steps]);
-        if (e_vs < 0.0) e_vs = 0.0;
-        double e_vd = speed[steps] * sin(heading[steps]);
-        for (int j = 0; j < m; ++j) {
-            const double *o = ego + ROW * (j + 1);
-            int ahead_now = o[0] > 0.0;
-            if (!ahead_now && !changes_lane) continue;
-            double o_along, o_across;
-            if (j < CACHED) {
-                o_along = along[j], o_across = across[j];
-            } else {
-                half_extents(o, &o_along, &o_across);
-            }
-            double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
-            /* on the far side of the target lane, within 1.5 lanes: it may merge into it too */
-            double beyond = o[1] - target_d[i], towards = target_d[i] - ego[1];
-            int far = changes_lane && j >= known && beyond * towards > 0.0 &&
-                      fabs(beyond) < 1.5 * lane_width;
-            double lon_gap = 0.0, lat_gap = 0.0;
-            for (int k = 0; k <= steps; ++k) {
-                double t = k * dt;
-                if (ahead_now)
-                    pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
-                else
-                    pos = o[0] + o[2] * t + 0.5 * a * t * t;
-                double moved = o[1] + o[3] * t;
-                low = o[1] < moved ? o[1] : moved;
-                high = o[1] > moved ? o[1] : moved;
-                if (far) {
-                    double merging = o[1] - beyond * (t / horizon);
-                    if (merging < low) low = merging;
-                    if (merging > high) high = merging;
-                }
-                lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
-                double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
-                lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
-                double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
-                if (apart < overlap) overlap = apart;
-            }
-            double o_speed = ahead_now ? (o[2] - b * horizon > 0.0 ? o[2] - b * horizon : 0.0)
-                                       : o[2] + a * horizon;
-            double safe_lon;
-            if (pos > s[steps])
-                safe_lon = stated_braking(e_vs, p[P_EGO_RESPONSE], p[P_EGO_ACCEL],
-                                          p[P_EGO_SPEED_CAP], p[P_EGO_BRAKE_MIN]) -
-                           o_speed * o_speed / (2 * b);
-            else
-                safe_lon = stated_braking(o_speed, p[P_OTHER_RESPONSE], p[P_OTHER_ACCEL],
-                                          p[P_OTHER_SPEED_CAP], p[P_OTHER_BRAKE_MIN]) -
-                           e_vs * e_vs / (2 * p[P_EGO_AS_FRONT_BRAKE_MAX]);
-            double lon = lon_gap - (safe_lon > 0.0 ? safe_lon : 0.0);
-            double lat;
-            if (fabs(o[4]) > p[P_CROSSING_HEADING]) {
-                lat = -range; /* crossing traffic: in lateral conflict */
-            } else {
-                double safe_lat;
-                if (0.5 * (low + high) < d[steps])
-                    safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                             p[P_OTHER_LAT_BRAKE], +1.0) -
-                               lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                             p[P_EGO_LAT_BRAKE], -1.0);
-                else
-                    safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                             p[P_EGO_LAT_BRAKE], +1.0) -
-                               lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                             p[P_OTHER_LAT_BRAKE], -1.0);
-                safe_lat += p[P_MU];
-                lat = lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
-            }
-            double pair = lon > lat ? lon : lat;
-            if (overlap < pair) pair = overlap;
-            if (ahead_now) {
-                if (pair < ahead_margin) ahead_margin = pair;
-            } else if (pair < behind_margin) {
-                behind_margin = pair;
-            }
-        }
-        out[3 * i] = ahead_margin;
-        out[3 * i + 1] = behind_margin;
-        out[3 * i + 2] = road - 0.5 * ego[6] < range ? road - 0.5 * ego[6] : range;
+    const double *s = path->s, *d = path->d, *speed = path->speed, *heading = path->heading;
+    const double *e_along = path->along, *e_across = path->across;
+    double road = INFINITY;
+    for (int k = 0; k <= steps; ++k) {
+        double edge = d[k] - left_edge < right_edge - d[k] ? d[k] - left_edge : right_edge - d[k];
+        if (edge < road) road = edge;
     }
+    double ahead_margin = range, behind_margin = range, boxes_ahead = range;
+    int changes_lane = fabs(target_d - ego[1]) > 0.5 * lane_width;
+    double e_vs = speed[steps] * cos(heading[steps]);
+    if (e_vs < 0.0) e_vs = 0.0;
+    double e_vd = speed[steps] * sin(heading[steps]);
+    for (int j = 0; j < m; ++j) {
+        const double *o = ego + ROW * (j + 1);
+        int ahead_now = o[0] > 0.0;
+        if (!ahead_now && !changes_lane) continue;
+        double o_along, o_across;
+        spans_of(spans, j, o, &o_along, &o_across);
+        double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
+        /* on the far side of the target lane, within 1.5 lanes: it may merge into it too */
+        double beyond = o[1] - target_d, towards = target_d - ego[1];
+        int far = changes_lane && j >= known && beyond * towards > 0.0 &&
+                  fabs(beyond) < 1.5 * lane_width;
+        double lon_gap = 0.0, lat_gap = 0.0;
+        for (int k = 0; k <= steps; ++k) {
+            double t = k * dt;
+            if (ahead_now)
+                pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
+            else
+                pos = o[0] + o[2] * t + 0.5 * a * t * t;
+            double moved = o[1] + o[3] * t;
+            low = o[1] < moved ? o[1] : moved;
+            high = o[1] > moved ? o[1] : moved;
+            if (far) {
+                double merging = o[1] - beyond * (t / horizon);
+                if (merging < low) low = merging;
+                if (merging > high) high = merging;
+            }
+            lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
+            double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
+            lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
+            double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
+            if (apart < overlap) overlap = apart;
+        }
+        double o_speed = ahead_now ? (o[2] - b * horizon > 0.0 ? o[2] - b * horizon : 0.0)
+                                   : o[2] + a * horizon;
+        double safe_lon;
+        if (pos > s[steps])
+            safe_lon = stated_braking(e_vs, p[P_EGO_RESPONSE], p[P_EGO_ACCEL],
+                                      p[P_EGO_SPEED_CAP], p[P_EGO_BRAKE_MIN]) -
+                       o_speed * o_speed / (2 * b);
+        else
+            safe_lon = stated_braking(o_speed, p[P_OTHER_RESPONSE], p[P_OTHER_ACCEL],
+                                      p[P_OTHER_SPEED_CAP], p[P_OTHER_BRAKE_MIN]) -
+                       e_vs * e_vs / (2 * p[P_EGO_AS_FRONT_BRAKE_MAX]);
+        double lon = lon_gap - (safe_lon > 0.0 ? safe_lon : 0.0);
+        double lat;
+        if (fabs(o[4]) > p[P_CROSSING_HEADING]) {
+            lat = -range; /* crossing traffic: in lateral conflict */
+        } else {
+            double safe_lat;
+            if (0.5 * (low + high) < d[steps])
+                safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                         p[P_OTHER_LAT_BRAKE], +1.0) -
+                           lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
+                                         p[P_EGO_LAT_BRAKE], -1.0);
+            else
+                safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
+                                         p[P_EGO_LAT_BRAKE], +1.0) -
+                           lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                         p[P_OTHER_LAT_BRAKE], -1.0);
+            safe_lat += p[P_MU];
+            lat = lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
+        }
+        double pair = lon > lat ? lon : lat;
+        if (overlap < pair) pair = overlap;
+        if (ahead_now) {
+            if (pair < ahead_margin) ahead_margin = pair;
+            if (overlap < boxes_ahead) boxes_ahead = overlap;
+        } else if (pair < behind_margin) {
+            behind_margin = pair;
+        }
+    }
+    row[C_RSS_AHEAD] = ahead_margin;
+    row[C_RSS_BEHIND] = behind_margin;
+    row[C_ROAD] = road - 0.5 * ego[6] < range ? road - 0.5 * ego[6] : range;
+    row[C_BOXES_AHEAD] = boxes_ahead;
 }
 
 /* What is wrong with a flat scene of `size` values for the kernels, or NULL. */
@@ -292,58 +311,48 @@ static PyObject *release(Py_buffer *buffers, int count, const char *error) {
     Py_RETURN_NONE;
 }
 
-static const char candidate_margins_doc[] =
-    "candidate_margins(state, kinds, parameters, out) -> None\n\n"
-    "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
-    "state is the flat highway scene, kinds the candidates' meta-action kinds (N float64,\n"
-    "monitor.ACTION_KINDS), parameters the kernel's parameter vector.";
-
-static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer state, kinds, params, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*", &state, &kinds, &params, &out)) return NULL;
-    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
-    const char *error = NULL;
-    if (out.len != 3 * kinds.len || n > MAX_CANDIDATES)
-        error = "kinds needs N <= 64 values, out 3 * N";
-    else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
-        error = "the parameter vector has the wrong length";
-    else
-        error = scene_error(state.buf, size);
-    if (error == NULL) {
-        int m = (int)((size - HEADER) / ROW) - 1;
-        Py_BEGIN_ALLOW_THREADS
-        candidate_margins(state.buf, m, kinds.buf, (int)n, params.buf, out.buf);
-        Py_END_ALLOW_THREADS
-    }
-    return release((Py_buffer[]){state, kinds, params, out}, 4, error);
-}
-
 /* The pair parameter vector, in this order (see pair_barrier.py's _kernel_parameters). */
 enum {
     Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_MU, Q_RANGE,
     Q_CROSSING_HEADING, Q_COUNT
 };
 
+#define BATCH 16 /* inputs the network evaluates together */
+
 /* The network: layers, then per layer its rows and columns, then each layer's weights (rows x
- * columns, row-major) and biases; tanh between layers, one output. */
-static double network(const double *net, const double *x) {
-    int layers = (int)net[0];
+ * columns, row-major) and biases; tanh between layers, one output. At `count` <= BATCH inputs
+ * (x: count rows of the network's inputs) into value: each the same operations in the same
+ * order as alone, the evaluations interleaved (independent, so the processor overlaps them). */
+static void network_batch(const double *net, const double *x, int count, double *value) {
+    int layers = (int)net[0], inputs = (int)net[2];
     const double *w = net + 1 + 2 * layers;
-    double a[MAX_WIDTH], z[MAX_WIDTH];
-    for (int i = 0; i < (int)net[2]; ++i) a[i] = x[i];
+    double a[MAX_WIDTH][BATCH], z[MAX_WIDTH][BATCH];
+    for (int i = 0; i < inputs; ++i)
+        for (int k = 0; k < count; ++k) a[i][k] = x[k * inputs + i];
     for (int l = 0; l < layers; ++l) {
         int rows = (int)net[1 + 2 * l], cols = (int)net[2 + 2 * l];
         const double *b = w + rows * cols;
         for (int r = 0; r < rows; ++r) {
-            double total = b[r];
-            for (int c = 0; c < cols; ++c) total += w[r * cols + c] * a[c];
-            z[r] = l + 1 < layers ? tanh(total) : total;
+            double total[BATCH];
+            for (int k = 0; k < count; ++k) total[k] = b[r];
+            for (int c = 0; c < cols; ++c) {
+                double weight = w[r * cols + c];
+                for (int k = 0; k < count; ++k) total[k] += weight * a[c][k];
+            }
+            for (int k = 0; k < count; ++k) z[r][k] = l + 1 < layers ? tanh(total[k]) : total[k];
         }
-        for (int r = 0; r < rows; ++r) a[r] = z[r];
+        for (int r = 0; r < rows; ++r)
+            for (int k = 0; k < count; ++k) a[r][k] = z[r][k];
         w = b + rows;
     }
-    return a[0];
+    for (int k = 0; k < count; ++k) value[k] = a[0][k];
+}
+
+/* The network at one input. */
+static double network(const double *net, const double *x) {
+    double value;
+    network_batch(net, x, 1, &value);
+    return value;
 }
 
 /* What is wrong with a flat network of `size` values taking `inputs` inputs, or NULL: the
@@ -364,58 +373,163 @@ static const char *network_error(const double *layout, Py_ssize_t size, int inpu
     return NULL;
 }
 
-static void pair_margins(const double *state, int m, const double *kinds, int n, const double *p,
-                         const double *q, const double *net, double *out) {
+/* Pair states waiting for the network: its inputs, the gap, and the margin each one lowers. */
+typedef struct {
+    int count;
+    double x[BATCH * 3], gap[BATCH];
+    double *margin[BATCH];
+} Pairs;
+
+/* The network at the waiting pair states, each lowering its margin to its value. */
+static void flush_pairs(Pairs *pairs, const double *q, const double *net) {
+    double value[BATCH];
+    network_batch(net, pairs->x, pairs->count, value);
+    for (int k = 0; k < pairs->count; ++k) {
+        double v = value[k] * q[Q_METRES], gap = pairs->gap[k];
+        if (gap < 0.0 && gap < v) v = gap; /* below the domain: unsafe */
+        if (v < *pairs->margin[k]) *pairs->margin[k] = v;
+    }
+    pairs->count = 0;
+}
+
+/* One candidate's pair barrier margin from its path, into *margin: the least over the vehicles
+ * ahead in lateral conflict, at the worst corner of the pair's state at the period's end (the
+ * states the network judges wait in `pairs`: *margin is final after flush_pairs). */
+static void pair_row(const double *state, int m, const double *q, const double *net,
+                     const Path *path, const Spans *spans, Pairs *pairs, double *margin) {
+    const double *ego = state + HEADER;
+    const double period = state[1], b = q[Q_OTHER_BRAKE];
+    const int steps = path->steps;
+    double e_low = INFINITY, e_high = -INFINITY;
+    *margin = q[Q_RANGE];
+    for (int k = 0; k <= steps; ++k) {
+        if (path->d[k] - path->across[k] < e_low) e_low = path->d[k] - path->across[k];
+        if (path->d[k] + path->across[k] > e_high) e_high = path->d[k] + path->across[k];
+    }
+    const double e_along_end = path->along[steps];
+    double ego_speed = path->speed[steps] * cos(path->heading[steps]);
+    if (ego_speed < 0.0) ego_speed = 0.0;
+    for (int j = 0; j < m; ++j) {
+        const double *o = ego + ROW * (j + 1);
+        if (!(o[0] > 0.0)) continue;
+        double o_along, o_across;
+        spans_of(spans, j, o, &o_along, &o_across);
+        double moved = o[1] + o[3] * period;
+        double o_low = (o[1] < moved ? o[1] : moved) - o_across;
+        double o_high = (o[1] > moved ? o[1] : moved) + o_across;
+        double apart = o_low - e_high > e_low - o_high ? o_low - e_high : e_low - o_high;
+        if (apart > q[Q_MU] && !(fabs(o[4]) > q[Q_CROSSING_HEADING])) continue;
+        double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
+        double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
+        double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
+        double gap = o[0] + travelled - path->s[steps] - (e_along_end + o_along);
+        double value;
+        if (ego_speed > q[Q_V_MAX]) {
+            value = q[Q_OUTSIDE];
+        } else if (ego_speed < q[Q_V_REST]) {
+            value = gap - q[Q_GAP_MIN];
+        } else { /* the network's: waits for flush_pairs */
+            double *x = pairs->x + 3 * pairs->count;
+            x[0] = clip(gap, 0.0, q[Q_D_MAX]);
+            x[1] = ego_speed;
+            x[2] = v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX];
+            pairs->gap[pairs->count] = gap;
+            pairs->margin[pairs->count] = margin;
+            if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
+            continue;
+        }
+        if (value < *margin) *margin = value;
+    }
+}
+
+/* The margins `columns` asks for (C_ order -> output column, or -1), `width` per candidate:
+ * one rollout per distinct candidate (candidates with the same target speed, target lane and
+ * braking share one path, so their margins are copied), then its RSS margins and (with q and
+ * net) its pair barrier margin. */
+static void highway_margins(const double *state, int m, const double *kinds, int n,
+                            const double *p, const double *q, const double *net,
+                            const int *columns, int width, double *out) {
     double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
+    double values[MAX_CANDIDATES][C_COUNT];
+    int same[MAX_CANDIDATES];
     targets(state, kinds, n, target_speed, target_d);
     const double dt = state[0], *ego = state + HEADER;
-    int steps = (int)nearbyint(state[1] / dt);
-    if (steps < 1) steps = 1;
-    const double period = state[1], b = q[Q_OTHER_BRAKE];
-    double s[MAX_STEPS], d[MAX_STEPS], speed[MAX_STEPS], heading[MAX_STEPS];
+    const int rss = columns[C_RSS_AHEAD] >= 0 || columns[C_RSS_BEHIND] >= 0 ||
+                    columns[C_ROAD] >= 0 || columns[C_BOXES_AHEAD] >= 0;
+    const int pair = columns[C_PAIR] >= 0;
+    Spans spans;
+    spans.count = m < CACHED ? m : CACHED;
+    for (int j = 0; j < spans.count; ++j)
+        half_extents(ego + ROW * (j + 1), &spans.along[j], &spans.across[j]);
+    Path path;
+    path.steps = (int)nearbyint(state[1] / dt); /* ties to even, as Python's round */
+    if (path.steps < 1) path.steps = 1;
+    Pairs pairs;
+    pairs.count = 0;
     for (int i = 0; i < n; ++i) {
-        out[i] = q[Q_RANGE];
-        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
-                d, speed, heading);
-        double e_low = INFINITY, e_high = -INFINITY, e_along_end = 0.0;
-        for (int k = 0; k <= steps; ++k) {
-            double row[ROW] = {0.0, 0.0, 0.0, 0.0, heading[k], ego[5], ego[6], 0.0};
-            double along, across;
-            half_extents(row, &along, &across);
-            if (d[k] - across < e_low) e_low = d[k] - across;
-            if (d[k] + across > e_high) e_high = d[k] + across;
-            e_along_end = along;
+        int braking = (int)kinds[i] == KIND_BRAKE;
+        same[i] = i;
+        for (int j = 0; j < i && same[i] == i; ++j)
+            if (target_speed[j] == target_speed[i] && target_d[j] == target_d[i] &&
+                ((int)kinds[j] == KIND_BRAKE) == braking)
+                same[i] = j;
+        if (same[i] != i) continue;
+        rollout(p, ego, target_speed[i], target_d[i], braking, path.steps, dt, path.s, path.d,
+                path.speed, path.heading);
+        for (int k = 0; k <= path.steps; ++k) {
+            double row[ROW] = {0.0, 0.0, 0.0, 0.0, path.heading[k], ego[5], ego[6], 0.0};
+            half_extents(row, &path.along[k], &path.across[k]);
         }
-        double ego_speed = speed[steps] * cos(heading[steps]);
-        if (ego_speed < 0.0) ego_speed = 0.0;
-        for (int j = 0; j < m; ++j) {
-            const double *o = ego + ROW * (j + 1);
-            if (!(o[0] > 0.0)) continue;
-            double o_along, o_across;
-            half_extents(o, &o_along, &o_across);
-            double moved = o[1] + o[3] * period;
-            double o_low = (o[1] < moved ? o[1] : moved) - o_across;
-            double o_high = (o[1] > moved ? o[1] : moved) + o_across;
-            double apart = o_low - e_high > e_low - o_high ? o_low - e_high : e_low - o_high;
-            if (apart > q[Q_MU] && !(fabs(o[4]) > q[Q_CROSSING_HEADING])) continue;
-            double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
-            double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
-            double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
-            double gap = o[0] + travelled - s[steps] - (e_along_end + o_along);
-            double value;
-            if (ego_speed > q[Q_V_MAX]) {
-                value = q[Q_OUTSIDE];
-            } else if (ego_speed < q[Q_V_REST]) {
-                value = gap - q[Q_GAP_MIN];
-            } else {
-                double x[3] = {clip(gap, 0.0, q[Q_D_MAX]), ego_speed,
-                               v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
-                value = network(net, x) * q[Q_METRES];
-                if (gap < 0.0 && gap < value) value = gap;
-            }
-            if (value < out[i]) out[i] = value;
-        }
+        if (rss) rss_row(state, m, p, target_d[i], &path, &spans, values[i]);
+        if (pair) pair_row(state, m, q, net, &path, &spans, &pairs, &values[i][C_PAIR]);
     }
+    if (pairs.count > 0) flush_pairs(&pairs, q, net);
+    for (int i = 0; i < n; ++i)
+        for (int c = 0; c < C_COUNT; ++c)
+            if (columns[c] >= 0) out[width * i + columns[c]] = values[same[i]][c];
+}
+
+/* Check and run one call of highway_margins (pair and net NULL: no pair barrier); what is
+ * wrong with it, or NULL. */
+static const char *run_margins(Py_buffer *state, Py_buffer *kinds, Py_buffer *params,
+                             Py_buffer *pair, Py_buffer *net, const int *columns, int width,
+                             Py_buffer *out) {
+    Py_ssize_t size = state->len / (Py_ssize_t)sizeof(double);
+    Py_ssize_t n = kinds->len / (Py_ssize_t)sizeof(double);
+    const char *error = NULL;
+    if (out->len != width * kinds->len || n > MAX_CANDIDATES)
+        error = "kinds needs N <= 64 values, out one row of the asked margins per candidate";
+    else if (params->len != P_COUNT * (Py_ssize_t)sizeof(double) ||
+             (pair != NULL && pair->len != Q_COUNT * (Py_ssize_t)sizeof(double)))
+        error = "a parameter vector has the wrong length";
+    else if (columns[C_PAIR] >= 0 && (pair == NULL || net == NULL))
+        error = "the pair barrier margin needs the pair parameters and the network";
+    else if (columns[C_PAIR] >= 0)
+        error = network_error(net->buf, net->len / (Py_ssize_t)sizeof(double), 3);
+    if (error == NULL) error = scene_error(state->buf, size);
+    if (error == NULL) {
+        int m = (int)((size - HEADER) / ROW) - 1;
+        const double *q = pair != NULL ? pair->buf : NULL, *w = net != NULL ? net->buf : NULL;
+        Py_BEGIN_ALLOW_THREADS
+        highway_margins(state->buf, m, kinds->buf, (int)n, params->buf, q, w, columns, width,
+                        out->buf);
+        Py_END_ALLOW_THREADS
+    }
+    return error;
+}
+
+static const char candidate_margins_doc[] =
+    "candidate_margins(state, kinds, parameters, out) -> None\n\n"
+    "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
+    "state is the flat highway scene, kinds the candidates' meta-action kinds (N float64,\n"
+    "monitor.ACTION_KINDS), parameters the kernel's parameter vector.";
+
+static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    static const int columns[C_COUNT] = {0, 1, 2, -1, -1};
+    Py_buffer state, kinds, params, out;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*", &state, &kinds, &params, &out)) return NULL;
+    const char *error = run_margins(&state, &kinds, &params, NULL, NULL, columns, 3, &out);
+    return release((Py_buffer[]){state, kinds, params, out}, 4, error);
 }
 
 static const char pair_margins_doc[] =
@@ -424,28 +538,53 @@ static const char pair_margins_doc[] =
     "parameters as candidate_margins, the pair parameter vector, the flat tanh network.";
 
 static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    static const int columns[C_COUNT] = {-1, -1, -1, -1, 0};
     Py_buffer state, kinds, params, pair, net, out;
     if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &out))
         return NULL;
-    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t n = kinds.len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t net_size = net.len / (Py_ssize_t)sizeof(double);
-    const double *layout = net.buf;
-    const char *error = NULL;
-    if (out.len != kinds.len || n > MAX_CANDIDATES)
-        error = "kinds needs N <= 64 values, out N";
-    else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double) ||
-             pair.len != Q_COUNT * (Py_ssize_t)sizeof(double))
-        error = "a parameter vector has the wrong length";
-    else if ((error = network_error(layout, net_size, 3)) == NULL)
-        error = scene_error(state.buf, size);
-    if (error == NULL) {
-        int m = (int)((size - HEADER) / ROW) - 1;
-        Py_BEGIN_ALLOW_THREADS
-        pair_margins(state.buf, m, kinds.buf, (int)n, params.buf, pair.buf, net.buf, out.buf);
-        Py_END_ALLOW_THREADS
-    }
+    const char *error = run_margins(&state, &kinds, &params, &pair, &net, columns, 1, &out);
     return release((Py_buffer[]){state, kinds, params, pair, net, out}, 6, error);
+}
+
+static const char highway_margins_doc[] =
+    "highway_margins(state, kinds, parameters, pair_parameters, network, columns, out) -> None\n\n"
+    "The margins (m) that columns asks for, of N candidates, from one rollout per distinct\n"
+    "candidate, into out (N * width float64): columns gives, for rss_ahead, rss_behind, road,\n"
+    "boxes_ahead and pair_barrier in this order, the margin's column in out or -1 (5 float64;\n"
+    "the columns used are 0 .. width - 1, each once); the other arguments as candidate_margins\n"
+    "and pair_margins take them.";
+
+/* The columns of a highway_margins call and their number, or what is wrong with them. */
+static const char *columns_error(const Py_buffer *given, int *columns, int *width) {
+    if (given->len != C_COUNT * (Py_ssize_t)sizeof(double))
+        return "columns needs 5 values (rss_ahead, rss_behind, road, boxes_ahead, pair_barrier)";
+    const double *c = given->buf;
+    int used = 0;
+    *width = 0;
+    for (int k = 0; k < C_COUNT; ++k) {
+        columns[k] = -1;
+        if (c[k] == -1.0) continue;
+        if (!(c[k] >= 0.0 && c[k] < C_COUNT && c[k] == (int)c[k]) || used & (1 << (int)c[k]))
+            return "each column is -1 or a distinct output column 0 .. 4";
+        columns[k] = (int)c[k];
+        used |= 1 << columns[k];
+        ++*width;
+    }
+    if (*width == 0 || used != (1 << *width) - 1)
+        return "the columns asked for must be 0 .. width - 1, at least one";
+    return NULL;
+}
+
+static PyObject *py_highway_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    Py_buffer state, kinds, params, pair, net, given, out;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &given,
+                          &out))
+        return NULL;
+    int columns[C_COUNT], width = 0;
+    const char *error = columns_error(&given, columns, &width);
+    if (error == NULL)
+        error = run_margins(&state, &kinds, &params, &pair, &net, columns, width, &out);
+    return release((Py_buffer[]){state, kinds, params, pair, net, given, out}, 7, error);
 }
 
 #define STATE_VEHICLES 5
@@ -550,6 +689,7 @@ static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
 static PyMethodDef methods[] = {
     {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
     {"pair_margins", py_pair_margins, METH_VARARGS, pair_margins_doc},
+    {"highway_margins", py_highway_margins, METH_VARARGS, highway_margins_doc},
     {"scene_margins", py_scene_margins, METH_VARARGS, scene_margins_doc},
     {NULL, NULL, 0, NULL},
 };

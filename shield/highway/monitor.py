@@ -292,7 +292,8 @@ class HighwayRSSMonitor:
             or not (header[0] > 0 and round(header[1] / header[0]) <= KERNEL_MAX_STEPS)
         ):
             scene = Scene.from_state(state)
-            return self._margins_python(scene, candidates, self.targets(scene, candidates))
+            margins = self._margins_python(scene, candidates, self.targets(scene, candidates))
+            return margins[:, :3]
         margins = np.empty((len(candidates), 3))
         self._kernel(state, self._kinds(candidates), self._rss(header[0])[3], margins)
         return margins
@@ -300,15 +301,17 @@ class HighwayRSSMonitor:
     def _margins_python(
         self, scene: Scene, candidates: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
     ) -> np.ndarray:
-        """The margins in numpy: the reference the compiled kernel is tested against, and the
-        fallback where it was not built."""
+        """``(N, 4)``: ``rss_ahead``, ``rss_behind``, ``road`` and ``boxes_ahead`` (m, the least
+        distance between the ego's box and those of the vehicles ahead over the period: the
+        overlap check of ``rss_ahead`` alone) in numpy: the reference the compiled kernel is
+        tested against, and the fallback where it was not built."""
         ego_p, ego_front_p, others_p, _ = self._rss(scene.sim_dt)
         path = self.rollout(scene, candidates, targets)  # (K+1, 4, N)
         ego_len, ego_width = scene.ego[5], scene.ego[6]
         left_edge, right_edge = scene.road_edges
         e_d = path[:, 1]
         road = np.minimum(e_d - left_edge, right_edge - e_d).min(axis=0) - 0.5 * ego_width
-        margins = np.full((len(candidates), 3), RANGE)
+        margins = np.full((len(candidates), 4), RANGE)
         margins[:, 2] = np.minimum(road, RANGE)
         others = scene.others
         if len(others) == 0:
@@ -379,6 +382,7 @@ class HighwayRSSMonitor:
         # without the overlap check seeing it (the RSS formula above is chosen by the end order)
         margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
         margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
+        margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
         return margins
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
