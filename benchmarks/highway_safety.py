@@ -2,7 +2,8 @@
 
 Each policy drives ``highway-fast-v0`` for N episodes raw and N shielded by each preset
 (``highway-discrete``, ``highway-learned`` with the certified pair barrier beside RSS, and on
-request ``highway-learned-scene`` with the validated scene barrier as well; same seeds), at the
+request ``highway-learned-scene`` with the validated scene barrier as well and
+``highway-learned-instead`` with the pair barrier in place of RSS's rule ahead; same seeds), at the
 default traffic and at ``vehicles_density`` 1.5. Prints, per policy and run:
 episodes, collision rate, ego-at-fault collision rate, mean speed, intervention rate, and the
 shield's decision latency (median and p99 µs, measured in the same run; with 20 vehicles on the
@@ -12,7 +13,7 @@ raw DQN's mean speed; median latency at most 100 µs; ``highway-learned`` at lea
 ``highway-discrete``.
 
     python benchmarks/highway_safety.py [--episodes 200] [--workers 2] [--out runs/highway]
-        [--presets highway-discrete highway-learned highway-learned-scene]
+        [--presets highway-discrete highway-learned highway-learned-scene highway-learned-instead]
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ POLICIES = {
     "DQN (shipped)": "highway-dqn",
 }
 PRESETS = ("highway-discrete", "highway-learned")  # the default campaign
-CHOICES = (*PRESETS, "highway-learned-scene")
+CHOICES = (*PRESETS, "highway-learned-scene", "highway-learned-instead")
 DENSITIES = {"default traffic": {}, "vehicles_density 1.5": {"config": {"vehicles_density": 1.5}}}
 
 

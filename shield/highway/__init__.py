@@ -6,7 +6,9 @@ controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor 
 meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
 ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicles),
 :mod:`~shield.highway.outcomes` (lane, time to collision and fault for the report),
-:mod:`~shield.highway.presets` (``highway-discrete``, ``highway-continuous``), and the data for
+:mod:`~shield.highway.learned_monitor` (RSS and the certified pair barrier in one monitor, beside
+or instead), :mod:`~shield.highway.presets` (``highway-discrete``, ``highway-continuous``,
+``highway-learned``...), and the data for
 learning: :mod:`~shield.highway.situation` (the RSS situation of a scene as it stands),
 :mod:`~shield.highway.transitions` (a step as a transition record, with SBF-DRL's 25-number
 state), :mod:`~shield.highway.collection` (policies driving episodes into records) and

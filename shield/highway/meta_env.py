@@ -97,7 +97,7 @@ class MetaControlEnv(gym.Env):
         self.switching = CommandedSwitching()
         self.shield.switching = self.switching
         self.policies = [make_policy(name, self.env) for name in policies]
-        self.pair = next(m for m in self.shield.monitors if m.names == ("pair_barrier",))
+        self.pair = self.shield.monitors[0].pair  # the certified pair barrier's monitor
         self.shaping = shaping or RewardShaping()
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (INPUTS.size,), np.float64)
         self.action_space = gym.spaces.Discrete(len(Choice))

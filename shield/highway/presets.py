@@ -12,7 +12,15 @@ least 0.5 m.
 ``highway-learned`` (single-vehicle DiscreteMetaAction) adds the certified pair barrier
 (:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a
 meta-action is safe when both hold. Its certificate is re-proven when the preset is built, and
-is the shield's evidence.
+is the shield's evidence. The two are one monitor
+(:class:`~shield.highway.learned_monitor.HighwayLearnedMonitor`), their margins from one
+compiled call.
+
+``highway-learned-instead`` (where ``highway-learned`` fits) puts the certified pair barrier in
+place of RSS's rule for the vehicles ahead: margins ``pair_barrier``, ``boxes_ahead`` (the boxes
+never meet during the period), ``rss_behind`` and ``road``
+(:mod:`~shield.highway.learned_monitor` says what replaces what, and why the rest stays). The
+safety controller's braking is judged by the same margins.
 
 ``highway-learned-scene`` adds a third monitor to ``highway-learned``: the scene barrier over the
 25-number state (:class:`~shield.highway.scene_monitor.HighwaySceneBarrierMonitor`), validated by
@@ -35,6 +43,7 @@ from shield.runtime.multi_agent import MultiAgentShield
 
 from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
+from .learned_monitor import HighwayLearnedMonitor, Mode
 from .monitor import HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
 from .pair_barrier import HighwayPairBarrierMonitor
@@ -42,7 +51,12 @@ from .scene_monitor import HighwaySceneBarrierMonitor
 
 SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
 CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)
-LEARNED = ("highway-learned", "highway-learned-scene")
+LEARNED: dict[str, Mode] = {
+    "highway-learned": "beside",
+    "highway-learned-scene": "beside",
+    "highway-learned-instead": "instead",
+}
+"""The single-vehicle presets with the certified pair barrier, and how it joins RSS."""
 
 
 def _action_type(env: gym.Env):
@@ -88,25 +102,28 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
         return _build_multi_agent(env, style)
     monitor = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
     if name in LEARNED:
-        return _build_learned(env, monitor, style, scene=name == "highway-learned-scene")
+        return _build_learned(env, monitor, style, name)
     controller = RSSBrake(action_type.actions, SAFETY_BRAKE, monitor.braking_margins)
     shield = _discrete_shield([monitor], controller, env.action_space, style)
     return shield, HighwayAdapter(controller)
 
 
-def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle, scene: bool):
-    """``highway-learned``: the RSS monitor and the certified pair barrier, both required;
-    with ``scene``, the validated scene barrier as well (``highway-learned-scene``)."""
-    monitors = [rss, HighwayPairBarrierMonitor(rss)]
-    if scene:
+def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle, name: str):
+    """``highway-learned``: the RSS monitor and the certified pair barrier, both required (one
+    monitor); ``highway-learned-scene``: the validated scene barrier as well;
+    ``highway-learned-instead``: the pair barrier in place of RSS's rule ahead. The safety
+    controller's braking margins are those of the same monitors."""
+    monitors = [HighwayLearnedMonitor(rss, HighwayPairBarrierMonitor(rss), LEARNED[name])]
+    if name == "highway-learned-scene":
         monitors.append(HighwaySceneBarrierMonitor(rss))
 
     def braking_margins(state: np.ndarray) -> np.ndarray:
         return np.concatenate([m.braking_margins(state) for m in monitors])
 
-    controller = RSSBrake(env.unwrapped.action_type.actions, SAFETY_BRAKE, braking_margins)
+    braking = monitors[0].braking_margins if len(monitors) == 1 else braking_margins
+    controller = RSSBrake(env.unwrapped.action_type.actions, SAFETY_BRAKE, braking)
     shield = _discrete_shield(monitors, controller, env.action_space, style)
-    shield.evidence = [m.evidence for m in monitors[1:]]
+    shield.evidence = [m.evidence for m in monitors]
     return shield, HighwayAdapter(controller)
 
 

@@ -3,9 +3,10 @@
 A preset builds, for an environment instance, the shield and the state adapter that protect it:
 ``integrator-obstacles`` and ``integrator-agents`` (:mod:`shield.presets.integrators`),
 ``unicycle-learned-barrier`` (:mod:`shield.presets.unicycle`), ``highway-discrete``,
-``highway-learned``, ``highway-learned-scene`` and ``highway-continuous``
-(:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction, the same with the certified
-pair barrier, the same with the validated scene barrier as well, or ContinuousAction), and
+``highway-learned``, ``highway-learned-scene``, ``highway-learned-instead`` and
+``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction, the
+same with the certified pair barrier, the same with the validated scene barrier as well, the
+certified pair barrier in place of RSS's rule for the vehicles ahead, or ContinuousAction), and
 ``highway-learned-mc`` (``highway-learned`` switched by the shipped learned meta-controller,
 :mod:`shield.highway.meta_controller`).
 """
@@ -98,6 +99,7 @@ PRESETS: dict[str, Preset] = {
     "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
     "highway-learned-mc": _highway("highway-learned-mc"),
     "highway-learned-scene": _highway("highway-learned-scene"),
+    "highway-learned-instead": _highway("highway-learned-instead"),
 }
 
 

@@ -1,0 +1,141 @@
+"""The RSS monitor and the certified pair barrier as one monitor of highway-env's meta-actions,
+their margins from one rollout of the ego per candidate (one compiled call).
+
+Two modes, by what the certified pair barrier
+(:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) does with RSS's
+(:class:`~shield.highway.monitor.HighwayRSSMonitor`):
+
+- ``beside`` (``highway-learned``): ``rss_ahead``, ``rss_behind``, ``road`` and
+  ``pair_barrier``, a meta-action safe when all four hold: exactly the two monitors' margins,
+  side by side.
+- ``instead`` (``highway-learned-instead``): ``pair_barrier``, ``boxes_ahead``, ``rss_behind``
+  and ``road``: the certificate replaces RSS's rule for the vehicles ahead.
+
+What replaces what in ``instead``. RSS's ``rss_ahead`` is, per vehicle ahead now, the least of
+two checks: (1) the distance between the boxes at every simulation step of the period, the
+other in its worst case (braking hardest, laterally anywhere between where it is and where its
+lateral speed takes it, merging into the target lane from beyond it), and (2) the RSS situation
+margin ``max(lon, lat)`` at the period's end, the distances RSS's response times and braking
+rules call safe from there on. The certificate replaces (2): for every vehicle ahead in lateral
+conflict, the pair at the period's end, at the worst corner of its reachable set, lies in the
+certified ``{B >= 0}``, from which the safety controller's held braking (6 m/s^2, what drives
+when no meta-action is safe) keeps the ego ``GAP_MIN`` clear whatever the other does (braking
+up to 8 m/s^2). Check (1) stays, as ``boxes_ahead`` (m, > 0: the boxes never meet): the
+certificate speaks of the time after the period only, so the ego's own path through the period
+(speeding up, a lane change) must not touch a box on the way.
+
+Why the other RSS margins are still needed: the certificate's pair has the ego behind the
+other, in lateral conflict; it says nothing about ``rss_behind`` (a vehicle behind, for the
+candidates that move the ego towards another lane: cutting in front of one is the ego's doing)
+nor about ``road`` (the road's edges). A vehicle ahead that is not in lateral conflict over the
+period (by the pair barrier's test: its span across the lane, where its lateral speed takes it,
+more than the lateral fluctuation margin from the ego's over its path) is not judged by the
+certificate until it comes into conflict, where RSS's lateral rule (response times, lateral
+accelerations) may judge it earlier; a vehicle cutting in within one period is the other's doing
+(RSS's responsibility rule), and ``boxes_ahead`` keeps the ego's path clear of it meanwhile.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from controllers.highway.scene import Scene
+
+from .monitor import CandidateMonitor, HighwayRSSMonitor, kernel_fits
+from .pair_barrier import HighwayPairBarrierMonitor
+
+try:
+    from ._rss_margins import highway_margins as _compiled_margins
+except ImportError:  # built without a C compiler: the numpy paths serve every call
+    _compiled_margins = None
+
+Mode = Literal["beside", "instead"]
+MODES: dict[str, tuple[str, ...]] = {
+    "beside": ("rss_ahead", "rss_behind", "road", "pair_barrier"),
+    "instead": ("pair_barrier", "boxes_ahead", "rss_behind", "road"),
+}
+COMPUTED = ("rss_ahead", "rss_behind", "road", "boxes_ahead", "pair_barrier")
+"""The margins one call computes, in the compiled kernel's order (its ``C_`` enumeration)."""
+
+
+class HighwayLearnedMonitor(CandidateMonitor):
+    """The margins of every candidate meta-action under RSS and the certified pair barrier, in
+    ``mode`` (module docstring), metres, ``>= 0`` safe.
+
+    Args:
+        rss_monitor: the highway RSS monitor (its law and parameters).
+        pair_monitor: the certified pair barrier, built on ``rss_monitor``
+            (``HighwayPairBarrierMonitor(rss_monitor)``).
+        mode: ``"beside"`` or ``"instead"``.
+        compiled: use the compiled kernel (``_rss_margins.highway_margins``, the same
+            computation as the two monitors' numpy paths).
+
+    Attributes:
+        evidence: the pair barrier's certificate summary.
+    """
+
+    def __init__(
+        self,
+        rss_monitor: HighwayRSSMonitor,
+        pair_monitor: HighwayPairBarrierMonitor,
+        mode: Mode = "beside",
+        compiled: bool = True,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(
+                f"mode must be 'beside' (the pair barrier beside RSS) or 'instead' (in place of "
+                f"RSS's rule for the vehicles ahead), got {mode!r}"
+            )
+        if getattr(pair_monitor, "rss_monitor", None) is not rss_monitor:
+            raise ValueError(
+                "the pair barrier must roll out the ego with the same RSS monitor: pass "
+                "HighwayPairBarrierMonitor(rss_monitor)"
+            )
+        self.rss_monitor, self.pair, self.mode = rss_monitor, pair_monitor, mode
+        self.names = MODES[mode]
+        self.evidence = pair_monitor.evidence
+        self._order = [COMPUTED.index(name) for name in self.names]
+        self._columns = np.array(
+            [float(self.names.index(n)) if n in self.names else -1.0 for n in COMPUTED]
+        )
+        usable = (
+            compiled
+            and isinstance(pair_monitor, HighwayPairBarrierMonitor)
+            and pair_monitor._kernel is not None
+            and rss_monitor._kernel is not None
+        )
+        self._kernel = _compiled_margins if usable else None
+        self._parameters: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, 4)``: each candidate's margins, in :attr:`names` order."""
+        candidates = np.asarray(candidates).reshape(-1)
+        state = np.ascontiguousarray(state, dtype=float)
+        if self._kernel is None or not kernel_fits(state, len(candidates)):
+            return self._combined(state, candidates, self.pair.candidate_margins)
+        sim_dt = float(state[0])
+        if sim_dt not in self._parameters:
+            self._parameters[sim_dt] = (
+                self.rss_monitor._rss(sim_dt)[3],
+                self.pair._pair_parameters(sim_dt),
+            )
+        rss, pair = self._parameters[sim_dt]
+        margins = np.empty((len(candidates), len(self.names)))
+        self._kernel(state, self.rss_monitor._kinds(candidates), rss, pair,
+                     self.pair._flat_network, self._columns, margins)  # fmt: skip
+        return margins
+
+    def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """The margins from the two monitors' numpy paths: the reference the compiled kernel is
+        tested against."""
+        return self._combined(state, candidates, self.pair._margins_python)
+
+    def _combined(self, state: np.ndarray, candidates: np.ndarray, pair_margins) -> np.ndarray:
+        """The RSS monitor's numpy margins beside ``pair_margins(state, candidates)``, in
+        :attr:`names` order (the fallback where the compiled kernel cannot serve)."""
+        scene = Scene.from_state(state)
+        rss = self.rss_monitor
+        values = rss._margins_python(scene, candidates, rss.targets(scene, candidates))
+        return np.hstack([values, pair_margins(state, candidates)])[:, self._order]
