@@ -107,25 +107,30 @@ class HighwayLearnedMonitor(CandidateMonitor):
             and rss_monitor._kernel is not None
         )
         self._kernel = _compiled_margins if usable else None
-        self._parameters: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._calls: dict[tuple, tuple] = {}
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 4)``: each candidate's margins, in :attr:`names` order."""
         candidates = np.asarray(candidates).reshape(-1)
         state = np.ascontiguousarray(state, dtype=float)
-        if self._kernel is None or not kernel_fits(state, len(candidates)):
+        key = (*state[:2].tolist(), candidates.tobytes())  # the steps and the candidates
+        if key not in self._calls:
+            self._calls[key] = self._call(state, candidates)
+        call = self._calls[key]
+        if not call:
             return self._combined(state, candidates, self.pair.candidate_margins)
-        sim_dt = float(state[0])
-        if sim_dt not in self._parameters:
-            self._parameters[sim_dt] = (
-                self.rss_monitor._rss(sim_dt)[3],
-                self.pair._pair_parameters(sim_dt),
-            )
-        rss, pair = self._parameters[sim_dt]
         margins = np.empty((len(candidates), len(self.names)))
-        self._kernel(state, self.rss_monitor._kinds(candidates), rss, pair,
-                     self.pair._flat_network, self._columns, margins)  # fmt: skip
+        self._kernel(state, *call, margins)
         return margins
+
+    def _call(self, state: np.ndarray, candidates: np.ndarray) -> tuple:
+        """The compiled kernel's arguments between the state and the output, for these
+        candidates at this scene's steps; ``()`` where the kernel cannot serve."""
+        if self._kernel is None or not kernel_fits(state, len(candidates)):
+            return ()
+        sim_dt, rss, pair = float(state[0]), self.rss_monitor, self.pair
+        return (rss._kinds(candidates), rss._rss(sim_dt)[3], pair._pair_parameters(sim_dt),
+                pair._flat_network, self._columns)  # fmt: skip
 
     def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The margins from the two monitors' numpy paths: the reference the compiled kernel is

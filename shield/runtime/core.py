@@ -291,7 +291,7 @@ class ShieldBase:
             margins = None if assessment is None else assessment.proposed_margins
         else:
             recorded, margins = candidate_named, assessment.candidate_margins
-        if margins is None or all(value >= 0.0 for value in recorded.values()):
+        if margins is None or all(map(_SATISFIED, recorded.values())):
             return recorded  # no assessment (NaN margins), or nothing to judge
         return self._named_or_nan(judged_margins(margins, assessment.tolerances()))
 

@@ -19,7 +19,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .core import Assessment, InterventionStyle, ShieldBase
+from .core import _SATISFIED, Assessment, InterventionStyle, ShieldBase
 from .meta_controller import SwitchingPolicy
 from .monitors import Monitor
 
@@ -157,14 +157,14 @@ class DiscreteShield(ShieldBase):
         )
         if self.style in ("filter", "hybrid"):
             rows = matrix.tolist()
-            safe = [all(v >= 0 for v in row) for row in rows]  # NaN >= 0 is False
-            if safe[proposal]:
-                chosen = proposal
-            elif any(safe):
-                chosen = self._choose(rows, safe, proposal, preferences)
+            if all(map(_SATISFIED, rows[proposal])):  # NaN is not satisfied
+                chosen = proposal  # the others need not be judged
             else:
-                assessment.solver_status = "infeasible"
-                return assessment
+                safe = [all(map(_SATISFIED, row)) for row in rows]
+                if not any(safe):
+                    assessment.solver_status = "infeasible"
+                    return assessment
+                chosen = self._choose(rows, safe, proposal, preferences)
             assessment.solver_status = "optimal"
             assessment.candidate = self.candidates[chosen].copy()
             assessment.candidate_margins = matrix[chosen]
