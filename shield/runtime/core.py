@@ -326,7 +326,12 @@ class ShieldBase:
         else:
             proposed_named = named(assessment.proposed_margins)
             candidate = None if fault else assessment.candidate
-            candidate_named = None if candidate is None else named(assessment.candidate_margins)
+            if candidate is None:
+                candidate_named = None
+            elif assessment.candidate_margins is assessment.proposed_margins:  # the proposal
+                candidate_named = proposed_named
+            else:
+                candidate_named = named(assessment.candidate_margins)
             solver_status = assessment.solver_status
         if self.style == "filter":  # corrects every step; the SC acts only without a correction
             mode = _AC if candidate is not None else _SC

@@ -167,7 +167,9 @@ class DiscreteShield(ShieldBase):
                 chosen = self._choose(rows, safe, proposal, preferences)
             assessment.solver_status = "optimal"
             assessment.candidate = self.candidates[chosen].copy()
-            assessment.candidate_margins = matrix[chosen]
+            assessment.candidate_margins = (
+                assessment.proposed_margins if chosen == proposal else matrix[chosen]
+            )
         return assessment
 
     def check_space(self, space: gym.Space) -> None:
