@@ -12,15 +12,15 @@ Two modes, by what the certified pair barrier
   and ``road``: the certificate replaces RSS's rule for the vehicles ahead.
 
 What replaces what in ``instead``. RSS's ``rss_ahead`` is, per vehicle ahead now, the least of
-two checks: (1) the distance between the boxes at every simulation step of the period, the
-other in its worst case (braking hardest, laterally anywhere between where it is and where its
-lateral speed takes it, merging into the target lane from beyond it), and (2) the RSS situation
-margin ``max(lon, lat)`` at the period's end, the distances RSS's response times and braking
-rules call safe from there on. The certificate replaces (2): for every vehicle ahead in lateral
-conflict, the pair at the period's end, at the worst corner of its reachable set, lies in the
-certified ``{B >= 0}``, from which the safety controller's held braking (6 m/s^2, what drives
-when no meta-action is safe) keeps the ego ``GAP_MIN`` clear whatever the other does (braking
-up to 8 m/s^2). Check (1) stays, as ``boxes_ahead`` (m, > 0: the boxes never meet): the
+two checks: (1) the distance between the boxes at every simulation step of the period, the other
+in RSS's worst case (braking at its hardest, 6 m/s^2, laterally anywhere between where it is and
+where its lateral speed takes it, merging into the target lane from beyond it), and (2) the RSS
+situation margin ``max(lon, lat)`` at the period's end, the distances RSS's response times and
+braking rules call safe from there on. The certificate replaces (2): for every vehicle ahead in
+lateral conflict, the pair at the period's end, at the worst corner of its reachable set, lies
+in the certified ``{B >= 0}``, from which the safety controller's held braking (6 m/s^2, what
+drives when no meta-action is safe) keeps the ego ``GAP_MIN`` clear whatever the other does
+(braking up to 8 m/s^2). Check (1) stays, as ``boxes_ahead`` (m, > 0: the boxes never meet): the
 certificate speaks of the time after the period only, so the ego's own path through the period
 (speeding up, a lane change) must not touch a box on the way.
 
@@ -33,6 +33,9 @@ more than the lateral fluctuation margin from the ego's over its path) is not ju
 certificate until it comes into conflict, where RSS's lateral rule (response times, lateral
 accelerations) may judge it earlier; a vehicle cutting in within one period is the other's doing
 (RSS's responsibility rule), and ``boxes_ahead`` keeps the ego's path clear of it meanwhile.
+The other way round, the pair barrier is the more cautious: its lateral conflict spans the ego's
+whole path over the period, so a lane change away from a close vehicle ahead stays in conflict
+with it, where RSS, judging the lateral distance at the period's end, may allow the escape.
 """
 
 from __future__ import annotations
