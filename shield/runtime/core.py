@@ -291,7 +291,7 @@ class ShieldBase:
             margins = None if assessment is None else assessment.proposed_margins
         else:
             recorded, margins = candidate_named, assessment.candidate_margins
-        if margins is None or all(value >= 0.0 for value in recorded.values()):
+        if margins is None or all(map(_SATISFIED, recorded.values())):
             return recorded  # no assessment (NaN margins), or nothing to judge
         return self._named_or_nan(judged_margins(margins, assessment.tolerances()))
 
@@ -326,7 +326,12 @@ class ShieldBase:
         else:
             proposed_named = named(assessment.proposed_margins)
             candidate = None if fault else assessment.candidate
-            candidate_named = None if candidate is None else named(assessment.candidate_margins)
+            if candidate is None:
+                candidate_named = None
+            elif assessment.candidate_margins is assessment.proposed_margins:  # the proposal
+                candidate_named = proposed_named
+            else:
+                candidate_named = named(assessment.candidate_margins)
             solver_status = assessment.solver_status
         if self.style == "filter":  # corrects every step; the SC acts only without a correction
             mode = _AC if candidate is not None else _SC
