@@ -3,8 +3,8 @@ writes ``controllers/models/scene_barrier.npz`` (weights and the validation reco
 :mod:`shield.highway.scene_barrier`). Validated by sampling and adversarial search, not
 certified: sound methods do not reach 25 dimensions.
 
-    python examples/train_scene_barrier.py [--episodes 24] [--validation-episodes 6]
-        [--max-steps 30] [--seed 0] [--epochs 600] [--rounds 3] [--round-epochs 300]
+    python examples/train_scene_barrier.py [--episodes 48] [--validation-episodes 6]
+        [--max-steps 30] [--seed 0] [--epochs 1500] [--rounds 0] [--round-epochs 300]
         [--data more.npz ...] [--out controllers/models/scene_barrier.npz]
 
 Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i``, the
@@ -48,14 +48,14 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policies", nargs="+", choices=POLICIES, default=list(POLICIES))
     parser.add_argument("--densities", nargs="+", type=float, default=[1.0, 1.5])
-    parser.add_argument("--episodes", type=positive, default=24, help="training, per policy "
-                        "and density (24)")  # fmt: skip
+    parser.add_argument("--episodes", type=positive, default=48, help="training, per policy "
+                        "and density (48)")  # fmt: skip
     parser.add_argument("--validation-episodes", type=positive, default=6, help="held out (6)")
     parser.add_argument("--max-steps", type=positive, default=30, help="per episode (30)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--epochs", type=positive, default=SceneTraining().epochs)
     parser.add_argument("--rounds", type=int, default=RefinementSettings().rounds,
-                        help="refinement rounds (3)")  # fmt: skip
+                        help="refinement rounds (0)")  # fmt: skip
     parser.add_argument("--round-epochs", type=positive, default=RefinementSettings().epochs,
                         help="epochs per refinement round (300)")  # fmt: skip
     parser.add_argument("--delta", type=float, default=ValidationSettings().delta)

@@ -43,7 +43,7 @@ class SceneTraining:
     > 0) and the decrease rate ``gamma`` (``0 < gamma <= 1``, per policy step)."""
 
     hidden: tuple[int, ...] = (32, 32)
-    epochs: int = 600
+    epochs: int = 1500
     learning_rate: float = 3e-3
     weight_decay: float = 1e-4
     epsilon: float = 1.0

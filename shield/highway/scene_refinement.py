@@ -6,9 +6,19 @@ Round ``r`` (of :attr:`RefinementSettings.rounds`): every condition's search run
 current barrier, every point each search moved to on its way down the margin (its ``path``:
 safe states the barrier scores low, collision states it scores high, simulated transitions
 that come near breaking the decrease) joins the training sets :data:`WEIGHT` times over (so
-that a few hundred points weigh against tens of thousands), and training goes on from the
-current weights for :attr:`RefinementSettings.epochs`. Transitions found by the search have no
-replay: later decrease searches start from the recorded ones. Deterministic for a seed.
+that a few hundred points weigh against tens of thousands; the trials below also tried once),
+and training goes on from the current weights for :attr:`RefinementSettings.epochs`.
+Transitions found by the search have no replay: later decrease searches start from the
+recorded ones. Deterministic for a seed.
+
+No rounds by default: in trials on 384 training episodes (``examples/train_scene_barrier.py
+--episodes 48``) they did not make the barrier harder to break. With every counterexample ten
+times over, three rounds of 500 epochs raised the held-out violations (safe 0 -> 9, decrease
+0 -> 3) and the searches' finds (collision 1 -> 14 of 20 starts); with each once, two rounds of
+1,000 epochs at a learning rate of 3e-4 widened every held-out margin (the least safe one 0.50 ->
+1.00, collision 0.93 -> 1.37, decrease 0.14 -> 0.50) but the searches still found as many safe
+scenes (18 of 20) and more collision states (1 -> 5). Each round fixes what its search found and
+the next search finds new ones elsewhere in 25 dimensions.
 """
 
 from __future__ import annotations
@@ -34,7 +44,7 @@ class RefinementSettings:
     ``learning_rate`` (> 0; Adam starts afresh each round, so below the first training's) and
     the searches' ``search`` settings (on the training sets)."""
 
-    rounds: int = 3
+    rounds: int = 0
     epochs: int = 300
     learning_rate: float = 1e-3
     search: ValidationSettings = field(
