@@ -59,6 +59,18 @@ def test_the_executed_action_is_in_the_space_and_safe_unless_the_sc_drives(
         np.testing.assert_array_equal(decision.executed, proposed)  # a safe proposal is kept
 
 
+@given(
+    state=positions, index=st.integers(0, 8), dtype=st.sampled_from([np.int64, np.int32, np.uint8])
+)
+def test_an_integer_of_any_kind_is_the_same_proposal(state, index, dtype):
+    shield, _ = shield_for("discrete")
+    decisions = [shield.step(state, a) for a in (index, dtype(index), np.array(index, dtype))]
+    for decision in decisions[1:]:
+        np.testing.assert_array_equal(decision.executed, decisions[0].executed)
+        assert decision.margins == decisions[0].margins and not decision.fault
+    assert "not in the action space" in shield.step(state, np.array(9)).fault
+
+
 @given(state=positions, scores=st.lists(st.floats(-10, 10), min_size=9, max_size=9))
 def test_the_correction_is_the_safe_action_the_policy_values_most(state, scores):
     shield, env = shield_for("discrete", "filter")

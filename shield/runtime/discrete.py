@@ -91,10 +91,13 @@ class DiscreteShield(ShieldBase):
 
     def validate_action(self, action: object) -> np.ndarray:
         """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space."""
-        if self._discrete_range is not None and isinstance(action, (int, np.integer)):
-            low, high = self._discrete_range  # the common case, without numpy's conversions
-            if low <= action < high:
-                return np.array(action, dtype=np.int64)
+        if self._discrete_range is not None:
+            if isinstance(action, np.ndarray) and action.ndim == 0 and action.dtype.kind in "iu":
+                action = int(action)  # SB3's predict gives 0-d arrays
+            if isinstance(action, (int, np.integer)):
+                low, high = self._discrete_range  # the common case, without numpy's conversions
+                if low <= action < high:
+                    return np.array(action, dtype=np.int64)
         array = np.asarray(action)
         if array.dtype.kind not in "iub" and not (
             array.dtype.kind == "f"
