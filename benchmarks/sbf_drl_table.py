@@ -20,9 +20,8 @@ holds finished episodes of the same configuration resumes from them (so an inter
 one extended to more methods, repeats no episode). The density sweep runs DRL, RSS and MC at
 ``vehicles_density`` 1.0, 1.5, 2.0 and 2.5; the AV sweep runs them with 1 to 4 controlled
 vehicles (one: the density sweep's point 1.0; more: MultiAgentAction of meta-actions, the DQN
-driving each AV on its own observation, a collision being any AV crashing); MC runs there with
-one AV only, since the pair barrier and the learned meta-controller are built for one
-controlled vehicle. The paper's
+driving each AV on its own observation, a collision being any AV crashing; under MC every AV has
+its own monitors and its own copy of the meta-controller, on its own scene). The paper's
 figures are printed beside ours: they come from another set-up (their GAT-MDDQN policy, their
 traffic, their episode length), so only the shape compares.
 
@@ -66,7 +65,6 @@ METHODS = {
     "MC": Method("highway-dqn", "highway-learned-mc", "switch"),
 }
 SWEEP_METHODS = ("DRL", "RSS", "MC")
-SINGLE_AV = ("MC",)  # highway-learned-mc shields one controlled vehicle: no multi-AV points
 DENSITIES = (1.0, 1.5, 2.0, 2.5)
 AV_COUNTS = (1, 2, 3, 4)
 
@@ -224,7 +222,7 @@ def main() -> None:
                                 args.out / f"density_{level:g}__{m}")
                for m in swept for level in DENSITIES}  # fmt: skip
     several = {(m, n): Cell(m, {"config": multi_agent_config(n)}, args.out / f"avs_{n}__{m}")
-               for m in swept for n in AV_COUNTS[1:] if m not in SINGLE_AV}  # fmt: skip
+               for m in swept for n in AV_COUNTS[1:]}  # fmt: skip
     # one AV at the default traffic is the density sweep's first point (1.0, highway-fast-v0's
     # own vehicles_density): the same episodes, run once
     avs = {**{(m, 1): density[m, DENSITIES[0]] for m in swept}, **several}

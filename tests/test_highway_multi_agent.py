@@ -1,16 +1,20 @@
 """Several AVs on highway-env: each shielded, decided in order, and never two cleared into the
-same gap in one step."""
+same gap in one step; under the learned presets each with its own monitors and meta-controller
+on its own scene."""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import highway_env  # noqa: F401 - registers the environments
 import numpy as np
+import pytest
 
 from controllers.highway.scene import Scene
 from shield.highway.multi_agent import agent_scene, read_joint_scene
 from shield.highway.scene_reader import read_scene
+from shield.highway.transitions import sbf_state
 from shield.presets.registry import make_preset, preset_for
+from shield.runtime.meta_controller import Mode
 from shield.runtime.multi_agent import MultiAgentShield
 from shield.runtime.wrapper import ShieldWrapper
 
@@ -95,3 +99,36 @@ def test_every_av_is_shielded_against_traffic():
         crashed_shielded += drive(env, (FASTER, int(rng.integers(5))), shielded=True, steps=15)[0]
     assert crashed_raw > 0
     assert crashed_shielded == 0
+
+
+@pytest.mark.parametrize(
+    "name, names",
+    [
+        ("highway-learned", ("rss_ahead", "rss_behind", "road", "pair_barrier")),
+        ("highway-learned-instead", ("pair_barrier", "boxes_ahead", "rss_behind", "road")),
+        ("highway-learned-mc", ("rss_ahead", "rss_behind", "road", "pair_barrier")),
+    ],
+)
+def test_the_learned_presets_shield_every_av_on_its_own_scene(name, names):
+    env = gym.make("highway-fast-v0", config={**MULTI, "vehicles_count": 20})
+    env.reset(seed=1)
+    shield, adapter = make_preset(env, name, style="switch")
+    assert isinstance(shield, MultiAgentShield) and shield.evidence
+    assert all(own.names == names for own in shield.shields)
+    if name == "highway-learned-mc":  # each AV's meta-controller reads its own scene
+        joint = read_joint_scene(env)
+        for i, own in enumerate(shield.shields):
+            expected = sbf_state(Scene.from_state(agent_scene(joint, i)))
+            np.testing.assert_array_equal(own.switching.features(joint), expected)
+    wrapped = ShieldWrapper(env, shield, adapter)
+    wrapped.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        *_, terminated, truncated, info = wrapped.step(
+            tuple(int(a) for a in rng.integers(5, size=2))
+        )
+        for decision in info["shield"].agents:  # the hard rule, whoever switches
+            if decision.mode is Mode.AC:
+                assert min(decision.executed_margins.values()) >= 0
+        if terminated or truncated:
+            break

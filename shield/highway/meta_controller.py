@@ -12,6 +12,7 @@ with its defaults (trained in ``switch`` style, :mod:`~shield.highway.meta_env`)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -20,8 +21,10 @@ import numpy as np
 from controllers.highway.scene import Scene
 from shield.runtime.core import InterventionStyle, ShieldBase
 from shield.runtime.learned_switching import LearnedMetaController, SwitchingInputs
+from shield.runtime.multi_agent import MultiAgentShield
 
 from .adapter import HighwayAdapter
+from .multi_agent import agent_scene
 from .presets import build_highway
 from .transitions import STATE_VEHICLES, sbf_state
 
@@ -39,10 +42,15 @@ def highway_features(state: np.ndarray) -> np.ndarray:
     return sbf_state(Scene.from_state(state))
 
 
-def load_meta_controller(path: str | Path = DEFAULT_MODEL) -> LearnedMetaController:
+def load_meta_controller(
+    path: str | Path = DEFAULT_MODEL,
+    features: Callable[[np.ndarray], np.ndarray] = highway_features,
+) -> LearnedMetaController:
     """The learned meta-controller saved at ``path`` (default: the shipped one), reading the
-    highway scene; ``ValueError`` when the file is not one for ``highway-learned``'s monitors."""
-    controller = LearnedMetaController.load(path, highway_features)
+    shield's state with ``features`` (default: the highway scene's 25 numbers; one AV's of a
+    joint state for several); ``ValueError`` when the file is not one for ``highway-learned``'s
+    monitors."""
+    controller = LearnedMetaController.load(path, features)
     if controller.inputs.margin_names != MARGIN_NAMES or controller.inputs.feature_scale.shape != (
         FEATURE_SCALE.size,
     ):
@@ -62,5 +70,10 @@ def build_learned_mc(env: gym.Env, style: InterventionStyle) -> tuple[ShieldBase
             "style 'switch' (as it was trained) or 'hybrid', not 'filter'"
         )
     shield, adapter = build_highway(env, "highway-learned", style)
-    shield.switching = load_meta_controller()
+    if isinstance(shield, MultiAgentShield):  # several AVs: each its own, on its own scene
+        for i, own in enumerate(shield.shields):
+            own.switching = load_meta_controller(features=lambda joint, i=i: highway_features(
+                agent_scene(joint, i)))  # fmt: skip
+    else:
+        shield.switching = load_meta_controller()
     return shield, adapter

@@ -9,7 +9,8 @@
 over when no meta-action is safe, and hands back after two calm policy steps with every margin at
 least 0.5 m.
 
-``highway-learned`` (single-vehicle DiscreteMetaAction) adds the certified pair barrier
+``highway-learned`` (DiscreteMetaAction; with several controlled vehicles each AV has its own,
+on its own scene, as under ``highway-discrete``) adds the certified pair barrier
 (:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a
 meta-action is safe when both hold. Its certificate is re-proven when the preset is built, and
 is the shield's evidence. The two are one monitor
@@ -56,7 +57,7 @@ LEARNED: dict[str, Mode] = {
     "highway-learned-scene": "beside",
     "highway-learned-instead": "instead",
 }
-"""The single-vehicle presets with the certified pair barrier, and how it joins RSS."""
+"""The presets with the certified pair barrier, and how it joins RSS."""
 
 
 def _action_type(env: gym.Env):
@@ -77,9 +78,7 @@ def fits(env: gym.Env, name: str) -> bool:
     )
 
     action_type = _action_type(env)
-    if name in LEARNED:
-        return isinstance(action_type, DiscreteMetaAction)
-    if name == "highway-discrete":
+    if name in LEARNED or name == "highway-discrete":
         if isinstance(action_type, MultiAgentAction):
             return all(isinstance(t, DiscreteMetaAction) for t in action_type.agents_action_types)
         return isinstance(action_type, DiscreteMetaAction)
@@ -99,32 +98,33 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
         return _build_continuous(env, style)
     action_type = env.unwrapped.action_type
     if hasattr(action_type, "agents_action_types"):
-        return _build_multi_agent(env, style)
-    monitor = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
+        return _build_multi_agent(env, style, name)
+    monitors = vehicle_monitors(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), name)
+    controller = RSSBrake(action_type.actions, SAFETY_BRAKE, _braking_margins(monitors))
+    shield = _discrete_shield(monitors, controller, env.action_space, style)
     if name in LEARNED:
-        return _build_learned(env, monitor, style, name)
-    controller = RSSBrake(action_type.actions, SAFETY_BRAKE, monitor.braking_margins)
-    shield = _discrete_shield([monitor], controller, env.action_space, style)
+        shield.evidence = [m.evidence for m in monitors]
     return shield, HighwayAdapter(controller)
 
 
-def _build_learned(env: gym.Env, rss: HighwayRSSMonitor, style: InterventionStyle, name: str):
-    """``highway-learned``: the RSS monitor and the certified pair barrier, both required (one
-    monitor); ``highway-learned-scene``: the validated scene barrier as well;
-    ``highway-learned-instead``: the pair barrier in place of RSS's rule ahead. The safety
-    controller's braking margins are those of the same monitors."""
+def vehicle_monitors(rss: HighwayRSSMonitor, name: str) -> list:
+    """One vehicle's monitors under preset ``name``, on its own scene: ``highway-discrete``,
+    the RSS monitor; ``highway-learned``, RSS and the certified pair barrier, both required (one
+    monitor); ``highway-learned-scene``, the validated scene barrier as well;
+    ``highway-learned-instead``, the pair barrier in place of RSS's rule ahead."""
+    if name not in LEARNED:
+        return [rss]
     monitors = [HighwayLearnedMonitor(rss, HighwayPairBarrierMonitor(rss), LEARNED[name])]
     if name == "highway-learned-scene":
         monitors.append(HighwaySceneBarrierMonitor(rss))
+    return monitors
 
-    def braking_margins(state: np.ndarray) -> np.ndarray:
-        return np.concatenate([m.braking_margins(state) for m in monitors])
 
-    braking = monitors[0].braking_margins if len(monitors) == 1 else braking_margins
-    controller = RSSBrake(env.unwrapped.action_type.actions, SAFETY_BRAKE, braking)
-    shield = _discrete_shield(monitors, controller, env.action_space, style)
-    shield.evidence = [m.evidence for m in monitors]
-    return shield, HighwayAdapter(controller)
+def _braking_margins(monitors: list):
+    """``scene -> margins``: the safety controller's braking judged by the same monitors."""
+    if len(monitors) == 1:
+        return monitors[0].braking_margins
+    return lambda state: np.concatenate([m.braking_margins(state) for m in monitors])
 
 
 def _discrete_shield(monitors, controller, space: gym.Space, style: InterventionStyle):
@@ -140,21 +140,24 @@ def _discrete_shield(monitors, controller, space: gym.Space, style: Intervention
     )
 
 
-def _build_multi_agent(env: gym.Env, style: InterventionStyle):
-    """``highway-discrete`` for several AVs: one shield per AV, decided in order, with the
-    earlier AVs' lane changes committed (:mod:`shield.highway.multi_agent`)."""
+def _build_multi_agent(env: gym.Env, style: InterventionStyle, name: str):
+    """A preset for several AVs: one shield per AV with its own monitors
+    (:func:`vehicle_monitors`, on its own scene), decided in order, with the earlier AVs' lane
+    changes committed (:mod:`shield.highway.multi_agent`)."""
     types = env.unwrapped.action_type.agents_action_types
     controllers, shields = [], []
     for i, (action_type, space) in enumerate(zip(types, env.action_space.spaces, strict=True)):
-        own = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE)
-        controller = AgentController(
-            RSSBrake(action_type.actions, SAFETY_BRAKE, own.braking_margins), i
-        )
-        monitor = AgentMonitor(own, i)
+        monitors = vehicle_monitors(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), name)
+        brake = RSSBrake(action_type.actions, SAFETY_BRAKE, _braking_margins(monitors))
+        controller = AgentController(brake, i)
         controllers.append(controller)
-        shields.append(_discrete_shield([monitor], controller, space, style))
+        agent_monitors = [AgentMonitor(m, i) for m in monitors]
+        shields.append(_discrete_shield(agent_monitors, controller, space, style))
     commit = commit_rollout(HighwayRSSMonitor(types[0].actions, SAFETY_BRAKE))
-    return MultiAgentShield(shields, commit), MultiAgentHighwayAdapter(controllers)
+    shield = MultiAgentShield(shields, commit)
+    if name in LEARNED:
+        shield.evidence = [m.evidence for m in monitors]
+    return shield, MultiAgentHighwayAdapter(controllers)
 
 
 def _build_continuous(env: gym.Env, style: InterventionStyle):
