@@ -3,6 +3,8 @@ outcomes against the simulator, the failure modes of a naive shield, and adversa
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import highway_env  # noqa: F401 - registers the environments
 import numpy as np
@@ -252,3 +254,18 @@ def test_the_idm_safety_controller_drives_alone_as_a_baseline(seed):
         assert not info["crashed"]
         if terminated or truncated:
             break
+
+
+def test_a_deep_copy_of_an_env_with_the_pedal_commanded_brakes_the_copy_only():
+    env = gym.make("highway-fast-v0")
+    env.reset(seed=3)
+    base = env.unwrapped
+    command_acceleration(base.vehicle, -6.0, 1 / 5)
+    copied = copy.deepcopy(base)
+    before = (base.vehicle.position.copy(), base.vehicle.speed)
+    copied.step(IDLE)
+    assert copied.vehicle.speed == pytest.approx(before[1] - 6.0, abs=1e-9)  # 1 s at 6 m/s^2
+    np.testing.assert_array_equal(base.vehicle.position, before[0])  # the original stands
+    assert base.vehicle.speed == before[1]
+    base.step(IDLE)  # and brakes as commanded itself
+    assert base.vehicle.speed == pytest.approx(copied.vehicle.speed, abs=1e-9)

@@ -9,29 +9,34 @@ lane), as an AEB unit overrides a driver. ``None`` hands the pedal back.
 
 from __future__ import annotations
 
+import types
 from typing import Any
 
 from .scene_reader import read_scene
 
 PEDAL_FLAG = "_barrier_shield_acceleration"  # the vehicle attribute holding the command
+_STEP = "_barrier_shield_sim_dt"  # and the one holding the simulation step (s)
+
+
+def _overridden_act(vehicle: Any, action: Any = None) -> None:
+    """The vehicle's own ``act``, then the commanded acceleration in place of its own (braking
+    stops at standstill). Bound to the vehicle as a method, so that a deep copy of the
+    environment binds it to the copied vehicle (a closure would keep driving the original)."""
+    type(vehicle).act(vehicle, action)
+    commanded = getattr(vehicle, PEDAL_FLAG, None)
+    if commanded is not None and not vehicle.crashed:
+        if commanded < 0:  # brake to a stop, not into reverse
+            commanded = max(commanded, -max(vehicle.speed, 0.0) / getattr(vehicle, _STEP))
+        vehicle.action["acceleration"] = commanded
 
 
 def _install(vehicle: Any, sim_dt: float) -> None:
-    """Wrap the vehicle's ``act`` once so that a commanded acceleration replaces its own."""
+    """Make the vehicle's ``act`` apply a commanded acceleration, once."""
+    setattr(vehicle, _STEP, float(sim_dt))
     if hasattr(vehicle, PEDAL_FLAG):
         return
-    own_act = vehicle.act
-
-    def act(action: Any = None) -> None:
-        own_act(action)
-        commanded = getattr(vehicle, PEDAL_FLAG)
-        if commanded is not None and not vehicle.crashed:
-            if commanded < 0:  # brake to a stop, not into reverse
-                commanded = max(commanded, -max(vehicle.speed, 0.0) / sim_dt)
-            vehicle.action["acceleration"] = commanded
-
     setattr(vehicle, PEDAL_FLAG, None)
-    vehicle.act = act
+    vehicle.act = types.MethodType(_overridden_act, vehicle)
 
 
 def command_acceleration(vehicle: Any, acceleration: float | None, sim_dt: float) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 
 from controllers.highway.scene import RANGE
 
-from .actuator import PEDAL_FLAG
+from .actuator import command_acceleration
 from .collection import make_policy, traffic_env
 from .dataset import scene_of
 from .scene_reader import read_scene
@@ -100,11 +100,9 @@ def _not_repeated(replay: Replay, what: str) -> None:
 
 
 def _copy(env: Any) -> Any:
-    """A deep copy of the unwrapped ``env`` whose ego has its own ``act`` and the pedal
-    released (the actuator's wrapper of ``act`` closes over the original vehicle)."""
+    """A deep copy of the unwrapped ``env`` with the ego's pedal released."""
     copied = copy.deepcopy(env)
-    copied.vehicle.__dict__.pop("act", None)
-    copied.vehicle.__dict__.pop(PEDAL_FLAG, None)
+    command_acceleration(copied.vehicle, None, 1.0 / copied.config["simulation_frequency"])
     return copied
 
 
