@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     path = save_scene_barrier(args.out, SceneBarrier(barrier.mean, barrier.scale, barrier.layers,
                                                      record, barrier.cap))  # fmt: skip
     for name, c in record["conditions"].items():
-        found = (c["adversarial"] or {}).get("violations", "-")
+        found = c["adversarial"]["violations"]
         bound = "none" if c["bound"] is None else f"{c['bound']:.2e}"
         console.print(
             f"{name}: {c['violations']} violations in {c['samples']} samples "

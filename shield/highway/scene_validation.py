@@ -201,7 +201,8 @@ def decrease_guide(
     with ``U`` the uncapped value: equal to :func:`decrease_margins` where neither state's ``U``
     exceeds the cap, negative exactly where it is, and not flat where it is (both states deep
     inside the safe set)."""
-    value, uncapped = barrier(before), barrier.uncapped(before)
+    uncapped = barrier.uncapped(before)  # the network once: B is its minimum with the cap
+    value = np.minimum(uncapped, barrier.cap)
     return np.maximum(barrier.uncapped(after) - (1 - gamma) * value, -uncapped)
 
 
@@ -295,7 +296,7 @@ def validate_scene_barrier(
         found = search.found[:5].tolist()
         conditions[name]["adversarial"] = {**search.summary, "counterexamples": found}
     clean = all(
-        c["samples"] and not c["violations"] and not (c["adversarial"] or {}).get("violations")
+        c["samples"] and not c["violations"] and not c["adversarial"]["violations"]
         for c in conditions.values()
     )
     return {
