@@ -10,9 +10,10 @@ certified: sound methods do not reach 25 dimensions.
 Training episodes reset with ``seed + i``, validation episodes with ``seed + 10000 + i``, the
 validation's adversarial search draws from ``seed + 20000`` and the refinement round ``r``'s
 searches (on the training sets) from ``seed + 30000 + r``: the same arguments give the same
-file. The training safe states are augmented with 5 perturbed copies of every safe scene that
-stay safe (relabelled by RSS; :func:`shield.highway.scene_data.scene_sets`); the held-out ones
-are not. After the first ``--epochs``, ``--rounds`` of counterexample-guided refinement
+file. The training safe states are augmented with 5 perturbed copies and 5 contracted copies (a
+vehicle moved towards the ego) of every safe scene that stay safe (relabelled by RSS;
+:func:`shield.highway.scene_data.scene_sets`); the held-out ones are not. After the first
+``--epochs``, ``--rounds`` of counterexample-guided refinement
 (:mod:`shield.highway.scene_refinement`) add what the searches find on the training sets and
 train ``--round-epochs`` more each.
 """
@@ -40,6 +41,7 @@ from shield.highway.scene_validation import ValidationSettings, validate_scene_b
 
 VALIDATION_OFFSET, SEARCH_OFFSET, REFINEMENT_OFFSET = 10_000, 20_000, 30_000
 PERTURBED = 5  # perturbed copies of every training safe scene, relabelled (scene_sets)
+CONTRACTED = 5  # copies with a vehicle moved towards the ego, relabelled (scene_sets)
 ACTIONS = {0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"}
 
 
@@ -78,8 +80,9 @@ def main(argv: list[str] | None = None) -> None:
             task = progress.add_task(f"{name} episodes", total=per_run * episodes)
             runs[name] = collect(args.policies, args.densities, episodes, args.max_steps, seed,
                                  on_episode=lambda task=task: progress.advance(task))  # fmt: skip
-        training = merge_sets([scene_sets(a, monitor, rng, PERTURBED) for a in
-                               [runs["training"], *map(load_transitions, args.data)]])  # fmt: skip
+        files = [runs["training"], *map(load_transitions, args.data)]
+        training = merge_sets([scene_sets(a, monitor, rng, PERTURBED, contracted=CONTRACTED)
+                               for a in files])  # fmt: skip
         held_out = scene_sets(runs["validation"], monitor, np.random.default_rng(args.seed + 1))
         settings = SceneTraining(epochs=args.epochs)
         task = progress.add_task("training epochs", total=settings.epochs)

@@ -22,15 +22,24 @@ from hypothesis import strategies as st
 from controllers.highway.scene import Scene
 from shield.cli.main import main
 from shield.highway import presets
-from shield.highway.dataset import load_transitions
+from shield.highway.dataset import load_transitions, scene_of
 from shield.highway.monitor import BRAKE_CANDIDATE, CandidateMonitor, HighwayRSSMonitor
 from shield.highway.scene_barrier import (
     MODEL,
+    PAIR_FEATURES,
     load_scene_barrier,
+    pair_features,
     save_scene_barrier,
-    scene_features,
 )
-from shield.highway.scene_data import is_overlap, overlap_states, scene_sets
+from shield.highway.scene_data import (
+    SAFE_MARGIN,
+    contracted_scenes,
+    edge_states,
+    is_overlap,
+    labelled_states_of,
+    overlap_states,
+    scene_sets,
+)
 from shield.highway.scene_learner import (
     SceneTraining,
     barrier_network,
@@ -81,11 +90,12 @@ def test_the_shipped_file_loads_small_and_validated_or_not_never_certified():
 @pytest.mark.parametrize(
     "change, words",
     [
-        (lambda a: {"weight_0": a["weight_0"][:24]}, "layer 0"),
+        (lambda a: {"weight_0": a["weight_0"][:8]}, "layer 0"),
         (lambda a: {"weight_1": a["weight_1"].T[:, :3]}, "layer 1"),
         (lambda a: {"bias_1": np.full_like(a["bias_1"], np.nan)}, "NaN"),
         (lambda a: {"weight_0": np.where(a["weight_0"] > 0, np.inf, 0.0)}, "NaN or inf"),
-        (lambda a: {"scale": np.zeros(25)}, "scale"),
+        (lambda a: {"scale": np.zeros(9)}, "scale"),
+        (lambda a: {"mean": np.zeros(25)}, "pair feature"),
         (lambda a: {"weight_2": None}, "arrays"),
         (lambda a: {"extra": np.zeros(3)}, "arrays"),
         (lambda a: {"record": np.array("not json")}, "JSON"),
@@ -124,19 +134,66 @@ def test_a_status_other_than_validated_is_refused(tmp_path):
         load_scene_barrier(rewrite(tmp_path / "c.npz", record=np.array(json.dumps(record))))
 
 
-@given(st.integers(0, 2**16), st.lists(st.floats(-50, 50), min_size=25, max_size=25),
-       st.sampled_from([np.inf, 0.05, 1.0]))  # fmt: skip
-def test_the_numpy_evaluation_is_the_torch_network_capped(seed, values, cap):
+def random_states(rng: np.random.Generator, count: int) -> np.ndarray:
+    """``(count, 25)`` states: the ego's velocity, and four rows each present or not, relative
+    positions within 30 m along and 8 m across, relative velocities within 10 and 2 m/s."""
+    rows = np.zeros((count, 5, 5))
+    rows[:, 0, 0] = 1.0
+    rows[:, 0, 3], rows[:, 0, 4] = rng.uniform(0, 35, count), rng.uniform(-2, 2, count)
+    rows[:, 1:, 0] = rng.integers(0, 2, (count, 4))
+    rows[:, 1:, 1:] = rng.uniform(-1, 1, (count, 4, 4)) * [30.0, 8.0, 10.0, 2.0]
+    rows[:, 1:, 1:] *= rows[:, 1:, :1]  # absent rows are zeros
+    return rows.reshape(count, 25)
+
+
+def small_barrier(seed: int, cap: float = np.inf):
+    """A random barrier with a (9-8-1) pair network and a spread normalisation."""
+    network = barrier_network([len(PAIR_FEATURES), 8, 1], seed)
+    mean, scale = np.linspace(-1, 1, 9), np.linspace(0.5, 20, 9)
+    return network, to_scene_barrier(network, mean, scale, {}, cap)
+
+
+@given(st.integers(0, 2**16), st.sampled_from([np.inf, 0.05, 1.0]))
+def test_the_numpy_evaluation_is_the_torch_pair_network_least_over_vehicles_capped(seed, cap):
     torch.set_num_threads(1)
-    network = barrier_network([25, 16, 8, 1], seed)
-    mean, scale = np.linspace(-1, 1, 25), np.linspace(0.5, 2, 25)
-    barrier = to_scene_barrier(network, mean, scale, {}, cap)
-    state = np.array(values)
-    state[0] = 1.0
-    states = np.vstack([state, state * 0.5])
-    expected = network(torch.from_numpy((scene_features(states) - mean) / scale))[:, 0]
-    expected = np.minimum(expected.detach().numpy(), cap)
-    np.testing.assert_allclose(barrier(states), expected, atol=1e-12)
+    network, barrier = small_barrier(seed, cap)
+    states = random_states(np.random.default_rng(seed), 16)
+    rows = states.reshape(-1, 5, 5)
+    for state, row in zip(states, rows, strict=True):
+        features = (pair_features(state)[0][0] - barrier.mean) / barrier.scale
+        values = network(torch.from_numpy(features))[:, 0].detach().numpy()
+        values = [values[k] for k in range(4) if row[k + 1, 0] >= 0.5]
+        expected = min([cap, *values])
+        assert barrier(state[None])[0] == pytest.approx(expected, abs=1e-12)
+
+
+@given(st.integers(0, 2**16))
+def test_the_barrier_ignores_the_rows_order_and_absent_rows_and_a_vehicle_more_only_lowers_it(
+    seed,
+):
+    _, barrier = small_barrier(seed, 1.0)
+    rng = np.random.default_rng(seed)
+    states = random_states(rng, 32)
+    rows = states.reshape(-1, 5, 5)
+    shuffled = rows.copy()
+    shuffled[:, 1:] = rows[:, 1 + rng.permutation(4)]
+    np.testing.assert_allclose(barrier(shuffled.reshape(-1, 25)), barrier(states), atol=1e-12)
+    absent = rows[:, 1:, 0] < 0.5
+    noisy = rows.copy()
+    noisy[:, 1:, 1:][absent] = rng.normal(size=(int(absent.sum()), 4)) * 50  # ignored
+    np.testing.assert_array_equal(barrier(noisy.reshape(-1, 25)), barrier(states))
+    fewer = rows.copy()
+    fewer[:, 1] = 0.0  # the first row's vehicle gone
+    assert (barrier(fewer.reshape(-1, 25)) >= barrier(states)).all()
+    assert barrier(np.eye(1, 25)).item() == 1.0 and barrier.uncapped(np.eye(1, 25)).item() == np.inf
+
+
+@given(st.integers(0, 2**16))
+def test_the_separation_feature_is_negative_exactly_on_the_overlap_states(seed):
+    states = random_states(np.random.default_rng(seed), 64)
+    features, present = pair_features(states)
+    np.testing.assert_array_equal(((features[..., 8] < 0) & present).any(axis=1),
+                                  is_overlap(states))  # fmt: skip
 
 
 def test_the_shipped_barrier_is_capped_at_the_training_margin():
@@ -180,6 +237,32 @@ def test_overlap_states_are_collisions_by_geometry():
     arrays = load_transitions(SAMPLE)
     states = overlap_states(arrays["state"], np.random.default_rng(0))
     assert is_overlap(states).all() and not is_overlap(arrays["state"][~arrays["collision"]]).any()
+
+
+@given(st.integers(0, 2**16))
+def test_a_contracted_copy_moves_one_near_vehicle_towards_the_ego_and_edge_states_are_safe(seed):
+    arrays = load_transitions(SAMPLE)
+    rng = np.random.default_rng(seed)
+    scene = scene_of(arrays["scene"][rng.integers(len(arrays["scene"]))])
+    copies = contracted_scenes(scene, rng, 8)
+    ego, others = scene[11:13], scene[19:].reshape(-1, 8)
+    nearest = np.argsort(np.hypot(*(others[:, :2] - ego).T), kind="stable")[:4]
+    for copy in copies:
+        moved = copy[19:].reshape(-1, 8)
+        changed = np.flatnonzero((moved != others).any(axis=1))
+        assert len(changed) <= 1 and set(changed) <= set(nearest)
+        assert (np.abs(moved[:, :2] - ego) <= np.abs(others[:, :2] - ego) + 1e-12).all()
+        np.testing.assert_array_equal(moved[:, 2:], others[:, 2:])
+    safe_scenes = [scene_of(s) for s in arrays["scene"][arrays["rss_margin"] >= SAFE_MARGIN][:3]]
+    edge = edge_states(safe_scenes, np.random.default_rng(seed), 2, 4, 6.0)
+    replay = np.random.default_rng(seed)  # the same draws: the proposals edge_states judged
+    proposals = [c for s in safe_scenes for c in contracted_scenes(s, replay, 8)]
+    states, margins = labelled_states_of(proposals, 6.0)
+    assert (np.isneginf(margins) == is_overlap(states)).all()
+    groups = margins.reshape(-1, 4)  # every edge state: the safe proposal of least margin
+    expected = [states[4 * g + np.argmin(np.where(m >= SAFE_MARGIN, m, np.inf))]
+                for g, m in enumerate(groups) if (m >= SAFE_MARGIN).any()]  # fmt: skip
+    np.testing.assert_array_equal(edge, np.array(expected).reshape(-1, 25))
 
 
 def test_a_short_training_run_on_the_sample_file_gives_a_judged_barrier(tmp_path):

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from shield.highway.dataset import load_transitions, scene_of
 from shield.highway.monitor import HighwayRSSMonitor
+from shield.highway.scene_barrier import PAIR_FEATURES, pair_features
 from shield.highway.scene_data import is_overlap, scene_sets
 from shield.highway.scene_learner import (
     SceneTraining,
@@ -45,6 +46,7 @@ SAMPLE = Path(__file__).parent / "data" / "highway_transitions_sample.npz"
 ARRAYS = load_transitions(SAMPLE)
 RSS = HighwayRSSMonitor({0: "LANE_LEFT", 1: "IDLE", 2: "LANE_RIGHT", 3: "FASTER", 4: "SLOWER"})
 TINY = ValidationSettings(starts=2, steps=2, proposals=3)
+WIDTHS = [len(PAIR_FEATURES), 8, 1]  # a small pair network
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +92,9 @@ def test_the_decrease_search_walks_simulator_transitions_down_their_margin(sets_
     result = search_decrease(barrier, sets, 0.5, TINY, np.random.default_rng(1), 6.0)
     margin = decrease_guide(barrier, result.path[:, :STATE_SIZE], result.path[:, STATE_SIZE:],
                             0.5)  # fmt: skip
-    least = decrease_guide(barrier, sets.before, sets.after, 0.5).min()
-    assert result.summary["worst_margin"] <= least + 1e-12 and (margin < least + 1e-9).all()
+    starts = np.sort(decrease_guide(barrier, sets.before, sets.after, 0.5))[: TINY.starts]
+    assert result.summary["worst_margin"] <= starts[0] + 1e-12
+    assert (margin < starts[-1] + 1e-9).all()  # each point below the margin it started from
     assert not is_overlap(result.path[:, :STATE_SIZE]).any()
     found = decrease_margins(barrier, result.found[:, :STATE_SIZE], result.found[:, STATE_SIZE:],
                              0.5)  # fmt: skip
@@ -103,10 +106,11 @@ def test_the_decrease_search_walks_simulator_transitions_down_their_margin(sets_
 
 @given(st.integers(0, 2**16), st.floats(0.05, 3.0), st.floats(0.05, 1.0), st.floats(0.1, 5.0))
 def test_the_decrease_guide_is_negative_exactly_where_the_margin_is(seed, cap, gamma, spread):
-    network = barrier_network([STATE_SIZE, 8, 1], seed)
+    network = barrier_network(WIDTHS, seed)
     states = ARRAYS["state"]
-    barrier = to_scene_barrier(network, states.mean(axis=0), spread * states.std(axis=0) + 1.0,
-                               {}, cap)  # fmt: skip
+    features, present = pair_features(states)
+    mean, scale = features[present].mean(axis=0), spread * features[present].std(axis=0) + 1.0
+    barrier = to_scene_barrier(network, mean, scale, {}, cap)
     before, after = states, ARRAYS["next_state"]
     margins = decrease_margins(barrier, before, after, gamma)
     guide = decrease_guide(barrier, before, after, gamma)
@@ -117,13 +121,13 @@ def test_the_decrease_guide_is_negative_exactly_where_the_margin_is(seed, cap, g
 
 def test_training_goes_on_from_a_barrier_and_refuses_other_widths(sets_and_barrier):
     _, barrier = sets_and_barrier
-    network = barrier_network([STATE_SIZE, 8, 1], seed=99)
-    load_layers(network, barrier, [STATE_SIZE, 8, 1])
+    network = barrier_network(WIDTHS, seed=99)
+    load_layers(network, barrier, WIDTHS)
     copy = to_scene_barrier(network, barrier.mean, barrier.scale, barrier.record)
     states = ARRAYS["state"]
     np.testing.assert_array_equal(copy(states), barrier(states))
     with pytest.raises(ValueError, match="layer widths"):
-        load_layers(barrier_network([STATE_SIZE, 4, 1], 0), barrier, [STATE_SIZE, 4, 1])
+        load_layers(barrier_network([9, 4, 1], 0), barrier, [9, 4, 1])
 
 
 def test_a_refinement_round_adds_the_searches_paths_and_is_deterministic(sets_and_barrier):

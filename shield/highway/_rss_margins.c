@@ -24,7 +24,7 @@
  * shield.highway.scene_monitor.HighwaySceneBarrierMonitor's numpy path (which documents it and
  * which the tests check this against): per candidate, the 25-number state at the end of the
  * period, the ego at its rollout's end and the others at constant velocity; and the barrier's
- * tanh network on them (scene_margins).
+ * tanh pair network on each present vehicle of them, the least value (scene_margins).
  *
  * Frame: the ego lane's, s forwards, d > 0 to the right, the ego's centre at s = 0.
  */
@@ -348,13 +348,6 @@ static void network_batch(const double *net, const double *x, int count, double 
     for (int k = 0; k < count; ++k) value[k] = a[0][k];
 }
 
-/* The network at one input. */
-static double network(const double *net, const double *x) {
-    double value;
-    network_batch(net, x, 1, &value);
-    return value;
-}
-
 /* What is wrong with a flat network of `size` values taking `inputs` inputs, or NULL: the
  * layers chain inputs -> ... -> 1, each at most MAX_WIDTH wide, at most MAX_LAYERS of them. */
 static const char *network_error(const double *layout, Py_ssize_t size, int inputs) {
@@ -639,30 +632,43 @@ static void scene_states(const double *state, int m, const double *kinds, int n,
     }
 }
 
-/* The scene barrier at each candidate's predicted state: absent rows read as a vehicle RANGE
- * ahead (scene_barrier.scene_features), then the network (its normalisation folded into the
- * first layer). */
+#define PAIR_FEATURES 9
+#define OVERLAP_ALONG 5.0  /* m: scene_barrier.OVERLAP */
+#define OVERLAP_ACROSS 2.0
+
+/* The scene barrier before its cap at each candidate's predicted state: the least of the pair
+ * network over the present vehicles (their features as scene_barrier.pair_features gives them;
+ * the normalisation folded into the first layer), +inf with none. */
 static void scene_margins(const double *state, int m, const double *kinds, int n, const double *p,
                           const double *net, double *out) {
     double states[MAX_CANDIDATES * STATE_VEHICLES * STATE_FEATURES];
     scene_states(state, m, kinds, n, p, states);
     for (int i = 0; i < n; ++i) {
-        double *x = states + i * STATE_VEHICLES * STATE_FEATURES;
+        const double *x = states + i * STATE_VEHICLES * STATE_FEATURES;
+        double features[(STATE_VEHICLES - 1) * PAIR_FEATURES], value[STATE_VEHICLES - 1];
+        int count = 0;
         for (int k = 1; k < STATE_VEHICLES; ++k) {
-            double *row = x + STATE_FEATURES * k;
-            if (!(row[0] >= 0.5)) {
-                row[1] = p[P_RANGE];
-                row[2] = row[3] = row[4] = 0.0;
-            }
+            const double *row = x + STATE_FEATURES * k;
+            if (!(row[0] >= 0.5)) continue;
+            double *f = features + PAIR_FEATURES * count++;
+            f[0] = x[3];
+            f[1] = x[4];
+            for (int j = 0; j < 4; ++j) f[2 + j] = row[1 + j];
+            f[6] = fabs(row[1]) - OVERLAP_ALONG;
+            f[7] = fabs(row[2]) - OVERLAP_ACROSS;
+            f[8] = f[6] > f[7] ? f[6] : f[7];
         }
-        out[i] = network(net, x);
+        out[i] = INFINITY;
+        if (count) network_batch(net, features, count, value);
+        for (int k = 0; k < count; ++k)
+            if (value[k] < out[i]) out[i] = value[k];
     }
 }
 
 static const char scene_margins_doc[] =
     "scene_margins(state, kinds, parameters, network, out) -> None\n\n"
     "The scene barrier at N candidates' predicted states into out (N float64): state, kinds\n"
-    "and parameters as candidate_margins, the flat tanh network of 25 inputs.";
+    "and parameters as candidate_margins, the flat tanh pair network of 9 inputs; uncapped.";
 
 static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
     Py_buffer state, kinds, params, net, out;
@@ -675,7 +681,7 @@ static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
     else if (params.len != P_COUNT * (Py_ssize_t)sizeof(double))
         error = "the parameter vector has the wrong length";
     else if ((error = network_error(net.buf, net.len / (Py_ssize_t)sizeof(double),
-                                    STATE_VEHICLES * STATE_FEATURES)) == NULL)
+                                    PAIR_FEATURES)) == NULL)
         error = scene_error(state.buf, size);
     if (error == NULL) {
         int m = (int)((size - HEADER) / ROW) - 1;

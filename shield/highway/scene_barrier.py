@@ -1,20 +1,25 @@
 """The learned scene barrier ``B`` over SBF-DRL's 25-number state, evaluated in numpy, and its
 file (``controllers/models/scene_barrier.npz``), checked on loading.
 
-``B`` is a tanh MLP capped from above, ``B = min(MLP, cap)`` (no torch needed to evaluate it):
+``B`` is the least of one learned pair term over the vehicles of the state, capped from above:
+``B(x) = min(cap, min_i phi(f_i(x)))``, ``i`` over the present vehicles (rows 1 to 4), and
+``B = cap`` with none. ``phi`` is a tanh MLP (no torch needed to evaluate it), the same for
+every vehicle, of the pair's :data:`PAIR_FEATURES` (:func:`pair_features`: the ego's velocity,
+the vehicle's position and velocity relative to it, and its box gaps). The scene decomposes
+into ego-vehicle pairs as RSS's situation does (a scene is RSS-safe when every pair is), so
+``B`` is unchanged by the order of the rows, and a vehicle more can only lower it.
+
 ``B >= 0`` is the learned safe set, ``B < 0`` the unsafe side, in barrier units (the training
 margin ``epsilon`` is 1 unit, and the cap is ``epsilon``). The cap changes no sign, so not the
 set; it makes the discrete-time decrease condition ``B(x+) >= (1 - gamma) B(x)`` speak of the
 approach to the boundary only: without it, a step from deep inside the safe set (``B = 2.4``,
 say) to well inside it (``B = 0.9``) would break the condition though nothing came near
-``B = 0``. Its input is :func:`scene_features` of the state
-(:func:`~shield.highway.transitions.sbf_state`), normalised by the mean and scale stored in the
-file.
+``B = 0``. The pair features are normalised by the mean and scale stored in the file.
 
 The file is an ``.npz`` of float64 arrays, read with ``allow_pickle=False``: ``mean`` and
-``scale`` ``(25,)``, ``cap`` (0-d, ``> 0``, ``inf`` for none), then ``weight_0, bias_0, ...,
-weight_{L-1}, bias_{L-1}`` (``weight_i`` ``(n_i, n_{i+1})``, ``n_0 = 25``, ``n_L = 1``), and
-``record`` (a 0-d str: the JSON validation
+``scale`` ``(9,)`` (of the pair features), ``cap`` (0-d, ``> 0``, ``inf`` for none), then
+``weight_0, bias_0, ..., weight_{L-1}, bias_{L-1}`` (``weight_i`` ``(n_i, n_{i+1})``,
+``n_0 = 9``, ``n_L = 1``: ``phi``), and ``record`` (a 0-d str: the JSON validation
 record of :mod:`~shield.highway.scene_validation`, with the training configuration). The
 barrier is **validated** by sampling and adversarial search, never proven: sound methods do not
 reach 25 dimensions.
@@ -29,10 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from controllers.highway.scene import RANGE
 from shield.files import load_arrays, save_arrays
 
-from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES
+from .transitions import STATE_FEATURES, STATE_VEHICLES
 
 MODEL = Path(__file__).resolve().parents[2] / "controllers/models/scene_barrier.npz"
 MAX_BYTES = 2 * 1024 * 1024  # the shipped file stays under 2 MB
@@ -40,24 +44,40 @@ STATUSES = ("validated", "not validated")
 RECORD_KEYS = ("status", "delta", "conditions", "seeds", "data", "epsilon", "gamma", "training")
 
 
-def scene_features(states: np.ndarray) -> np.ndarray:
-    """``(N, 25)``: the states with every absent vehicle's row (presence 0) read as a vehicle
-    :data:`~controllers.highway.scene.RANGE` m ahead at the ego's speed (``x = RANGE``, the rest
-    0, presence kept 0), so that "nobody there" is never "someone at the ego's position"."""
-    features = np.array(states, dtype=float).reshape(-1, STATE_VEHICLES, len(STATE_FEATURES))
-    absent = features[:, :, 0] < 0.5
-    features[absent, 1:] = 0.0
-    features[absent, 1] = RANGE
-    return features.reshape(-1, STATE_SIZE)
+PAIR_FEATURES = ("ego_vx", "ego_vy", "x", "y", "vx", "vy", "gap_x", "gap_y", "separation")
+"""What ``phi`` reads of one ego-vehicle pair (m, m/s; the state's frame and signs,
+:mod:`~shield.highway.transitions`): the ego's ``vx, vy``; the vehicle's ``x, y, vx, vy``
+relative to the ego; its box gaps along and across the lane, ``|x| - 5`` and ``|y| - 2`` (the
+overlap box :data:`OVERLAP`; < 0 where the centres are within it
+along, across); and the boxes' ``separation``, the larger of the two (< 0 exactly when the
+boxes overlap)."""
+OVERLAP = (5.0, 2.0)  # m: highway-env's vehicles are 5 m long and 2 m wide
+
+
+def pair_features(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(features, present)`` of ``(N, 25)`` states (or one ``(25,)``): ``(N, 4, 9)``, the
+    :data:`PAIR_FEATURES` of the ego with each of rows 1 to 4, and ``(N, 4)`` bool, whether
+    that row's vehicle is present (presence ``>= 0.5``); an absent row's features are
+    computed from its zeros and never used."""
+    rows = np.asarray(states, dtype=float).reshape(-1, STATE_VEHICLES, len(STATE_FEATURES))
+    ego, others = rows[:, 0], rows[:, 1:]
+    features = np.empty((len(rows), STATE_VEHICLES - 1, len(PAIR_FEATURES)))
+    features[:, :, 0:2] = ego[:, None, 3:5]
+    features[:, :, 2:6] = others[:, :, 1:5]
+    features[:, :, 6] = np.abs(others[:, :, 1]) - OVERLAP[0]
+    features[:, :, 7] = np.abs(others[:, :, 2]) - OVERLAP[1]
+    features[:, :, 8] = np.maximum(features[:, :, 6], features[:, :, 7])
+    return features, others[:, :, 0] >= 0.5
 
 
 class SceneBarrier:
     """The scene barrier as numpy arrays: ``B(states)`` for ``(N, 25)`` states, ``(N,)`` values
-    (barrier units, ``>= 0`` the learned safe set).
+    (barrier units, ``>= 0`` the learned safe set; module docstring).
 
     Args:
-        mean, scale: ``(25,)`` input normalisation (``scale > 0``).
-        layers: ``[(weight, bias), ...]``, tanh between them, linear output of width 1.
+        mean, scale: ``(9,)`` normalisation of the pair features (``scale > 0``).
+        layers: ``phi``'s ``[(weight, bias), ...]``, tanh between them, linear output of
+            width 1.
         record: the validation record (JSON-ready dict, :mod:`~shield.highway.scene_validation`).
         cap: the cap (barrier units, ``> 0``; ``inf``: none).
     """
@@ -84,13 +104,21 @@ class SceneBarrier:
         return np.minimum(self.uncapped(states), self.cap)
 
     def uncapped(self, states: np.ndarray) -> np.ndarray:
-        """The network's value before the cap, ``(N,)``: of the same sign as ``B``, and not flat
-        where ``B`` is (an adversarial search climbs it)."""
-        z = (scene_features(states) - self.mean) / self.scale
+        """The least pair term before the cap, ``(N,)`` (``inf`` with no vehicle): of the same
+        sign as ``B``, and not flat where ``B`` is (an adversarial search climbs it)."""
+        values, present = self.pair_values(states)
+        return np.where(present, values, np.inf).min(axis=1)
+
+    def pair_values(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(values, present)``: ``phi`` of each ego-vehicle pair, ``(N, 4)`` (barrier units;
+        an absent row's value means nothing), and which rows are present (:func:`pair_features`);
+        one matmul per layer for all pairs."""
+        features, present = pair_features(states)
+        z = (features - self.mean) / self.scale
         for w, b in self.layers[:-1]:
             z = np.tanh(z @ w + b)
         w, b = self.layers[-1]
-        return (z @ w + b)[:, 0]
+        return (z @ w + b)[..., 0], present
 
     @property
     def status(self) -> str:
@@ -171,12 +199,13 @@ def _from_arrays(arrays: dict[str, np.ndarray]) -> SceneBarrier:
 
 
 def _check_network(mean: np.ndarray, scale: np.ndarray, layers: list) -> None:
-    """``ValueError`` unless the arrays chain ``25 -> ... -> 1`` and are finite, scale > 0."""
-    if mean.shape != (STATE_SIZE,) or scale.shape != (STATE_SIZE,):
-        raise ValueError(f"'mean' and 'scale' must have shape ({STATE_SIZE},)")
+    """``ValueError`` unless the arrays chain ``9 -> ... -> 1`` and are finite, scale > 0."""
+    inputs = len(PAIR_FEATURES)
+    if mean.shape != (inputs,) or scale.shape != (inputs,):
+        raise ValueError(f"'mean' and 'scale' must have shape ({inputs},), one per pair feature")
     if not (np.isfinite(scale).all() and (scale > 0).all()):
         raise ValueError("'scale' must be finite and positive")
-    width = STATE_SIZE
+    width = inputs
     for i, (w, b) in enumerate(layers):
         if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
             raise ValueError(

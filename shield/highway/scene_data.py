@@ -36,13 +36,14 @@ from controllers.highway.scene import HEADER, RANGE, ROW, Scene
 
 from .dataset import scene_of
 from .monitor import HighwayRSSMonitor
+from .scene_barrier import OVERLAP
 from .scene_replay import Replay, replays_of
 from .situation import rss_danger
 from .transitions import STATE_FEATURES, STATE_SIZE, STATE_VEHICLES, sbf_state
 
-OVERLAP = (5.0, 2.0)  # m: highway-env's vehicles are 5 m long and 2 m wide
 _INSIDE = 0.9  # overlap states lie within 90 % of the overlap box (clearly colliding)
 SAFE_MARGIN = 1.0  # m, the least RSS situation margin of a safe state
+EDGE_DRAWS = 8  # contracted copies drawn per edge state kept (edge_states)
 SCENE_STEP = np.array([1.0, 0.3, 0.5, 0.1])  # m, m, m/s, m/s: s, d, v_s, v_d of the others
 
 
@@ -106,16 +107,63 @@ def perturbed_scenes(
     return proposals
 
 
+def contracted_scenes(scene: np.ndarray, rng: np.random.Generator, count: int) -> np.ndarray:
+    """``(count, W)``: copies of the flat ``scene``, in each one of the four vehicles nearest to
+    the ego (drawn uniformly) moved towards it: its offsets from the ego's centre along and
+    across the lane scaled by two independent factors uniform in ``[0, 1]``, its speeds kept.
+    Relabelled, the copies that stay safe come nearer the safe set's edge (a vehicle close ahead
+    that pulls away, one close beside that moves off) than scenes as driven do."""
+    proposals = np.repeat(np.asarray(scene, dtype=float)[None], count, axis=0)
+    if not count or len(scene) == HEADER + ROW:  # no other vehicle to move
+        return proposals
+    others = proposals[:, HEADER + ROW :].reshape(count, -1, ROW)
+    ego = proposals[:, HEADER : HEADER + 2]
+    distance = np.hypot(*(others[0, :, :2] - ego[0]).T)
+    nearest = np.argsort(distance, kind="stable")[: STATE_VEHICLES - 1]
+    chosen = nearest[rng.integers(0, len(nearest), count)]
+    rows = np.arange(count)
+    offsets = others[rows, chosen, :2] - ego
+    others[rows, chosen, :2] = ego + offsets * rng.uniform(0.0, 1.0, (count, 2))
+    return proposals
+
+
 def safe_states_of(
     scenes: Sequence[np.ndarray], safety_brake: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """``(states, safe)``: the 25-number states of ``n`` flat scenes (of any widths) and whether
     each is safe (RSS situation margin at least :data:`SAFE_MARGIN` with ``safety_brake``
     m/s^2, and no overlap)."""
+    states, margins = labelled_states_of(scenes, safety_brake)
+    return states, margins >= SAFE_MARGIN
+
+
+def labelled_states_of(
+    scenes: Sequence[np.ndarray], safety_brake: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(states, margins)``: the 25-number states of ``n`` flat scenes and their RSS situation
+    margins (m, with ``safety_brake`` m/s^2; ``-inf`` where a vehicle overlaps the ego)."""
     decoded = [Scene.from_state(s) for s in scenes]
     states = np.array([sbf_state(s) for s in decoded]).reshape(-1, STATE_SIZE)
     margins = np.array([rss_danger(s, safety_brake)[1] for s in decoded], dtype=float)
-    return states, (margins >= SAFE_MARGIN) & ~is_overlap(states)
+    return states, np.where(is_overlap(states), -np.inf, margins)
+
+
+def edge_states(
+    scenes: Sequence[np.ndarray],
+    rng: np.random.Generator,
+    count: int,
+    draws: int,
+    safety_brake: float,
+) -> np.ndarray:
+    """Safe states near the safe set's edge, up to ``count`` per scene: of every ``draws``
+    contracted copies of a scene (:func:`contracted_scenes`), the safe one of least RSS margin
+    (none where no copy is safe)."""
+    proposals = [row for scene in scenes for row in contracted_scenes(scene, rng, count * draws)]
+    states, margins = labelled_states_of(proposals, safety_brake)
+    margins = np.where(margins >= SAFE_MARGIN, margins, np.inf).reshape(-1, draws)
+    best = np.argmin(margins, axis=1)
+    kept = np.isfinite(margins[np.arange(len(margins)), best])
+    return states.reshape(-1, draws, STATE_SIZE)[np.arange(len(margins)), best][kept]
 
 
 def allowed(arrays: Mapping[str, np.ndarray], monitor: HighwayRSSMonitor) -> np.ndarray:
@@ -132,22 +180,26 @@ def scene_sets(
     rng: np.random.Generator,
     perturbed: int = 0,
     scale: float = 10.0,
+    contracted: int = 0,
 ) -> SceneSets:
     """The labelled sets of a transitions file's arrays (module docstring); ``rng`` places the
-    overlap states (one per safe state) and, with ``perturbed``, adds that many perturbed
-    copies of every safe scene (:func:`perturbed_scenes` with ``scale``) that stay safe to the
-    safe states."""
+    overlap states (one per safe state) and, with ``perturbed``, adds that many perturbed copies
+    of every safe scene (:func:`perturbed_scenes` with ``scale``) that stay safe to the safe
+    states, and with ``contracted`` that many states near the edge of the safe set per safe
+    scene (:func:`edge_states`, of :data:`EDGE_DRAWS` draws each)."""
     safe_rows = (arrays["rss_margin"] >= SAFE_MARGIN) & ~arrays["collision"]
     safe = arrays["state"][safe_rows]
+    scenes = tuple(scene_of(scene) for scene in arrays["scene"][safe_rows])
     if perturbed:
-        scenes = [row for s in arrays["scene"][safe_rows]
-                  for row in perturbed_scenes(scene_of(s), rng, perturbed, scale)]  # fmt: skip
-        extra, stays = safe_states_of(scenes, monitor.safety_brake)
+        copies = [row for s in scenes for row in perturbed_scenes(s, rng, perturbed, scale)]
+        extra, stays = safe_states_of(copies, monitor.safety_brake)
         safe = np.vstack([safe, extra[stays]])
+    if contracted:
+        edge = edge_states(scenes, rng, contracted, EDGE_DRAWS, monitor.safety_brake)
+        safe = np.vstack([safe, edge])
     crashed = arrays["next_state"][arrays["collision"]]
     unsafe = np.vstack([crashed[is_overlap(crashed)], overlap_states(safe, rng)])
     kept = allowed(arrays, monitor)
-    scenes = tuple(scene_of(scene) for scene in arrays["scene"][safe_rows])
     return SceneSets(
         safe, unsafe.reshape(-1, STATE_SIZE), arrays["state"][kept], arrays["next_state"][kept],
         scenes, replays_of(arrays, kept),

@@ -1,13 +1,20 @@
 """Learning the scene barrier (:mod:`~shield.highway.scene_barrier`) with torch, from the
 labelled sets of :mod:`~shield.highway.scene_data`, by hinge losses on its three conditions
 (``B = min(U, epsilon)`` in barrier units, ``U`` the network, capped as the barrier is; each
-loss is 0 exactly where its condition holds with the margin). The safe and collision losses take
-``U`` itself (the same hinge as on ``B``, since the cap is ``epsilon``, but with a gradient where
-``U`` is above the cap: a collision state there must still be pushed down); the decrease loss
-takes ``B``:
+loss is 0 exactly where its condition holds with the margin). ``U`` is the least pair term
+``min_i phi_i``. The safe and collision losses take the pair terms and ``U`` themselves (the same
+hinges as on ``B``, since the cap is ``epsilon``, but with a gradient where ``U`` is above the
+cap: a collision state there must still be pushed down); the decrease loss takes ``B``:
 
-- ``safe``: ``mean(relu(epsilon - B(x)))`` over the safe states (``B >= epsilon``);
-- ``unsafe``: ``mean(relu(epsilon + B(x)))`` over the collision states (``B <= -epsilon``);
+- ``safe``: ``mean(relu(epsilon - phi_i(x)))`` over every vehicle ``i`` of the safe states
+  (``B >= epsilon`` exactly when every pair term is: the hinge on each pushes up every pair
+  that falls short, not only the least);
+- ``unsafe``: ``mean(relu(epsilon + min_j phi_j(x)))`` over the collision states, ``j`` over
+  the vehicles whose box overlaps the ego's (every collision state has one): 0 exactly where one
+  of them has ``phi_j <= -epsilon``, which makes ``B <= -epsilon``. The least over every vehicle
+  would be ``B`` itself, but its gradient would then go to whichever pair is lowest, often a
+  vehicle the safe states share (a collision state is a safe one with its nearest vehicle moved
+  onto the ego), pulling that pair down while the safe hinge pushes it up;
 - ``decrease``: ``mean(relu((1 - gamma) B(x) - B(x+)))`` over the allowed transitions, the
   discrete-time barrier condition ``B(x+) >= (1 - gamma) B(x)`` (``0 < gamma <= 1``), which
   keeps ``{B >= 0}`` invariant along them.
@@ -27,13 +34,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .scene_barrier import SceneBarrier, scene_features
+from .scene_barrier import PAIR_FEATURES, SceneBarrier, pair_features
 from .scene_data import SceneSets
 
 if TYPE_CHECKING:
     import torch
 
 LOSSES = ("safe", "unsafe", "decrease")
+ABSENT = 1e6  # barrier units: U of a state with no vehicle in training (numpy's is inf)
 
 
 @dataclass(frozen=True)
@@ -71,9 +79,10 @@ def hinge_losses(
     epsilon: float,
     gamma: float,
 ) -> dict[str, torch.Tensor]:
-    """The three hinge losses of the module docstring, from the barrier's values on the safe
-    states, the collision states and the transitions' states before and after (an empty set's
-    loss is 0)."""
+    """The three hinge losses of the module docstring, from the pair terms of the safe states
+    (``b_safe``, one value per present vehicle), the least overlapping pair's on the collision
+    states (``b_unsafe``) and the barrier's on the transitions' states before and after (an empty
+    set's loss is 0)."""
     import torch
 
     def mean(values: torch.Tensor) -> torch.Tensor:
@@ -87,11 +96,20 @@ def hinge_losses(
 
 
 def normalisation(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(mean, scale)`` of the states' features (:func:`scene_features`), the scale 1 where a
-    feature does not vary (the ego's presence and position)."""
-    features = scene_features(states)
-    scale = features.std(axis=0)
-    return features.mean(axis=0), np.where(scale > 1e-6, scale, 1.0)
+    """``(mean, scale)`` of the pair features (:func:`pair_features`) of the states' present
+    vehicles, the scale 1 where a feature does not vary."""
+    features, present = pair_features(states)
+    scale = features[present].std(axis=0)
+    return features[present].mean(axis=0), np.where(scale > 1e-6, scale, 1.0)
+
+
+def least_pair(
+    network: torch.nn.Sequential, features: torch.Tensor, present: torch.Tensor
+) -> torch.Tensor:
+    """``U`` of states from their normalised pair features ``(N, 4, 9)`` and presence
+    ``(N, 4)``: the least pair term over the present vehicles, :data:`ABSENT` with none (so
+    that the capped ``B`` is the cap there, as in numpy, and no gradient flows through it)."""
+    return network(features)[..., 0].masked_fill(~present, ABSENT).min(dim=1).values
 
 
 def barrier_network(widths: list[int], seed: int) -> torch.nn.Sequential:
@@ -157,27 +175,30 @@ def train_scene_barrier(
             "collect more episodes (more policies or densities)"
         )
     everything = np.vstack([sets.safe, sets.unsafe, sets.before, sets.after])
-    widths = [everything.shape[1], *settings.hidden, 1]
+    widths = [len(PAIR_FEATURES), *settings.hidden, 1]
     network = barrier_network(widths, seed)
     if start is None:
         mean, scale = normalisation(everything)
     else:
         mean, scale = start.mean, start.scale
         load_layers(network, start, widths)
-    inputs = {
-        name: torch.from_numpy((scene_features(states) - mean) / scale)
-        for name, states in (("safe", sets.safe), ("unsafe", sets.unsafe),
-                             ("before", sets.before), ("after", sets.after))
-    }  # fmt: skip
+    inputs = {}
+    for name in ("safe", "unsafe", "before", "after"):
+        features, present = pair_features(getattr(sets, name))
+        if name == "unsafe":  # the pairs whose boxes overlap (separation < 0)
+            present &= features[..., PAIR_FEATURES.index("separation")] < 0
+        inputs[name] = (torch.from_numpy((features - mean) / scale), torch.from_numpy(present))
     optimiser = torch.optim.Adam(
         network.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay
     )
     final: dict[str, float] = {}
     for epoch in range(settings.epochs):
-        values = {name: network(x)[:, 0] for name, x in inputs.items()}
-        capped = {name: values[name].clamp(max=settings.epsilon) for name in ("before", "after")}
-        losses = hinge_losses(values["safe"], values["unsafe"], capped["before"],
-                              capped["after"], settings.epsilon, settings.gamma)  # fmt: skip
+        features, present = inputs["safe"]
+        pairs_safe = network(features)[..., 0][present]
+        least = {name: least_pair(network, *inputs[name]) for name in ("unsafe", "before", "after")}
+        capped = {name: least[name].clamp(max=settings.epsilon) for name in ("before", "after")}
+        losses = hinge_losses(pairs_safe, least["unsafe"], capped["before"], capped["after"],
+                              settings.epsilon, settings.gamma)  # fmt: skip
         total = sum(losses.values())
         optimiser.zero_grad()
         total.backward()
