@@ -12,7 +12,9 @@ Transitions found by the search have no replay: later decrease searches start fr
 recorded ones. Deterministic for a seed.
 
 No rounds by default: in trials on 384 training episodes (``examples/train_scene_barrier.py
---episodes 48``) they did not make the barrier harder to break. With every counterexample ten
+--episodes 48``), with the earlier barrier (one MLP over the 25 numbers, before the pair
+structure and the edge states of :mod:`~shield.highway.scene_data`, with which the searches find
+nothing), they did not make the barrier harder to break. With every counterexample ten
 times over, three rounds of 500 epochs raised the held-out violations (safe 0 -> 9, decrease
 0 -> 3) and the searches' finds (collision 1 -> 14 of 20 starts); with each once, two rounds of
 1,000 epochs at a learning rate of 3e-4 widened every held-out margin (the least safe one 0.50 ->
