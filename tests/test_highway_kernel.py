@@ -13,11 +13,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controllers.highway.scene import HEADER, ROW
-from shield.highway import monitor as monitor_module
+from shield.highway import kernel_call
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
 
 pytestmark = pytest.mark.skipif(
-    monitor_module._compiled_margins is None,
+    kernel_call.compiled_margins is None,
     reason="the compiled kernel was not built (no C compiler at install)",
 )
 

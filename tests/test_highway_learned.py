@@ -63,7 +63,7 @@ def test_a_safe_pair_margin_leaves_the_ego_able_to_stop_whatever_the_other_does(
 @settings(max_examples=150, deadline=None)
 @given(scenes())
 def test_the_compiled_kernel_gives_the_numpy_pair_margins(pair, state):
-    if pair._kernel is None:
+    if not pair.compiled:
         pytest.skip("the compiled kernel was not built (no C compiler at install)")
     state = state.copy()
     state[0] = 0.2  # highway-fast-v0's simulation step (the network's inputs are the same)

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controllers.highway.rule_based import aggressive_driver
-from shield.highway import learned_monitor
+from shield.highway import kernel_call
 from shield.highway.adapter import HighwayAdapter
 from shield.highway.learned_monitor import HighwayLearnedMonitor
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
@@ -24,7 +24,7 @@ from shield.runtime.meta_controller import Mode
 from shield.runtime.wrapper import ShieldWrapper
 
 compiled_only = pytest.mark.skipif(
-    learned_monitor._compiled_margins is None,
+    kernel_call.compiled_margins is None,
     reason="the compiled kernel was not built (no C compiler at install)",
 )
 CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
@@ -124,18 +124,54 @@ def test_misuse_is_refused_with_what_to_do(beside):
         HighwayLearnedMonitor(HighwayRSSMonitor(beside.rss_monitor.action_names), beside.pair)
 
 
+STATE = np.array([0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0,
+                  0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0])  # fmt: skip
+
+
+def plan(beside, columns, steps=(0.2, 1.0), candidates=5) -> np.ndarray:
+    """A kernel plan for the first ``candidates`` meta-actions (kernel_call's layout)."""
+    kinds = beside.rss_monitor._kinds(np.arange(candidates))
+    return np.concatenate([steps, [candidates], columns, kinds, beside.pair.kernel_parameters(0.2)])
+
+
 @compiled_only
 @pytest.mark.parametrize(
     "columns, match",
-    [([0, 1, 2, 3], "5 values"), ([0, 0, 1, 2, 3], "distinct"), ([0, 1, 2, 4, -1], "0 .. width"),
-     ([-1] * 5, "at least one"), ([0.5, 1, 2, 3, 4], "distinct")],
+    [([0, 0, 1, 2, 3], "distinct"), ([0, 1, 2, 4, -1], "0 .. width"), ([-1] * 5, "at least one"),
+     ([0.5, 1, 2, 3, 4], "distinct")],
 )  # fmt: skip
 def test_the_kernel_refuses_malformed_columns(beside, columns, match):
-    state = np.array([0.2, 1.0, 4.0, 1, 1, 25.0, 0, 20.0, 30.0, 3, 0,
-                      0.0, 0.0, 25.0, 0.0, 0.0, 5.0, 2.0, 0.0])  # fmt: skip
-    kinds = beside.rss_monitor._kinds(np.arange(5))
     with pytest.raises(ValueError, match=match):
-        learned_monitor._compiled_margins(
-            state, kinds, beside.rss_monitor._rss(0.2)[3], beside.pair._pair_parameters(0.2),
-            beside.pair._flat_network, np.array(columns, dtype=float), np.empty((5, 4)),
-        )  # fmt: skip
+        kernel_call.compiled_margins(STATE, plan(beside, columns), np.empty((5, 4)))
+
+
+@compiled_only
+def test_the_kernel_refuses_a_malformed_plan_or_output(beside):
+    good = plan(beside, [0, 1, 2, -1, 3])
+    for bad, match in [(good[:6], "starts with"), (good[:-1], "network"),
+                       (plan(beside, [0, 1, 2, -1, -1]), "without pair_barrier"),
+                       (np.concatenate([good[:2], [65], good[3:]]), "N <= 64")]:  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            kernel_call.compiled_margins(STATE, bad, np.empty((5, 4)))
+    with pytest.raises(ValueError, match="out needs"):
+        kernel_call.compiled_margins(STATE, good, np.empty((5, 3)))
+
+
+@compiled_only
+def test_the_kernel_declines_a_plan_for_other_steps_or_a_state_it_cannot_read(beside):
+    out = np.full((5, 4), 7.0)
+    assert kernel_call.compiled_margins(STATE, plan(beside, [0, 1, 2, -1, 3]), out)
+    assert not (out == 7.0).any()
+    out[:] = 7.0
+    declined = [(STATE, (0.1, 1.0)), (STATE, (0.2, 2.0)), (STATE.astype(np.float32), (0.2, 1.0)),
+                (np.repeat(STATE, 2)[::2], (0.2, 1.0))]  # fmt: skip
+    for state, steps in declined:
+        assert not kernel_call.compiled_margins(state, plan(beside, [0, 1, 2, -1, 3], steps), out)
+    assert (out == 7.0).all()
+    # the monitor plans again for the state's steps, or converts the state, and answers the same
+    slower = STATE.copy()
+    slower[0] = 0.1  # another simulation step: another plan
+    for state in (STATE, STATE.astype(np.float32), np.repeat(STATE, 2)[::2], slower, STATE):
+        reference = beside._margins_python(np.asarray(state, dtype=float), np.arange(5))
+        np.testing.assert_allclose(beside.candidate_margins(state, np.arange(5)), reference,
+                                   rtol=1e-9, atol=1e-9)  # fmt: skip

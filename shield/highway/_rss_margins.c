@@ -8,17 +8,18 @@
  * (proportional speed control, lateral -> heading -> steering cascade, kinematic bicycle, Euler
  * steps of the simulation), then per other vehicle its worst-case motion (ahead: brakes; behind:
  * accelerates; laterally an interval), the overlap of the boxes at every step and the RSS
- * situation margin max(lon, lat) at the end. Output rows: rss_ahead, rss_behind, road (metres,
- * > 0 safe, capped at the scene's range).
+ * situation margin max(lon, lat) at the end: rss_ahead, rss_behind, road (metres, > 0 safe,
+ * capped at the scene's range).
  *
- * The certified pair barrier's margins (pair_margins), compiled: the same computation as
+ * The certified pair barrier's margin, compiled: the same computation as
  * shield.highway.pair_barrier.HighwayPairBarrierMonitor's numpy path (which documents it and
  * which the tests check this against), on the same rollouts, with the barrier's tanh network.
  *
- * Both from one rollout per distinct candidate (highway_margins): the margins of
- * shield.highway.learned_monitor.HighwayLearnedMonitor, in the columns it asks for, with
+ * One call (margins) gives the margins a plan asks for (shield/highway/kernel_call.py plans it),
+ * in its columns, from one rollout per distinct candidate: any of rss_ahead, rss_behind, road,
  * boxes_ahead (the boxes' least distance over the period, vehicles ahead: rss_ahead's overlap
- * check alone). candidate_margins and pair_margins are two of its column choices.
+ * check alone) and pair_barrier; the RSS monitor, the pair barrier and
+ * shield.highway.learned_monitor.HighwayLearnedMonitor are three choices of them.
  *
  * The scene barrier's predicted states (scene_states), compiled: the same computation as
  * shield.highway.scene_monitor.HighwaySceneBarrierMonitor's numpy path (which documents it and
@@ -31,6 +32,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <string.h>
 
 #define HEADER 11
 #define ROW 8
@@ -489,76 +491,22 @@ static void highway_margins(const double *state, int m, const double *kinds, int
             if (columns[c] >= 0) out[width * i + columns[c]] = values[same[i]][c];
 }
 
-/* Check and run one call of highway_margins (pair and net NULL: no pair barrier); what is
- * wrong with it, or NULL. */
-static const char *run_margins(Py_buffer *state, Py_buffer *kinds, Py_buffer *params,
-                             Py_buffer *pair, Py_buffer *net, const int *columns, int width,
-                             Py_buffer *out) {
-    Py_ssize_t size = state->len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t n = kinds->len / (Py_ssize_t)sizeof(double);
-    const char *error = NULL;
-    if (out->len != width * kinds->len || n > MAX_CANDIDATES)
-        error = "kinds needs N <= 64 values, out one row of the asked margins per candidate";
-    else if (params->len != P_COUNT * (Py_ssize_t)sizeof(double) ||
-             (pair != NULL && pair->len != Q_COUNT * (Py_ssize_t)sizeof(double)))
-        error = "a parameter vector has the wrong length";
-    else if (columns[C_PAIR] >= 0 && (pair == NULL || net == NULL))
-        error = "the pair barrier margin needs the pair parameters and the network";
-    else if (columns[C_PAIR] >= 0)
-        error = network_error(net->buf, net->len / (Py_ssize_t)sizeof(double), 3);
-    if (error == NULL) error = scene_error(state->buf, size);
-    if (error == NULL) {
-        int m = (int)((size - HEADER) / ROW) - 1;
-        const double *q = pair != NULL ? pair->buf : NULL, *w = net != NULL ? net->buf : NULL;
-        Py_BEGIN_ALLOW_THREADS
-        highway_margins(state->buf, m, kinds->buf, (int)n, params->buf, q, w, columns, width,
-                        out->buf);
-        Py_END_ALLOW_THREADS
-    }
-    return error;
-}
+/* A plan: the fixed arguments of margins calls for one candidate set, one choice of margins and
+ * one scene's steps (shield/highway/kernel_call.py plans them): the simulation and policy steps
+ * (s) it is for, the number N of candidates, the five columns (for rss_ahead, rss_behind, road,
+ * boxes_ahead and pair_barrier in C_ order, the margin's column in the output or -1), the N
+ * candidates' meta-action kinds, the P_COUNT parameters, then, when pair_barrier is asked for,
+ * the Q_COUNT pair parameters and the flat network. */
+enum { PLAN_SIM_DT, PLAN_POLICY_DT, PLAN_CANDIDATES, PLAN_COLUMNS,
+       PLAN_KINDS = PLAN_COLUMNS + C_COUNT };
 
-static const char candidate_margins_doc[] =
-    "candidate_margins(state, kinds, parameters, out) -> None\n\n"
-    "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
-    "state is the flat highway scene, kinds the candidates' meta-action kinds (N float64,\n"
-    "monitor.ACTION_KINDS), parameters the kernel's parameter vector.";
+typedef struct {
+    int n, width, columns[C_COUNT];
+    const double *kinds, *p, *q, *net;
+} Plan;
 
-static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    static const int columns[C_COUNT] = {0, 1, 2, -1, -1};
-    Py_buffer state, kinds, params, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*", &state, &kinds, &params, &out)) return NULL;
-    const char *error = run_margins(&state, &kinds, &params, NULL, NULL, columns, 3, &out);
-    return release((Py_buffer[]){state, kinds, params, out}, 4, error);
-}
-
-static const char pair_margins_doc[] =
-    "pair_margins(state, kinds, parameters, pair_parameters, network, out) -> None\n\n"
-    "The pair barrier margin (m) of N candidates into out (N float64): state, kinds and\n"
-    "parameters as candidate_margins, the pair parameter vector, the flat tanh network.";
-
-static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    static const int columns[C_COUNT] = {-1, -1, -1, -1, 0};
-    Py_buffer state, kinds, params, pair, net, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &out))
-        return NULL;
-    const char *error = run_margins(&state, &kinds, &params, &pair, &net, columns, 1, &out);
-    return release((Py_buffer[]){state, kinds, params, pair, net, out}, 6, error);
-}
-
-static const char highway_margins_doc[] =
-    "highway_margins(state, kinds, parameters, pair_parameters, network, columns, out) -> None\n\n"
-    "The margins (m) that columns asks for, of N candidates, from one rollout per distinct\n"
-    "candidate, into out (N * width float64): columns gives, for rss_ahead, rss_behind, road,\n"
-    "boxes_ahead and pair_barrier in this order, the margin's column in out or -1 (5 float64;\n"
-    "the columns used are 0 .. width - 1, each once); the other arguments as candidate_margins\n"
-    "and pair_margins take them.";
-
-/* The columns of a highway_margins call and their number, or what is wrong with them. */
-static const char *columns_error(const Py_buffer *given, int *columns, int *width) {
-    if (given->len != C_COUNT * (Py_ssize_t)sizeof(double))
-        return "columns needs 5 values (rss_ahead, rss_behind, road, boxes_ahead, pair_barrier)";
-    const double *c = given->buf;
+/* The columns of a plan (C_COUNT values) and their number, or what is wrong with them. */
+static const char *columns_error(const double *c, int *columns, int *width) {
     int used = 0;
     *width = 0;
     for (int k = 0; k < C_COUNT; ++k) {
@@ -575,16 +523,62 @@ static const char *columns_error(const Py_buffer *given, int *columns, int *widt
     return NULL;
 }
 
-static PyObject *py_highway_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer state, kinds, params, pair, net, given, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &given,
-                          &out))
-        return NULL;
-    int columns[C_COUNT], width = 0;
-    const char *error = columns_error(&given, columns, &width);
-    if (error == NULL)
-        error = run_margins(&state, &kinds, &params, &pair, &net, columns, width, &out);
-    return release((Py_buffer[]){state, kinds, params, pair, net, given, out}, 7, error);
+/* A flat plan of `size` values read into *plan, or what is wrong with it. */
+static const char *plan_error(const double *flat, Py_ssize_t size, Plan *plan) {
+    if (size < PLAN_KINDS) return "a plan starts with the steps, N and the 5 columns";
+    double n = flat[PLAN_CANDIDATES];
+    if (!(n >= 0.0 && n <= MAX_CANDIDATES && n == (int)n))
+        return "a plan holds N <= 64 candidates";
+    plan->n = (int)n;
+    const char *error = columns_error(flat + PLAN_COLUMNS, plan->columns, &plan->width);
+    if (error != NULL) return error;
+    Py_ssize_t used = PLAN_KINDS + plan->n + P_COUNT;
+    plan->kinds = flat + PLAN_KINDS;
+    plan->p = plan->kinds + plan->n;
+    plan->q = plan->net = NULL;
+    if (plan->columns[C_PAIR] < 0)
+        return size == used ? NULL : "a plan without pair_barrier ends with its parameters";
+    if (size < used + Q_COUNT) return "the pair barrier margin needs the pair parameters";
+    plan->q = plan->p + P_COUNT;
+    plan->net = plan->q + Q_COUNT;
+    return network_error(plan->net, size - used - Q_COUNT, 3);
+}
+
+static const char margins_doc[] =
+    "margins(state, plan, out) -> bool\n\n"
+    "The margins (m) a plan asks for, of its N candidates, from one rollout per distinct\n"
+    "candidate, into out (N * width float64, a row per candidate); state is the flat highway\n"
+    "scene. False (out untouched) when the plan is not for this state: the state is no\n"
+    "C-contiguous float64 buffer, or its simulation and policy steps are not the plan's.\n"
+    "ValueError for a malformed plan, out or scene.";
+
+static PyObject *py_margins(PyObject *Py_UNUSED(self), PyObject *args) {
+    PyObject *given;
+    Py_buffer flat, out, state;
+    if (!PyArg_ParseTuple(args, "Oy*w*", &given, &flat, &out)) return NULL;
+    Plan plan;
+    const char *error = plan_error(flat.buf, flat.len / (Py_ssize_t)sizeof(double), &plan);
+    if (error == NULL && out.len != (Py_ssize_t)sizeof(double) * plan.n * plan.width)
+        error = "out needs one row of the asked margins per candidate";
+    if (error != NULL) return release((Py_buffer[]){flat, out}, 2, error);
+    if (PyObject_GetBuffer(given, &state, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyErr_Clear(); /* not a contiguous buffer: the caller converts it */
+        PyBuffer_Release(&flat);
+        PyBuffer_Release(&out);
+        Py_RETURN_FALSE;
+    }
+    const double *s = state.buf, *steps = flat.buf;
+    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
+    int fits = state.itemsize == sizeof(double) && state.format != NULL &&
+               strcmp(state.format, "d") == 0 && size >= 2 && s[0] == steps[PLAN_SIM_DT] &&
+               s[1] == steps[PLAN_POLICY_DT];
+    if (fits && (error = scene_error(s, size)) == NULL)
+        highway_margins(s, (int)((size - HEADER) / ROW) - 1, plan.kinds, plan.n, plan.p, plan.q,
+                        plan.net, plan.columns, plan.width, out.buf);
+    PyObject *done = release((Py_buffer[]){state, flat, out}, 3, error);
+    if (done == NULL) return NULL;
+    Py_DECREF(done);
+    return PyBool_FromLong(fits);
 }
 
 #define STATE_VEHICLES 5
@@ -687,9 +681,7 @@ static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
-    {"pair_margins", py_pair_margins, METH_VARARGS, pair_margins_doc},
-    {"highway_margins", py_highway_margins, METH_VARARGS, highway_margins_doc},
+    {"margins", py_margins, METH_VARARGS, margins_doc},
     {"scene_margins", py_scene_margins, METH_VARARGS, scene_margins_doc},
     {NULL, NULL, 0, NULL},
 };

@@ -46,24 +46,18 @@ import numpy as np
 
 from controllers.highway.scene import Scene
 
-from .monitor import CandidateMonitor, HighwayRSSMonitor, kernel_fits
+from .kernel_call import COMPUTED
+from .monitor import CompiledCandidateMonitor, HighwayRSSMonitor
 from .pair_barrier import HighwayPairBarrierMonitor
-
-try:
-    from ._rss_margins import highway_margins as _compiled_margins
-except ImportError:  # built without a C compiler: the numpy paths serve every call
-    _compiled_margins = None
 
 Mode = Literal["beside", "instead"]
 MODES: dict[str, tuple[str, ...]] = {
     "beside": ("rss_ahead", "rss_behind", "road", "pair_barrier"),
     "instead": ("pair_barrier", "boxes_ahead", "rss_behind", "road"),
 }
-COMPUTED = ("rss_ahead", "rss_behind", "road", "boxes_ahead", "pair_barrier")
-"""The margins one call computes, in the compiled kernel's order (its ``C_`` enumeration)."""
 
 
-class HighwayLearnedMonitor(CandidateMonitor):
+class HighwayLearnedMonitor(CompiledCandidateMonitor):
     """The margins of every candidate meta-action under RSS and the certified pair barrier, in
     ``mode`` (module docstring), metres, ``>= 0`` safe.
 
@@ -72,8 +66,8 @@ class HighwayLearnedMonitor(CandidateMonitor):
         pair_monitor: the certified pair barrier, built on ``rss_monitor``
             (``HighwayPairBarrierMonitor(rss_monitor)``).
         mode: ``"beside"`` or ``"instead"``.
-        compiled: use the compiled kernel (``_rss_margins.highway_margins``, the same
-            computation as the two monitors' numpy paths).
+        compiled: use the compiled kernel (``_rss_margins.margins``, the same computation as
+            the two monitors' numpy paths).
 
     Attributes:
         evidence: the pair barrier's certificate summary.
@@ -100,40 +94,18 @@ class HighwayLearnedMonitor(CandidateMonitor):
         self.names = MODES[mode]
         self.evidence = pair_monitor.evidence
         self._order = [COMPUTED.index(name) for name in self.names]
-        self._columns = np.array(
-            [float(self.names.index(n)) if n in self.names else -1.0 for n in COMPUTED]
-        )
         usable = (
             compiled
             and isinstance(pair_monitor, HighwayPairBarrierMonitor)
-            and pair_monitor._kernel is not None
-            and rss_monitor._kernel is not None
+            and pair_monitor.compiled
+            and rss_monitor.compiled
         )
-        self._kernel = _compiled_margins if usable else None
-        self._calls: dict[tuple, tuple] = {}
+        super().__init__(rss_monitor._kinds, pair_monitor.kernel_parameters if usable else None)
 
-    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-        """``(N, 4)``: each candidate's margins, in :attr:`names` order."""
-        candidates = np.asarray(candidates).reshape(-1)
-        state = np.ascontiguousarray(state, dtype=float)
-        key = (*state[:2].tolist(), candidates.tobytes())  # the steps and the candidates
-        if key not in self._calls:
-            self._calls[key] = self._call(state, candidates)
-        call = self._calls[key]
-        if not call:
-            return self._combined(state, candidates, self.pair.candidate_margins)
-        margins = np.empty((len(candidates), len(self.names)))
-        self._kernel(state, *call, margins)
-        return margins
-
-    def _call(self, state: np.ndarray, candidates: np.ndarray) -> tuple:
-        """The compiled kernel's arguments between the state and the output, for these
-        candidates at this scene's steps; ``()`` where the kernel cannot serve."""
-        if self._kernel is None or not kernel_fits(state, len(candidates)):
-            return ()
-        sim_dt, rss, pair = float(state[0]), self.rss_monitor, self.pair
-        return (rss._kinds(candidates), rss._rss(sim_dt)[3], pair._pair_parameters(sim_dt),
-                pair._flat_network, self._columns)  # fmt: skip
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, 4)``: the margins where the compiled kernel cannot serve (the pair barrier's
+        own call beside RSS's numpy margins)."""
+        return self._combined(state, candidates, self.pair.candidate_margins)
 
     def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The margins from the two monitors' numpy paths: the reference the compiled kernel is
@@ -142,7 +114,7 @@ class HighwayLearnedMonitor(CandidateMonitor):
 
     def _combined(self, state: np.ndarray, candidates: np.ndarray, pair_margins) -> np.ndarray:
         """The RSS monitor's numpy margins beside ``pair_margins(state, candidates)``, in
-        :attr:`names` order (the fallback where the compiled kernel cannot serve)."""
+        :attr:`names` order."""
         scene = Scene.from_state(state)
         rss = self.rss_monitor
         values = rss._margins_python(scene, candidates, rss.targets(scene, candidates))

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -42,13 +42,9 @@ from controllers.highway.geometry import CROSSING_HEADING, half_extents
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
-try:
-    from ._rss_margins import candidate_margins as _compiled_margins
-except ImportError:  # built without a C compiler: the numpy path serves every call
-    _compiled_margins = None
+from .kernel_call import KernelCall, compiled_margins
+from .kernel_call import kernel_fits as kernel_fits  # the monitors' test of the kernel's reach
 
-KERNEL_MAX_STEPS = 255  # simulation steps per policy step the compiled kernel holds
-KERNEL_MAX_CANDIDATES = 64  # candidates per call the compiled kernel holds
 ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4, "BRAKE": 5}
 BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
 
@@ -73,27 +69,24 @@ def steering_command(
     return min(max_steering, max(-max_steering, math.atan(2 * math.tan(slip))))
 
 
-def kernel_fits(state: np.ndarray, candidates: int) -> bool:
-    """Whether the compiled kernels hold a call: at most :data:`KERNEL_MAX_CANDIDATES`
-    candidates and :data:`KERNEL_MAX_STEPS` simulation steps per policy step."""
-    sim_dt, policy_dt = float(state[0]), float(state[1])
-    return (
-        candidates <= KERNEL_MAX_CANDIDATES
-        and sim_dt > 0
-        and round(policy_dt / sim_dt) <= KERNEL_MAX_STEPS
-    )
-
-
 class CandidateMonitor:
     """What a meta-action monitor derives from its ``candidate_margins(state, candidates)``:
-    one action's margins, the braking override's, and no rows (discrete monitors give none)."""
+    the margins of fixed candidates as a function of the state, one action's margins, the
+    braking override's, and no rows (discrete monitors give none)."""
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, k)``: the margins of N candidates (the monitor's own)."""
         raise NotImplementedError
 
+    def candidates_function(self, candidates: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """``state -> (N, k)``: the margins of these candidates at any state (what a shield whose
+        candidates never change calls every step); here :meth:`candidate_margins` with them."""
+        candidates = np.array(candidates).reshape(-1)
+        return lambda state: self.candidate_margins(state, candidates)
+
     def braking_margins(self, state: np.ndarray) -> np.ndarray:
-        """The margins of the safety controller's braking override."""
+        """The margins of the safety controller's braking override (to a stop, in the target
+        lane), which is what drives while the SC acts."""
         return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -103,6 +96,56 @@ class CandidateMonitor:
     def rows(self, state: np.ndarray) -> None:
         """Discrete monitors give no rows."""
         return None
+
+
+class CompiledCandidateMonitor(CandidateMonitor):
+    """A candidate monitor whose margins come from the compiled kernel where it serves (one
+    :class:`~shield.highway.kernel_call.KernelCall` per candidate set) and from the subclass's
+    numpy path ``_numpy_margins(state, candidates)`` otherwise.
+
+    Args:
+        kinds: ``candidates -> kinds``, the candidates' :data:`ACTION_KINDS` numbers.
+        kernel_parameters: ``sim_dt -> vector``, the kernel's parameters (those of
+            :class:`~shield.highway.kernel_call.KernelCall`), or None: the numpy path serves
+            every call.
+    """
+
+    names: tuple[str, ...]
+
+    def __init__(
+        self,
+        kinds: Callable[[np.ndarray], np.ndarray],
+        kernel_parameters: Callable[[float], np.ndarray] | None,
+    ) -> None:
+        self.compiled = kernel_parameters is not None and compiled_margins is not None
+        self._kinds_of, self._kernel_parameters = kinds, kernel_parameters
+        self._functions: dict[tuple[str, bytes], Callable[[np.ndarray], np.ndarray]] = {}
+
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: the margins in numpy (a contiguous float64 ``state``)."""
+        raise NotImplementedError
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: each candidate's margins, in :attr:`names` order."""
+        candidates = np.asarray(candidates).reshape(-1)
+        key = (candidates.dtype.str, candidates.tobytes())
+        function = self._functions.get(key)
+        if function is None:
+            function = self._functions[key] = self.candidates_function(candidates)
+        return function(state)
+
+    def candidates_function(self, candidates: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """``state -> (N, k)``: the margins of these candidates at any state, by one compiled
+        call where the kernel serves."""
+        candidates = np.array(candidates).reshape(-1)
+
+        def fallback(state: np.ndarray) -> np.ndarray:
+            return self._numpy_margins(np.ascontiguousarray(state, dtype=float), candidates)
+
+        if not self.compiled:
+            return fallback
+        kinds = self._kinds_of(candidates)
+        return KernelCall(self.names, kinds, self._kernel_parameters, fallback)
 
 
 @functools.lru_cache(maxsize=64)
@@ -126,7 +169,7 @@ def highway_rss_parameters(
     return ego, ego_as_front, others
 
 
-class HighwayRSSMonitor:
+class HighwayRSSMonitor(CompiledCandidateMonitor):
     """Margins of every DiscreteMetaAction candidate (see the module docstring).
 
     Args:
@@ -147,17 +190,12 @@ class HighwayRSSMonitor:
         self.safety_brake = float(safety_brake)
         self._law = ControlledVehicle  # gains and limits of highway-env's controller
         self._parameters: dict[float, tuple] = {}
-        self._kernel = _compiled_margins if compiled else None
         self._kind_cache: dict[bytes, np.ndarray] = {}
+        super().__init__(self._kinds, (lambda sim_dt: self._rss(sim_dt)[3]) if compiled else None)
 
     def _name(self, action: int) -> str:
         """The meta-action's name; ``BRAKE`` for :data:`BRAKE_CANDIDATE`; unknown ones idle."""
         return "BRAKE" if action == BRAKE_CANDIDATE else self.action_names.get(action, "IDLE")
-
-    def braking_margins(self, state: np.ndarray) -> np.ndarray:
-        """The margins of the safety controller's braking override (``safety_brake`` m/s^2 to
-        a stop, in the target lane), which is what drives while the SC acts."""
-        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
 
     def targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
@@ -281,22 +319,10 @@ class HighwayRSSMonitor:
             self._kind_cache[key] = np.array([ACTION_KINDS.get(n, 0) for n in names], float)
         return self._kind_cache[key]
 
-    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 3)``: each candidate's ``rss_ahead``, ``rss_behind`` and ``road`` margins."""
-        candidates = np.asarray(candidates).reshape(-1)
-        state = np.ascontiguousarray(state, dtype=float)
-        header = state[:2].tolist()
-        if (
-            self._kernel is None
-            or len(candidates) > KERNEL_MAX_CANDIDATES
-            or not (header[0] > 0 and round(header[1] / header[0]) <= KERNEL_MAX_STEPS)
-        ):
-            scene = Scene.from_state(state)
-            margins = self._margins_python(scene, candidates, self.targets(scene, candidates))
-            return margins[:, :3]
-        margins = np.empty((len(candidates), 3))
-        self._kernel(state, self._kinds(candidates), self._rss(header[0])[3], margins)
-        return margins
+        scene = Scene.from_state(state)
+        return self._margins_python(scene, candidates, self.targets(scene, candidates))[:, :3]
 
     def _margins_python(
         self, scene: Scene, candidates: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
@@ -384,11 +410,3 @@ class HighwayRSSMonitor:
         margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
         margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
         return margins
-
-    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """The margins of one meta-action."""
-        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
-
-    def rows(self, state: np.ndarray) -> None:
-        """Discrete monitors give no rows."""
-        return None

@@ -43,26 +43,21 @@ from verifiers.certify.problems.following import (
     following_pair,
 )
 
-from .monitor import CandidateMonitor, HighwayRSSMonitor, highway_rss_parameters, kernel_fits
-
-try:
-    from ._rss_margins import pair_margins as _compiled_pair_margins
-except ImportError:  # built without a C compiler: the numpy path serves every call
-    _compiled_pair_margins = None
+from .monitor import CompiledCandidateMonitor, HighwayRSSMonitor, highway_rss_parameters
 
 CERTIFICATE = Path(__file__).resolve().parents[2] / "controllers/models/following_barrier.json"
 OUTSIDE = -1.0  # m, the margin of a pair the certificate does not cover (an ego above V_MAX)
 KERNEL_MAX_WIDTH, KERNEL_MAX_LAYERS = 64, 8  # the tanh networks the compiled kernel holds
 
 
-class HighwayPairBarrierMonitor(CandidateMonitor):
+class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
     """The ``pair_barrier`` margin of every candidate meta-action (module docstring).
 
     Args:
         rss_monitor: the highway RSS monitor whose rollout of the ego's law it uses.
         certificate: the certified pair barrier's JSON file, re-proven on load.
-        compiled: use the compiled kernel (``_rss_margins.pair_margins``, the same computation
-            as the numpy path, for tanh networks of at most 8 layers 64 wide).
+        compiled: use the compiled kernel (``_rss_margins.margins``, the same computation as
+            the numpy path, for tanh networks of at most 8 layers 64 wide).
     """
 
     names = ("pair_barrier",)
@@ -82,23 +77,20 @@ class HighwayPairBarrierMonitor(CandidateMonitor):
         self.metres_per_unit = _metres_per_unit(self.barrier)
         self.other_brake = -float(following_pair().disturbance_box.low[0])  # m/s^2, > 0
         self._flat_network = _flat_network(self.network)
-        usable = compiled and self._flat_network is not None
-        self._kernel = _compiled_pair_margins if usable else None
         self._parameters: dict[float, np.ndarray] = {}
+        usable = compiled and self._flat_network is not None
+        super().__init__(rss_monitor._kinds, self.kernel_parameters if usable else None)
 
-    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 1)``: each candidate's least pair margin (m, ``>= 0`` safe; ``RANGE`` with no
         vehicle ahead in lateral conflict)."""
-        candidates = np.asarray(candidates).reshape(-1)
-        state = np.ascontiguousarray(state, dtype=float)
-        sim_dt = state[0]
-        if self._kernel is None or not kernel_fits(state, len(candidates)):
-            return self._margins_python(state, candidates)
-        margins = np.empty((len(candidates), 1))
-        rss = self.rss_monitor
-        self._kernel(state, rss._kinds(candidates), rss._rss(sim_dt)[3],
-                     self._pair_parameters(sim_dt), self._flat_network, margins)  # fmt: skip
-        return margins
+        return self._margins_python(state, candidates)
+
+    def kernel_parameters(self, sim_dt: float) -> np.ndarray:
+        """The compiled kernel's parameters for the pair barrier at simulation step ``sim_dt``
+        (s): the RSS monitor's, the pair parameters, the flat network."""
+        rss = self.rss_monitor._rss(sim_dt)[3]
+        return np.concatenate([rss, self._pair_parameters(sim_dt), self._flat_network])
 
     def _pair_parameters(self, sim_dt: float) -> np.ndarray:
         """The compiled kernel's pair parameter vector (its ``Q_`` order)."""

@@ -2,12 +2,14 @@
 
 The action set is enumerated once (MultiDiscrete in ``numpy.ndindex`` order of its ``nvec``,
 offset by its ``start``).
-Each step every monitor gives the margins of every candidate (``candidate_margins`` when the
-monitor has it, else ``margins`` one candidate at a time); a candidate is safe when all its
-margins are ``>= 0``. The correction keeps a safe proposal; otherwise it takes the safe
-candidate the policy prefers most: the highest ``preferences`` score (its Q-values) when given,
-else the candidate nearest the proposal (for MultiDiscrete: fewest components changed, then the
-smallest L1 change), ties broken by the largest smallest margin. No safe candidate: infeasible.
+Each step every monitor gives the margins of every candidate: by the function of the state that
+its ``candidates_function(candidates)`` gave for this shield's candidates at construction, when
+it has one; else by ``candidate_margins``; else by ``margins``, one candidate at a time. A
+candidate is safe when all its margins are ``>= 0``. The correction keeps a safe proposal;
+otherwise it takes the safe candidate the policy prefers most: the highest ``preferences`` score
+(its Q-values) when given, else the candidate nearest the proposal (for MultiDiscrete: fewest
+components changed, then the smallest L1 change), ties broken by the largest smallest margin. No
+safe candidate: infeasible.
 """
 
 from __future__ import annotations
@@ -24,6 +26,18 @@ from .meta_controller import SwitchingPolicy
 from .monitors import Monitor
 
 MAX_CANDIDATES = 4096
+_FLOAT = np.dtype(float)
+
+
+def _margins_function(monitor: Monitor, candidates: np.ndarray) -> Callable[[np.ndarray], Any]:
+    """``state -> margins of every candidate`` for ``monitor`` (module docstring)."""
+    bound = getattr(monitor, "candidates_function", None)
+    if bound is not None:
+        return bound(candidates)
+    batched = getattr(monitor, "candidate_margins", None)
+    if batched is not None:
+        return lambda state: batched(state, candidates)
+    return lambda state: [monitor.margins(state, c) for c in candidates]
 
 
 class DiscreteShield(ShieldBase):
@@ -31,7 +45,9 @@ class DiscreteShield(ShieldBase):
 
     Args:
         monitors: each answers ``margins(state, action)`` (and optionally the batched
-            ``candidate_margins(state, candidates) -> (N, k)``) for this space's actions.
+            ``candidate_margins(state, candidates) -> (N, k)``, or
+            ``candidates_function(candidates) -> (state -> (N, k))`` for candidates that never
+            change) for this space's actions.
         safety_controller: ``state -> action`` in the space, the SC.
         action_space: the space shielded (at most 4096 joint actions).
         The other arguments are those of :class:`~shield.runtime.core.ShieldBase`.
@@ -79,7 +95,10 @@ class DiscreteShield(ShieldBase):
         self._discrete_range = (
             (start, start + n) if isinstance(action_space, gym.spaces.Discrete) else None
         )
-        self._batched = [getattr(monitor, "candidate_margins", None) for monitor in self.monitors]
+        self._functions = [
+            (_margins_function(monitor, self.candidates), (n, len(monitor.names)))
+            for monitor in self.monitors
+        ]
         self._check_emergency_action()
 
     def index_of(self, action: np.ndarray) -> int:
@@ -118,12 +137,11 @@ class DiscreteShield(ShieldBase):
     def candidate_margins(self, state: np.ndarray) -> np.ndarray:
         """``(N, k)``: every candidate's margins at ``state``, monitors in order."""
         blocks = []
-        for monitor, batched in zip(self.monitors, self._batched, strict=True):
-            if batched is not None:
-                block = np.asarray(batched(state, self.candidates), dtype=float)
-            else:
-                block = np.array([monitor.margins(state, c) for c in self.candidates], dtype=float)
-            blocks.append(block.reshape(self.n_candidates, len(monitor.names)))
+        for function, shape in self._functions:
+            block = function(state)
+            if type(block) is not np.ndarray or block.dtype is not _FLOAT or block.shape != shape:
+                block = np.asarray(block, dtype=float).reshape(shape)
+            blocks.append(block)
         return blocks[0] if len(blocks) == 1 else np.hstack(blocks)
 
     def _choose(
