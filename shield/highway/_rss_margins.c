@@ -100,6 +100,15 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
     heading[0] = ego[4];
     for (int k = 0; k < steps; ++k) {
         double v = speed[k], h = heading[k];
+        if (d[k] == target_d && h == 0.0 && v <= p[P_MAX_SPEED] && !braking) {
+            /* centred in the target lane along it: the steering cascade gives zero (as
+             * HighwayRSSMonitor._rollout_one's shortcut, the same operations) */
+            s[k + 1] = s[k] + v * dt;
+            d[k + 1] = d[k];
+            heading[k + 1] = h;
+            speed[k + 1] = v + p[P_KP_A] * (target_speed - v) * dt;
+            continue;
+        }
         double safe = fabs(v) > 1e-2 ? v : (v >= 0.0 ? 1e-2 : -1e-2);
         double command = asin(clip(-p[P_KP_LATERAL] * (d[k] - target_d) / safe, -1.0, 1.0));
         double reference = clip(command, -M_PI / 4, M_PI / 4);
