@@ -269,3 +269,28 @@ def test_the_hand_back_is_reached_from_the_safety_controllers_resting_state(
 def test_a_hybrid_hand_back_the_correction_can_never_meet_is_refused():
     with pytest.raises(ValueError, match="recovery_threshold"):
         _disc_shield("hybrid", switching=MetaController(SwitchingConfig(0.0, 0.5, 10)))
+
+
+def test_the_compiled_nan_test_is_built_where_ci_runs_and_agrees_with_numpy():
+    import os
+
+    from shield.runtime import core
+
+    if core._compiled_all_finite is None:
+        if os.environ.get("CI"):
+            pytest.fail("the shield's compiled NaN test was not built: the C extension failed")
+        pytest.skip("the shield's compiled NaN test is not built here (no C compiler at install)")
+    rng = np.random.default_rng(0)
+    for scale in (1.0, 1e150, 1e160):
+        values = rng.normal(size=(3, 40)) * scale
+        for poison in (None, np.nan, np.inf, -np.inf):
+            array = values.copy()
+            if poison is not None:
+                array[1, 8] = poison
+            expected = bool(np.isfinite(array.ravel().dot(array.ravel())))
+            assert core._compiled_all_finite(array) is expected
+            assert core.all_finite(array[:, ::2]) is expected  # a strided view: numpy decides
+    # not a C-contiguous float64 buffer: no answer, numpy's path decides
+    for other in (np.ones(4, dtype=np.float32), np.ones((4, 4))[:, 0], [1.0, 2.0]):
+        assert core._compiled_all_finite(other) is None
+    assert core.all_finite(np.ones((4, 4))[:, 0]) and not core.all_finite(np.array([np.nan]))

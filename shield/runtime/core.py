@@ -47,6 +47,11 @@ from .decision import Decision, ShieldFault
 from .meta_controller import HYBRID_SWITCHING, MetaController, Mode, SwitchingPolicy
 from .monitors import Monitor, judged_margins
 
+try:
+    from ._finite import all_finite as _compiled_all_finite
+except ImportError:  # built without a C compiler: numpy's dot product tests every state
+    _compiled_all_finite = None
+
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 _AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
 _SATISFIED = (0.0).__le__  # margin -> whether it is >= 0 (False for NaN)
@@ -93,7 +98,10 @@ def as_state(state: object) -> tuple[np.ndarray, str]:
 
 
 def all_finite(values: np.ndarray) -> bool:
-    """Whether every entry is finite (one dot product; entries beyond 1e154 count as not)."""
+    """Whether every entry is finite (the sum of the squares is: entries beyond 1e154 count as
+    not); compiled for C-contiguous float64 arrays where built, else one dot product."""
+    if _compiled_all_finite is not None and (finite := _compiled_all_finite(values)) is not None:
+        return finite
     flat = values.ravel()
     return math.isfinite(flat.dot(flat))
 
