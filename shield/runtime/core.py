@@ -385,7 +385,7 @@ class ShieldBase:
             if sc_fault:
                 fault = f"{fault}; {sc_fault}" if fault else sc_fault
             reason = reason or fault or "no safe correction"
-        intervened = (
+        intervened = executed is not action and (
             action is None or executed.shape != action.shape or executed.tolist() != action.tolist()
         )
         return Decision(

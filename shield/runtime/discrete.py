@@ -103,8 +103,8 @@ class DiscreteShield(ShieldBase):
 
     def index_of(self, action: np.ndarray) -> int:
         """The candidate number of a valid action."""
-        if isinstance(self.action_space, gym.spaces.Discrete):
-            return int(action) - int(self.action_space.start)
+        if self._discrete_range is not None:
+            return int(action) - self._discrete_range[0]
         offsets = np.asarray(action) - np.asarray(self.action_space.start)
         return int(np.ravel_multi_index(tuple(offsets), self.action_space.nvec))
 
@@ -187,7 +187,8 @@ class DiscreteShield(ShieldBase):
                     return assessment
                 chosen = self._choose(rows, safe, proposal, preferences)
             assessment.solver_status = "optimal"
-            assessment.candidate = self.candidates[chosen].copy()
+            # the proposal is the validated array of this step; another candidate a copy
+            assessment.candidate = action if chosen == proposal else self.candidates[chosen].copy()
             assessment.candidate_margins = (
                 assessment.proposed_margins if chosen == proposal else matrix[chosen]
             )
