@@ -55,6 +55,7 @@ except ImportError:  # built without a C compiler: numpy's dot product tests eve
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 _AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
 _SATISFIED = (0.0).__le__  # margin -> whether it is >= 0 (False for NaN)
+_FLOAT = np.dtype(float)
 STYLES = ("filter", "switch", "hybrid")
 
 
@@ -89,7 +90,11 @@ def as_state(state: object) -> tuple[np.ndarray, str]:
     """The state as a flat float array, and a fault message if it is not numbers or not finite
     (the array is then NaN and must not be used)."""
     try:
-        array = np.asarray(state, dtype=float)
+        array = (
+            state
+            if type(state) is np.ndarray and state.dtype is _FLOAT
+            else np.asarray(state, dtype=float)
+        )
     except (TypeError, ValueError, OverflowError) as exc:
         return np.array([np.nan]), f"the state is not an array of numbers: {exc}"
     if not all_finite(array):

@@ -29,6 +29,13 @@ MAX_CANDIDATES = 4096
 _FLOAT = np.dtype(float)
 
 
+def _read_only(action: np.ndarray) -> np.ndarray:
+    """A read-only int64 copy of ``action``."""
+    array = np.array(action, dtype=np.int64)
+    array.flags.writeable = False
+    return array
+
+
 def _margins_function(monitor: Monitor, candidates: np.ndarray) -> Callable[[np.ndarray], Any]:
     """``state -> margins of every candidate`` for ``monitor`` (module docstring)."""
     bound = getattr(monitor, "candidates_function", None)
@@ -95,6 +102,8 @@ class DiscreteShield(ShieldBase):
         self._discrete_range = (
             (start, start + n) if isinstance(action_space, gym.spaces.Discrete) else None
         )
+        # Discrete: each action's array, made once and read-only (the decisions share them)
+        self._arrays = tuple(_read_only(c) for c in self.candidates) if self._discrete_range else ()
         self._functions = [
             (_margins_function(monitor, self.candidates), (n, len(monitor.names)))
             for monitor in self.monitors
@@ -109,14 +118,15 @@ class DiscreteShield(ShieldBase):
         return int(np.ravel_multi_index(tuple(offsets), self.action_space.nvec))
 
     def validate_action(self, action: object) -> np.ndarray:
-        """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space."""
+        """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space;
+        for Discrete, the action's own read-only array."""
         if self._discrete_range is not None:
             if isinstance(action, np.ndarray) and action.ndim == 0 and action.dtype.kind in "iu":
                 action = int(action)  # SB3's predict gives 0-d arrays
             if isinstance(action, (int, np.integer)):
                 low, high = self._discrete_range  # the common case, without numpy's conversions
                 if low <= action < high:
-                    return np.array(action, dtype=np.int64)
+                    return self._arrays[action - low]
         array = np.asarray(action)
         if array.dtype.kind not in "iub" and not (
             array.dtype.kind == "f"
@@ -132,7 +142,11 @@ class DiscreteShield(ShieldBase):
         array = array.astype(np.int64).reshape(shape)
         if not self.action_space.contains(array.astype(self.action_space.dtype)):
             raise ValueError(f"{array.tolist()} is not in the action space {self.action_space}")
-        return array
+        return array if self._discrete_range is None else self._arrays[self.index_of(array)]
+
+    def _candidate(self, index: int) -> np.ndarray:
+        """Candidate ``index`` as an action: its read-only array (Discrete), else a copy."""
+        return self._arrays[index] if self._arrays else self.candidates[index].copy()
 
     def candidate_margins(self, state: np.ndarray) -> np.ndarray:
         """``(N, k)``: every candidate's margins at ``state``, monitors in order."""
@@ -187,8 +201,7 @@ class DiscreteShield(ShieldBase):
                     return assessment
                 chosen = self._choose(rows, safe, proposal, preferences)
             assessment.solver_status = "optimal"
-            # the proposal is the validated array of this step; another candidate a copy
-            assessment.candidate = action if chosen == proposal else self.candidates[chosen].copy()
+            assessment.candidate = action if chosen == proposal else self._candidate(chosen)
             assessment.candidate_margins = (
                 assessment.proposed_margins if chosen == proposal else matrix[chosen]
             )
