@@ -155,6 +155,8 @@ def test_the_kernel_refuses_a_malformed_plan_or_output(beside):
             kernel_call.compiled_margins(STATE, bad, np.empty((5, 4)))
     with pytest.raises(ValueError, match="out needs"):
         kernel_call.compiled_margins(STATE, good, np.empty((5, 3)))
+    with pytest.raises(TypeError, match="3 arguments"):
+        kernel_call.compiled_margins(STATE, good)
 
 
 @compiled_only

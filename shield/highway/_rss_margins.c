@@ -561,10 +561,18 @@ static const char margins_doc[] =
     "C-contiguous float64 buffer, or its simulation and policy steps are not the plan's.\n"
     "ValueError for a malformed plan, out or scene.";
 
-static PyObject *py_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    PyObject *given;
+static PyObject *py_margins(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t count) {
+    if (count != 3) {
+        PyErr_SetString(PyExc_TypeError, "margins takes 3 arguments: state, plan, out");
+        return NULL;
+    }
+    PyObject *given = args[0];
     Py_buffer flat, out, state;
-    if (!PyArg_ParseTuple(args, "Oy*w*", &given, &flat, &out)) return NULL;
+    if (PyObject_GetBuffer(args[1], &flat, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &out, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&flat);
+        return NULL;
+    }
     Plan plan;
     const char *error = plan_error(flat.buf, flat.len / (Py_ssize_t)sizeof(double), &plan);
     if (error == NULL && out.len != (Py_ssize_t)sizeof(double) * plan.n * plan.width)
@@ -690,7 +698,7 @@ static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"margins", py_margins, METH_VARARGS, margins_doc},
+    {"margins", (PyCFunction)(void (*)(void))py_margins, METH_FASTCALL, margins_doc},
     {"scene_margins", py_scene_margins, METH_VARARGS, scene_margins_doc},
     {NULL, NULL, 0, NULL},
 };
