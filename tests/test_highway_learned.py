@@ -1,7 +1,9 @@
 """The certified pair barrier in the highway shield (``highway-learned``): a candidate with a
-non-negative pair margin leaves the ego able to stop whatever the vehicle ahead does (the exact
-kernel as the oracle), the compiled kernel gives the numpy margins, and the preset builds with
-the certificate as evidence and drives an aggressive policy without a collision."""
+non-negative pair margin leaves the ego able to stop, whatever the vehicle ahead does, behind a
+vehicle in lateral conflict after the period (the exact kernel as the oracle), and a vehicle it
+leaves out stays laterally clear in RSS's lateral worst case; the compiled kernel gives the
+numpy margins, and the preset builds with the certificate as evidence and drives an aggressive
+policy without a collision."""
 
 from __future__ import annotations
 
@@ -13,13 +15,20 @@ from _highway_scenes import NAMES, scenes
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controllers.highway.geometry import half_extents
 from controllers.highway.rule_based import aggressive_driver
-from controllers.highway.scene import Scene
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from controllers.highway.scene import HEADER, ROW, Scene
+from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor, highway_rss_parameters
 from shield.highway.pair_barrier import HighwayPairBarrierMonitor
 from shield.presets.registry import make_preset, preset_for
 from shield.runtime.wrapper import ShieldWrapper
-from verifiers.certify.problems.following import EGO_BRAKE, GAP_MIN, OTHER_BRAKE, least_gap
+from verifiers.certify.problems.following import (
+    EGO_BRAKE,
+    GAP_MIN,
+    OTHER_BRAKE,
+    V_REST,
+    least_gap,
+)
 
 CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
 RSS = HighwayRSSMonitor(NAMES, EGO_BRAKE)
@@ -46,18 +55,75 @@ def test_a_safe_pair_margin_leaves_the_ego_able_to_stop_whatever_the_other_does(
 ):
     state = follow_scene(gap, ego_speed, other_speed)
     margins = pair.candidate_margins(state, CANDIDATES)[:, 0]
-    path = RSS.rollout(Scene.from_state(state), CANDIDATES)
+    scene = Scene.from_state(state)
+    targets = RSS.targets(scene, CANDIDATES)
+    path = RSS.rollout(scene, CANDIDATES, targets)
+    in_conflict = RSS.lateral_margins(scene, path, targets)[:, 0] < 0  # after the period
     rng = np.random.default_rng(seed)
-    for k in np.flatnonzero(margins >= 0):
+    for k in np.flatnonzero((margins >= 0) & in_conflict):
         for _ in range(20):  # the other's acceleration, held over 0.2 s steps, braking to a stop
             position, speed = gap + 5.0, other_speed
             for accel in rng.uniform(-OTHER_BRAKE, 3.0, size=5):
                 moving = 0.2 if accel >= 0 else min(0.2, speed / -accel)
                 position += speed * moving + 0.5 * accel * moving**2
                 speed = max(0.0, speed + accel * 0.2)
-            end_gap = position - path[-1, 0, k] - 5.0  # both 5 m long, heading along the lane
+            # bumper to bumper along the lane: both 5 m long, the ego's box turned by its heading
+            ego_along = half_extents(5.0, 2.0, path[-1, 3, k])[0]
+            end_gap = position - path[-1, 0, k] - (ego_along + 2.5)
             ego_end = path[-1, 2, k] * np.cos(path[-1, 3, k])
-            assert float(least_gap(end_gap, ego_end, speed, EGO_BRAKE, OTHER_BRAKE)) >= GAP_MIN
+            # the handover: an ego slower than V_REST stops within V_REST^2 / (2 EGO_BRAKE)
+            kept = GAP_MIN if ego_end >= V_REST else GAP_MIN - V_REST**2 / (2 * EGO_BRAKE)
+            assert float(least_gap(end_gap, ego_end, speed, EGO_BRAKE, OTHER_BRAKE)) >= kept
+
+
+def lateral_excursion(v: float, p, towards: float, t: np.ndarray) -> np.ndarray:
+    """Signed lateral travel (m, > 0 right) over the times ``t`` (s) of a vehicle at lateral
+    speed ``v`` in RSS's lateral worst case: it accelerates ``towards`` (+1 right) at its
+    ``lateral_accel_max`` for its response time, then brakes to lateral rest at its
+    ``lateral_brake_min`` (at once, if it is moving away by then)."""
+    accel, response = towards * p.lateral_accel_max, p.response_time
+    v1, x1 = v + accel * response, v * response + 0.5 * accel * response**2
+    after = np.zeros_like(t)
+    if towards * v1 > 0:
+        brake = -towards * p.lateral_brake_min
+        braking = np.clip(t - response, 0.0, -v1 / brake)
+        after = v1 * braking + 0.5 * brake * braking**2
+    return np.where(t < response, v * t + 0.5 * accel * t**2, x1 + after)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.floats(1.0, 60.0), st.floats(3.0, 30.0), st.floats(0.0, 30.0), st.floats(-7.0, 7.0),
+       st.floats(-1.5, 1.5))  # fmt: skip
+def test_a_vehicle_out_of_lateral_conflict_after_the_period_stays_laterally_clear(
+    gap, ego_speed, other_speed, offset, lateral_speed
+):
+    """The pair barrier leaves out a vehicle that RSS's lateral margin calls safe at the
+    period's end: from there, in RSS's lateral worst case (the other anywhere its lateral speed
+    or a merge into the ego's target lane takes it, both then accelerating towards each other
+    for their response times and braking to lateral rest), the boxes never touch across the
+    lane and end at least the fluctuation margin apart."""
+    state = follow_scene(gap, ego_speed, other_speed)
+    state[HEADER + ROW + 1 : HEADER + ROW + 4 : 2] = offset, lateral_speed
+    scene = Scene.from_state(state)
+    targets = RSS.targets(scene, CANDIDATES)
+    path = RSS.rollout(scene, CANDIDATES, targets)
+    lateral = RSS.lateral_margins(scene, path, targets)[:, 0]
+    ego_p, _, others_p = highway_rss_parameters(0.2, EGO_BRAKE)
+    mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
+    t = np.linspace(0.0, 12.0, 2401)
+    for k in np.flatnonzero(lateral >= 0):
+        moved = offset + lateral_speed * 1.0
+        low, high = min(offset, moved), max(offset, moved)
+        target = targets[1][k] * 4.0
+        beyond = offset - target
+        if abs(target) > 2.0 and np.sign(beyond) == np.sign(target) and abs(beyond) < 6.0:
+            low, high = min(low, target), max(high, target)  # it may merge into the target lane
+        e_d, heading = path[-1, 1, k], path[-1, 3, k]
+        side = 1.0 if 0.5 * (low + high) >= e_d else -1.0  # the other's side of the ego
+        ego = e_d + lateral_excursion(path[-1, 2, k] * np.sin(heading), ego_p, side, t)
+        other = (low if side > 0 else high) + lateral_excursion(lateral_speed, others_p, -side, t)
+        clear = side * (other - ego) - (1.0 + half_extents(5.0, 2.0, heading)[1])
+        assert clear.min() >= -1e-9 and clear[-1] >= mu - 1e-9
 
 
 @settings(max_examples=150, deadline=None)

@@ -42,7 +42,7 @@
 #define MAX_WIDTH 64 /* the pair barrier network's widest layer */
 #define MAX_LAYERS 8
 
-/* The parameter vector, in this order (see monitor.py's _kernel_parameters). */
+/* The parameter vector, in this order (monitor.py's HighwayRSSMonitor._rss makes it). */
 enum {
     P_KP_LATERAL, P_KP_HEADING, P_KP_A, P_MAX_STEERING, P_MAX_SPEED,
     P_EGO_RESPONSE, P_EGO_ACCEL, P_EGO_SPEED_CAP, P_EGO_BRAKE_MIN,
@@ -199,12 +199,67 @@ static void spans_of(const Spans *spans, int j, const double *o, double *along, 
     }
 }
 
+/* Whether other vehicle j, on the far side of the target lane (within 1.5 lanes of its centre
+ * target_d, m) while the ego changes lanes, may merge into that lane too; its offset beyond that
+ * centre (m) into *beyond. Not the first known_intents rows: their motion is known. */
+static int merges(const double *state, int j, double target_d, double *beyond) {
+    const double lane_width = state[2], *ego = state + HEADER, *o = ego + ROW * (j + 1);
+    double towards = target_d - ego[1];
+    *beyond = o[1] - target_d;
+    return fabs(towards) > 0.5 * lane_width && j >= (int)state[10] && *beyond * towards > 0.0 &&
+           fabs(*beyond) < 1.5 * lane_width;
+}
+
+/* Where a vehicle (row o) may be across the lane at time t (s) of a period of `horizon` s:
+ * between where it is and where its lateral speed takes it, and (merging: `far`, `beyond` m
+ * beyond the target lane's centre) anywhere on its way to that centre by the period's end. */
+static void lateral_bounds(const double *o, int far, double beyond, double t, double horizon,
+                           double *low, double *high) {
+    double moved = o[1] + o[3] * t;
+    *low = o[1] < moved ? o[1] : moved;
+    *high = o[1] > moved ? o[1] : moved;
+    if (far) {
+        double merging = o[1] - beyond * (t / horizon);
+        if (merging < *low) *low = merging;
+        if (merging > *high) *high = merging;
+    }
+}
+
+/* RSS's lateral situation margin (m, >= 0 laterally safe) between the ego at its path's end and
+ * other vehicle j (row o, half span across o_across), as rss_row's: the lateral gap between the
+ * boxes less the lateral safe distance of RSS's response times and lateral accelerations and the
+ * fluctuation margin; -range for crossing traffic (in lateral conflict, as ad-rss-lib assumes). */
+static double end_lateral(const double *state, const double *p, const Path *path, double target_d,
+                          int j, const double *o, double o_across) {
+    if (fabs(o[4]) > p[P_CROSSING_HEADING]) return -p[P_RANGE];
+    const int steps = path->steps;
+    const double horizon = steps * state[0], d = path->d[steps];
+    const double e_vd = path->speed[steps] * sin(path->heading[steps]);
+    double beyond, low, high;
+    int far = merges(state, j, target_d, &beyond);
+    lateral_bounds(o, far, beyond, horizon, horizon, &low, &high);
+    double outside = low - d > d - high ? low - d : d - high;
+    double lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + path->across[steps]);
+    double safe_lat;
+    if (0.5 * (low + high) < d)
+        safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                 p[P_OTHER_LAT_BRAKE], +1.0) -
+                   lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
+                                 -1.0);
+    else
+        safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
+                                 +1.0) -
+                   lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                 p[P_OTHER_LAT_BRAKE], -1.0);
+    safe_lat += p[P_MU];
+    return lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
+}
+
 /* One candidate's rss_ahead, rss_behind, road and boxes_ahead (the least distance between the
  * boxes over the period, vehicles ahead) from its path, into row[C_RSS_AHEAD..C_BOXES_AHEAD]. */
 static void rss_row(const double *state, int m, const double *p, double target_d,
                     const Path *path, const Spans *spans, double *row) {
     const double dt = state[0], lane_width = state[2], range = p[P_RANGE];
-    const int known = (int)state[10]; /* the first rows whose motion is known: no guessing */
     const double left_edge = -(state[3] * lane_width + 0.5 * lane_width);
     const double right_edge = state[4] * lane_width + 0.5 * lane_width;
     const double *ego = state + HEADER;
@@ -222,36 +277,25 @@ static void rss_row(const double *state, int m, const double *p, double target_d
     int changes_lane = fabs(target_d - ego[1]) > 0.5 * lane_width;
     double e_vs = speed[steps] * cos(heading[steps]);
     if (e_vs < 0.0) e_vs = 0.0;
-    double e_vd = speed[steps] * sin(heading[steps]);
     for (int j = 0; j < m; ++j) {
         const double *o = ego + ROW * (j + 1);
         int ahead_now = o[0] > 0.0;
         if (!ahead_now && !changes_lane) continue;
         double o_along, o_across;
         spans_of(spans, j, o, &o_along, &o_across);
-        double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
-        /* on the far side of the target lane, within 1.5 lanes: it may merge into it too */
-        double beyond = o[1] - target_d, towards = target_d - ego[1];
-        int far = changes_lane && j >= known && beyond * towards > 0.0 &&
-                  fabs(beyond) < 1.5 * lane_width;
-        double lon_gap = 0.0, lat_gap = 0.0;
+        double stop = o[2] / b, overlap = INFINITY, pos = o[0], beyond;
+        int far = merges(state, j, target_d, &beyond); /* it may merge into the target lane */
+        double lon_gap = 0.0;
         for (int k = 0; k <= steps; ++k) {
-            double t = k * dt;
+            double t = k * dt, low, high;
             if (ahead_now)
                 pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
             else
                 pos = o[0] + o[2] * t + 0.5 * a * t * t;
-            double moved = o[1] + o[3] * t;
-            low = o[1] < moved ? o[1] : moved;
-            high = o[1] > moved ? o[1] : moved;
-            if (far) {
-                double merging = o[1] - beyond * (t / horizon);
-                if (merging < low) low = merging;
-                if (merging > high) high = merging;
-            }
+            lateral_bounds(o, far, beyond, t, horizon, &low, &high);
             lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
             double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
-            lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
+            double lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
             double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
             if (apart < overlap) overlap = apart;
         }
@@ -267,24 +311,7 @@ static void rss_row(const double *state, int m, const double *p, double target_d
                                       p[P_OTHER_SPEED_CAP], p[P_OTHER_BRAKE_MIN]) -
                        e_vs * e_vs / (2 * p[P_EGO_AS_FRONT_BRAKE_MAX]);
         double lon = lon_gap - (safe_lon > 0.0 ? safe_lon : 0.0);
-        double lat;
-        if (fabs(o[4]) > p[P_CROSSING_HEADING]) {
-            lat = -range; /* crossing traffic: in lateral conflict */
-        } else {
-            double safe_lat;
-            if (0.5 * (low + high) < d[steps])
-                safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                         p[P_OTHER_LAT_BRAKE], +1.0) -
-                           lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                         p[P_EGO_LAT_BRAKE], -1.0);
-            else
-                safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                         p[P_EGO_LAT_BRAKE], +1.0) -
-                           lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                         p[P_OTHER_LAT_BRAKE], -1.0);
-            safe_lat += p[P_MU];
-            lat = lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
-        }
+        double lat = end_lateral(state, p, path, target_d, j, o, o_across);
         double pair = lon > lat ? lon : lat;
         if (overlap < pair) pair = overlap;
         if (ahead_now) {
@@ -322,11 +349,8 @@ static PyObject *release(Py_buffer *buffers, int count, const char *error) {
     Py_RETURN_NONE;
 }
 
-/* The pair parameter vector, in this order (see pair_barrier.py's _kernel_parameters). */
-enum {
-    Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_MU, Q_RANGE,
-    Q_CROSSING_HEADING, Q_COUNT
-};
+/* The pair parameter vector, in this order (pair_barrier.py's _pair_vector). */
+enum { Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_RANGE, Q_COUNT };
 
 #define BATCH 16 /* inputs the network evaluates together */
 
@@ -403,20 +427,18 @@ static void flush_pairs(Pairs *pairs, const double *q, const double *net) {
     pairs->count = 0;
 }
 
-/* One candidate's pair barrier margin from its path, into *margin: the least over the vehicles
- * ahead in lateral conflict, at the worst corner of the pair's state at the period's end (the
- * states the network judges wait in `pairs`: *margin is final after flush_pairs). */
-static void pair_row(const double *state, int m, const double *q, const double *net,
-                     const Path *path, const Spans *spans, Pairs *pairs, double *margin) {
+/* One candidate's pair barrier margin from its path (its target lane's centre target_d, m), into
+ * *margin: the least over the vehicles ahead in lateral conflict after the period (RSS's lateral
+ * situation margin at the period's end below zero, end_lateral), at the worst corner of the
+ * pair's state at the period's end (the states the network judges wait in `pairs`: *margin is
+ * final after flush_pairs). */
+static void pair_row(const double *state, int m, const double *p, const double *q,
+                     const double *net, double target_d, const Path *path, const Spans *spans,
+                     Pairs *pairs, double *margin) {
     const double *ego = state + HEADER;
     const double period = state[1], b = q[Q_OTHER_BRAKE];
     const int steps = path->steps;
-    double e_low = INFINITY, e_high = -INFINITY;
     *margin = q[Q_RANGE];
-    for (int k = 0; k <= steps; ++k) {
-        if (path->d[k] - path->across[k] < e_low) e_low = path->d[k] - path->across[k];
-        if (path->d[k] + path->across[k] > e_high) e_high = path->d[k] + path->across[k];
-    }
     const double e_along_end = path->along[steps];
     double ego_speed = path->speed[steps] * cos(path->heading[steps]);
     if (ego_speed < 0.0) ego_speed = 0.0;
@@ -425,11 +447,7 @@ static void pair_row(const double *state, int m, const double *q, const double *
         if (!(o[0] > 0.0)) continue;
         double o_along, o_across;
         spans_of(spans, j, o, &o_along, &o_across);
-        double moved = o[1] + o[3] * period;
-        double o_low = (o[1] < moved ? o[1] : moved) - o_across;
-        double o_high = (o[1] > moved ? o[1] : moved) + o_across;
-        double apart = o_low - e_high > e_low - o_high ? o_low - e_high : e_low - o_high;
-        if (apart > q[Q_MU] && !(fabs(o[4]) > q[Q_CROSSING_HEADING])) continue;
+        if (end_lateral(state, p, path, target_d, j, o, o_across) >= 0.0) continue;
         double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
         double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
         double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
@@ -492,7 +510,8 @@ static void highway_margins(const double *state, int m, const double *kinds, int
             half_extents(row, &path.along[k], &path.across[k]);
         }
         if (rss) rss_row(state, m, p, target_d[i], &path, &spans, values[i]);
-        if (pair) pair_row(state, m, q, net, &path, &spans, &pairs, &values[i][C_PAIR]);
+        if (pair)
+            pair_row(state, m, p, q, net, target_d[i], &path, &spans, &pairs, &values[i][C_PAIR]);
     }
     if (pairs.count > 0) flush_pairs(&pairs, q, net);
     for (int i = 0; i < n; ++i)

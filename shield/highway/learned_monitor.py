@@ -16,26 +16,26 @@ two checks: (1) the distance between the boxes at every simulation step of the p
 in RSS's worst case (braking at its hardest, 6 m/s^2, laterally anywhere between where it is and
 where its lateral speed takes it, merging into the target lane from beyond it), and (2) the RSS
 situation margin ``max(lon, lat)`` at the period's end, the distances RSS's response times and
-braking rules call safe from there on. The certificate replaces (2): for every vehicle ahead in
-lateral conflict, the pair at the period's end, at the worst corner of its reachable set, lies
-in the certified ``{B >= 0}``, from which the safety controller's held braking (6 m/s^2, what
+braking rules call safe from there on. The certificate replaces (2)'s longitudinal rule: for
+every vehicle ahead in lateral conflict after the period (``lat < 0``, RSS's lateral rule at the
+period's end), the pair at the period's end, at the worst corner of its reachable set, lies in
+the certified ``{B >= 0}``, from which the safety controller's held braking (6 m/s^2, what
 drives when no meta-action is safe) keeps the ego ``GAP_MIN`` clear whatever the other does
-(braking up to 8 m/s^2). Check (1) stays, as ``boxes_ahead`` (m, > 0: the boxes never meet): the
-certificate speaks of the time after the period only, so the ego's own path through the period
-(speeding up, a lane change) must not touch a box on the way.
+(braking up to 6 m/s^2); a vehicle with ``lat >= 0`` is laterally safe, as in (2)
+(:mod:`~shield.highway.pair_barrier` says why that is sound). Check (1) stays, as
+``boxes_ahead`` (m, > 0: the boxes never meet): the certificate speaks of the time after the
+period only, so the ego's own path through the period (speeding up, a lane change) must not
+touch a box on the way.
 
 Why the other RSS margins are still needed: the certificate's pair has the ego behind the
-other, in lateral conflict; it says nothing about ``rss_behind`` (a vehicle behind, for the
-candidates that move the ego towards another lane: cutting in front of one is the ego's doing)
-nor about ``road`` (the road's edges). A vehicle ahead that is not in lateral conflict over the
-period (by the pair barrier's test: its span across the lane, where its lateral speed takes it,
-more than the lateral fluctuation margin from the ego's over its path) is not judged by the
-certificate until it comes into conflict, where RSS's lateral rule (response times, lateral
-accelerations) may judge it earlier; a vehicle cutting in within one period is the other's doing
-(RSS's responsibility rule), and ``boxes_ahead`` keeps the ego's path clear of it meanwhile.
-The other way round, the pair barrier is the more cautious: its lateral conflict spans the ego's
-whole path over the period, so a lane change away from a close vehicle ahead stays in conflict
-with it, where RSS, judging the lateral distance at the period's end, may allow the escape.
+other; it says nothing about ``rss_behind`` (a vehicle behind, for the candidates that move the
+ego towards another lane: cutting in front of one is the ego's doing) nor about ``road`` (the
+road's edges). In ``beside``, a vehicle ahead in lateral conflict after the period must be safe
+by both longitudinal rules, RSS's and the certificate's, and one out of it by RSS's lateral rule
+alone, which both monitors then share: so ``highway-learned`` is more cautious than
+``highway-discrete`` only where the certificate's safe set misses states RSS's longitudinal
+rule calls safe (each keeps about 95 % of the exact safe set of the following pair:
+``benchmarks/following_kernel.py``).
 """
 
 from __future__ import annotations

@@ -343,7 +343,7 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         if len(others) == 0:
             return margins
         t = np.arange(path.shape[0])[:, None] * scene.sim_dt  # (K+1, 1)
-        o_s, o_d, o_vs, o_vd = others[:, 0], others[:, 1], others[:, 2], others[:, 3]
+        o_s, o_vs = others[:, 0], others[:, 2]
         ahead_now = o_s > 0
         # the others' worst case over the period, (K+1, M): those ahead brake, those behind speed up
         b, a = others_p.brake_max, others_p.accel_max
@@ -351,12 +351,62 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
         o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
         o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
+        o_lat_low, o_lat_high = self._lateral_bounds(scene, targets, t)  # (K+1, N, M)
+        # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
+        # across the lane are taken with its heading (the ego's at every step)
+        o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
+        e_along, e_across = half_extents(ego_len, ego_width, path[:, 3])  # (K+1, N)
+        half_len = e_along[:, :, None] + o_along  # (K+1, N, M)
+        half_width = e_across[:, :, None] + o_across
+        lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
+        e_lat = e_d[:, :, None]
+        lat_gaps = np.maximum(np.maximum(o_lat_low - e_lat, e_lat - o_lat_high), 0.0) - half_width
+        overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
+        # RSS at the end of the period, (N, M)
+        e_vs = np.maximum(path[-1, 2] * np.cos(path[-1, 3]), 0.0)[:, None]
+        ahead = o_pos[-1] > path[-1, 0][:, None]
+        safe_ahead = stated_braking_distance(e_vs, ego_p, ego_p.brake_min) - o_speed**2 / (2 * b)
+        safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
+            2 * ego_front_p.brake_max
+        )
+        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
+        lat = self._lateral_margins(scene, path, o_lat_low[-1], o_lat_high[-1])
+        pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
+        # constraints by where the vehicles are now: one ahead cannot be passed in its lane
+        # without the overlap check seeing it (the RSS formula above is chosen by the end order)
+        margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
+        changing = np.abs(targets[1] * scene.lane_width - scene.ego[1]) > 0.5 * scene.lane_width
+        margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
+        margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
+        return margins
+
+    def lateral_margins(
+        self, scene: Scene, path: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
+        """``(N, M)``: RSS's lateral situation margin (m, ``>= 0`` laterally safe) between the
+        ego at the end of each candidate's ``path`` (:meth:`rollout`, its ``targets``) and each
+        other vehicle of the scene, as ``rss_ahead`` and ``rss_behind`` judge it: the lateral
+        gap between the boxes at the period's end (the other anywhere its lateral worst case
+        takes it) less RSS's lateral safe distance (both respond, after their response times, by
+        braking their lateral speeds) and the fluctuation margin; ``-RANGE`` for crossing
+        traffic."""
+        t = np.arange(path.shape[0])[-1:, None] * scene.sim_dt  # the period's end, (1, 1)
+        low, high = self._lateral_bounds(scene, targets, t)
+        return self._lateral_margins(scene, path, low[0], high[0])
+
+    def _lateral_bounds(
+        self, scene: Scene, targets: tuple[np.ndarray, np.ndarray], t: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(len(t), N, M)`` each: where each other vehicle may be across the lane (m) at the
+        times ``t`` (s, ``(len(t), 1)``, the last the period's end) under each candidate."""
+        others = scene.others
+        o_d, o_vd = others[:, 1], others[:, 3]
         # laterally a vehicle may be anywhere between where it is and where its lateral speed
-        # takes it (it may end its lane change at any moment): an interval per step, (K+1, N, M)
+        # takes it (it may end its lane change at any moment): an interval per step
         moved = o_d + o_vd * t
-        shape = (len(t), len(candidates), len(others))
-        o_lat_low = np.broadcast_to(np.minimum(o_d, moved)[:, None, :], shape)
-        o_lat_high = np.broadcast_to(np.maximum(o_d, moved)[:, None, :], shape)
+        shape = (len(t), len(targets[1]), len(others))
+        low = np.broadcast_to(np.minimum(o_d, moved)[:, None, :], shape)
+        high = np.broadcast_to(np.maximum(o_d, moved)[:, None, :], shape)
         # a lane change by the ego: a vehicle on the far side of the target lane (within 1.5
         # lanes) may move into it in the same step, reaching its centre at the step's end
         target_d = targets[1] * scene.lane_width  # (N,)
@@ -369,44 +419,31 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
             & (np.abs(beyond) < 1.5 * scene.lane_width)
             & (np.arange(len(others)) >= scene.known_intents)  # known motion: no guessing
         )
-        merging = o_d - beyond[None] * (t[:, :, None] / t[-1])  # (K+1, N, M)
-        o_lat_low = np.where(far, np.minimum(o_lat_low, merging), o_lat_low)
-        o_lat_high = np.where(far, np.maximum(o_lat_high, merging), o_lat_high)
-        # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
-        # across the lane are taken with its heading (the ego's at every step)
-        o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
-        e_along, e_across = half_extents(ego_len, ego_width, path[:, 3])  # (K+1, N)
-        half_len = e_along[:, :, None] + o_along  # (K+1, N, M)
-        half_width = e_across[:, :, None] + o_across
-        lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
-        e_lat = e_d[:, :, None]
-        lat_gaps = np.maximum(np.maximum(o_lat_low - e_lat, e_lat - o_lat_high), 0.0) - half_width
-        overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
-        # RSS at the end of the period, (N, M)
-        e_speed, e_heading = path[-1, 2], path[-1, 3]
-        e_vs = np.maximum(e_speed * np.cos(e_heading), 0.0)[:, None]
-        e_vd = (e_speed * np.sin(e_heading))[:, None]
-        ahead = o_pos[-1] > path[-1, 0][:, None]
-        safe_ahead = stated_braking_distance(e_vs, ego_p, ego_p.brake_min) - o_speed**2 / (2 * b)
-        safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
-            2 * ego_front_p.brake_max
+        merging = o_d - beyond[None] * (t[:, :, None] / t[-1])  # (len(t), N, M)
+        return np.where(far, np.minimum(low, merging), low), np.where(
+            far, np.maximum(high, merging), high
         )
-        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
-        other_left = 0.5 * (o_lat_low[-1] + o_lat_high[-1]) < e_d[-1][:, None]  # (N, M)
+
+    def _lateral_margins(
+        self, scene: Scene, path: np.ndarray, low: np.ndarray, high: np.ndarray
+    ) -> np.ndarray:
+        """``(N, M)``: :meth:`lateral_margins`, the others between ``low`` and ``high`` (m,
+        ``(N, M)``) across the lane at the period's end."""
+        ego_p, _, others_p, _ = self._rss(scene.sim_dt)
+        others = scene.others
+        o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
+        e_across = half_extents(scene.ego[5], scene.ego[6], path[-1, 3])[1][:, None]  # (N, 1)
+        e_d = path[-1, 1][:, None]
+        gap = np.maximum(np.maximum(low - e_d, e_d - high), 0.0) - (e_across + o_across)
+        e_vd = (path[-1, 2] * np.sin(path[-1, 3]))[:, None]
+        other_left = 0.5 * (low + high) < e_d  # (N, M)
         mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
         lat_safe = np.where(
             other_left,
-            lateral_reach(o_vd, others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
-            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(o_vd, others_p, -1.0),
+            lateral_reach(others[:, 3], others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
+            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(others[:, 3], others_p, -1.0),
         )
-        lat = lat_gaps[-1] - np.maximum(lat_safe + mu, 0.0)
+        lat = gap - np.maximum(lat_safe + mu, 0.0)
         # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as
         # ad-rss-lib does, so only the longitudinal distance can make the pair safe
-        lat = np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)
-        pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
-        # constraints by where the vehicles are now: one ahead cannot be passed in its lane
-        # without the overlap check seeing it (the RSS formula above is chosen by the end order)
-        margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
-        margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
-        margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
-        return margins
+        return np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)

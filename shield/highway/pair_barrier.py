@@ -1,28 +1,55 @@
 """The certified pair barrier as a monitor of highway-env's meta-actions: for each candidate, the
-following pair of the ego and every vehicle ahead in lateral conflict, at the end of the
-candidate's policy period, must lie in the certified ``{B >= 0}``
+following pair of the ego and every vehicle ahead in lateral conflict after the candidate's
+policy period, at the period's end, must lie in the certified ``{B >= 0}``
 (:mod:`verifiers.certify.problems.following`).
 
 Why that is enough. The certificate proves that from a pair state in ``{B >= 0}``, holding the
 safety controller's braking (6 m/s^2) keeps ``B >= 0`` for all time against every braking of the
-other (up to 8 m/s^2), so the ego never closes within ``GAP_MIN``. A candidate is judged at the
-end of its period: the ego's own path is the highway RSS monitor's rollout of highway-env's
-controller law (:meth:`~shield.highway.monitor.HighwayRSSMonitor.rollout`), and the other ends
-the period anywhere between braking hardest and accelerating at its most. The pair problem is
-monotone in the gap and in the other's speed (a larger gap or a faster other is never less
-safe), so every state of that reachable set is at least as safe as its **worst corner**: the
-smallest gap and the slowest other. The margin is ``B`` there; where the corner leaves the
-certified domain, the monotonicity again decides: a gap beyond ``D_MAX`` or an other faster than
-``V_MAX`` is clipped to it, an ego slower than ``V_REST`` is safe with a gap of ``GAP_MIN``
-(it stops within 0.52 m), and an ego faster than ``V_MAX`` is outside what the certificate
-covers (margin ``-1`` m). During the period itself, the RSS monitor beside it checks that the
-boxes never overlap.
+other (up to 6 m/s^2, RSS's ``brake_max`` of the others), so the ego never closes within
+``GAP_MIN``. A candidate is judged at the end of its period: the ego's own path is the highway
+RSS monitor's rollout of highway-env's controller law
+(:meth:`~shield.highway.monitor.HighwayRSSMonitor.rollout`), and the other ends the period
+anywhere between braking hardest and accelerating at its most. The pair problem is monotone in
+the gap and in the other's speed (a larger gap or a faster other is never less safe), so every
+state of that reachable set is at least as safe as its **worst corner**: the smallest gap and
+the slowest other. The margin is ``B`` there; where the corner leaves the certified domain, the
+monotonicity again decides: a gap beyond ``D_MAX`` or an other faster than ``V_MAX`` is clipped
+to it, an ego slower than ``V_REST`` is safe with a gap of ``GAP_MIN`` (it stops within
+0.52 m), and an ego faster than ``V_MAX`` is outside what the certificate covers (margin
+``-1`` m). The certificate speaks of the time after the period only: during the period the
+boxes must not meet, which RSS's overlap check says (``rss_ahead`` beside it, ``boxes_ahead``
+in its place: :mod:`~shield.highway.learned_monitor`).
 
-Lateral conflict: the other's span across the lane, over the period (where its lateral speed
-takes it), comes within the lateral fluctuation margin of the ego's span over its path, or the
-other is crossing traffic. Margins are in metres of gap: ``B`` divided by its typical slope
-along the gap near ``{B = 0}`` (:attr:`HighwayPairBarrierMonitor.metres_per_unit`); only their
-sign is proven, the scale serves the meta-controller's hand-back threshold.
+Which vehicles it judges: those ahead now that are in lateral conflict after the period in the
+sense of RSS's end-of-period rule, that is whose RSS lateral situation margin at the period's
+end is below zero (:meth:`~shield.highway.monitor.HighwayRSSMonitor.lateral_margins`: the
+lateral gap between the boxes, the other anywhere its lateral worst case takes it, a merge into
+the ego's target lane included, less RSS's lateral safe distance and the fluctuation margin
+``mu``), crossing traffic always. Why that is sound, under the shield's assumptions (RSS's
+about the others, laterally as longitudinally). RSS composes a pair's safety as longitudinally
+*or* laterally safe. A vehicle laterally safe at the period's end stays laterally clear of the
+ego for as long as both respond as RSS assumes (each accelerating towards the other at most at
+its ``lateral_accel_max`` for its response time, then braking its lateral speed at least at its
+``lateral_brake_min``, as the RSS monitor takes the ego's lane keeping to do, under the safety
+controller's braking too): the boxes never touch across the lane and end at least ``mu`` apart
+(``tests/test_highway_learned.py`` checks it in simulation), so no longitudinal distance to it
+is needed, the certificate's included; a vehicle that closes in faster breaks RSS's assumption
+and is the one responsible (RSS's responsibility rule), as under ``highway-discrete``, whose
+``rss_ahead`` rests on the same lateral rule. A vehicle laterally unsafe at the period's end may
+come into lateral conflict at any later time, so the certificate must hold for it from the
+period's end on; the pair's state (gap along the lane, speeds) does not depend on where the
+vehicles are across the lane, so judging it as a follower from then on, before it is in the
+ego's lane, is conservative. In sign, the margin per vehicle is RSS's situation margin
+``max(lon, lat)`` with the certificate as its longitudinal rule; as a number, a vehicle out of
+lateral conflict is not judged (``RANGE``) and one in conflict has its certificate margin.
+(Before, the conflict was judged over the ego's whole path during the period, within ``mu`` of
+the other's span: a lane change away from a close vehicle ahead stayed in conflict with it
+though RSS lets it go, and a vehicle drifting towards the ego's lane beyond that span was not
+judged at all; the end-of-period rule lets the first go and judges the second.)
+
+Margins are in metres of gap: ``B`` divided by its typical slope along the gap near ``{B = 0}``
+(:attr:`HighwayPairBarrierMonitor.metres_per_unit`); only their sign is proven, the scale
+serves the meta-controller's hand-back threshold.
 """
 
 from __future__ import annotations
@@ -32,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.highway.geometry import CROSSING_HEADING, half_extents, worst_case_ahead
+from controllers.highway.geometry import half_extents, worst_case_ahead
 from controllers.highway.scene import RANGE, Scene
 from shield.runtime.learned_barrier import certificate_summary, load_certified_barrier
 from verifiers.certify.problems.following import (
@@ -43,7 +70,7 @@ from verifiers.certify.problems.following import (
     following_pair,
 )
 
-from .monitor import CompiledCandidateMonitor, HighwayRSSMonitor, highway_rss_parameters
+from .monitor import CompiledCandidateMonitor, HighwayRSSMonitor
 
 CERTIFICATE = Path(__file__).resolve().parents[2] / "controllers/models/following_barrier.json"
 OUTSIDE = -1.0  # m, the margin of a pair the certificate does not cover (an ego above V_MAX)
@@ -77,7 +104,9 @@ class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
         self.metres_per_unit = _metres_per_unit(self.barrier)
         self.other_brake = -float(following_pair().disturbance_box.low[0])  # m/s^2, > 0
         self._flat_network = _flat_network(self.network)
-        self._parameters: dict[float, np.ndarray] = {}
+        # the kernel's pair parameters, in its Q_ order
+        pair = (self.other_brake, D_MAX, V_REST, V_MAX, GAP_MIN, OUTSIDE, self.metres_per_unit)
+        self._pair_vector = np.array([*pair, RANGE], dtype=float)
         usable = compiled and self._flat_network is not None
         super().__init__(rss_monitor._kinds, self.kernel_parameters if usable else None)
 
@@ -90,41 +119,24 @@ class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
         """The compiled kernel's parameters for the pair barrier at simulation step ``sim_dt``
         (s): the RSS monitor's, the pair parameters, the flat network."""
         rss = self.rss_monitor._rss(sim_dt)[3]
-        return np.concatenate([rss, self._pair_parameters(sim_dt), self._flat_network])
-
-    def _pair_parameters(self, sim_dt: float) -> np.ndarray:
-        """The compiled kernel's pair parameter vector (its ``Q_`` order)."""
-        if sim_dt not in self._parameters:
-            ego_p, _, others_p = highway_rss_parameters(sim_dt, self.rss_monitor.safety_brake)
-            mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
-            self._parameters[sim_dt] = np.array([
-                self.other_brake, D_MAX, V_REST, V_MAX, GAP_MIN, OUTSIDE, self.metres_per_unit,
-                mu, RANGE, CROSSING_HEADING,
-            ], dtype=float)  # fmt: skip
-        return self._parameters[sim_dt]
+        return np.concatenate([rss, self._pair_vector, self._flat_network])
 
     def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The margins in numpy: the reference the compiled kernel is tested against, and the
         fallback where it was not built."""
         scene = Scene.from_state(state)
         margins = np.full((len(candidates), 1), RANGE)
-        others = scene.others[scene.others[:, 0] > 0]
-        if not len(others):
+        others = scene.others
+        if not (others[:, 0] > 0).any():
             return margins
-        path = self.rss_monitor.rollout(scene, candidates)  # (K+1, 4, N): s, d, speed, heading
+        rss = self.rss_monitor
+        targets = rss.targets(scene, candidates)
+        path = rss.rollout(scene, candidates, targets)  # (K+1, 4, N): s, d, speed, heading
         reach, ego_speed = path[-1, 0], np.maximum(path[-1, 2] * np.cos(path[-1, 3]), 0.0)
-        e_across = half_extents(scene.ego[5], scene.ego[6], path[:, 3])[1]  # (K+1, N)
-        e_low, e_high = (path[:, 1] - e_across).min(axis=0), (path[:, 1] + e_across).max(axis=0)
         period = scene.policy_dt
-        ego_p, _, others_p = highway_rss_parameters(scene.sim_dt, self.rss_monitor.safety_brake)
-        # lateral conflict over the period, (N, M): the spans across the lane come within mu
-        o_d = others[:, 1]
-        moved = o_d + others[:, 3] * period
-        o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
-        o_low, o_high = np.minimum(o_d, moved) - o_across, np.maximum(o_d, moved) + o_across
-        mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
-        apart = np.maximum(o_low[None] - e_high[:, None], e_low[:, None] - o_high[None]) > mu
-        rows, vehicles = np.nonzero(~apart | (np.abs(others[:, 4]) > CROSSING_HEADING)[None])
+        # in lateral conflict after the period, (N, M): RSS's lateral margin at its end below 0
+        conflict = (rss.lateral_margins(scene, path, targets) < 0) & (others[:, 0] > 0)[None]
+        rows, vehicles = np.nonzero(conflict)
         if not len(rows):
             return margins
         pairs = others[vehicles]  # one row per (candidate, vehicle) in conflict
