@@ -108,6 +108,10 @@ class CompiledCandidateMonitor(CandidateMonitor):
         kernel_parameters: ``sim_dt -> vector``, the kernel's parameters (those of
             :class:`~shield.highway.kernel_call.KernelCall`), or None: the numpy path serves
             every call.
+
+    Attributes:
+        compiled: whether the compiled kernel serves the calls it holds (it was built and
+            asked for).
     """
 
     names: tuple[str, ...]
