@@ -2,8 +2,9 @@
 non-negative pair margin leaves the ego able to stop, whatever the vehicle ahead does, behind a
 vehicle in lateral conflict after the period (the exact kernel as the oracle), and a vehicle it
 leaves out stays laterally clear in RSS's lateral worst case; the compiled kernel gives the
-numpy margins, and the preset builds with the certificate as evidence and drives an aggressive
-policy without a collision."""
+numpy margins (its bound table, which spares the network states that cannot lower a margin,
+bounds the network from below), and the preset builds with the certificate as evidence and
+drives an aggressive policy without a collision."""
 
 from __future__ import annotations
 
@@ -23,9 +24,11 @@ from shield.highway.pair_barrier import HighwayPairBarrierMonitor
 from shield.presets.registry import make_preset, preset_for
 from shield.runtime.wrapper import ShieldWrapper
 from verifiers.certify.problems.following import (
+    D_MAX,
     EGO_BRAKE,
     GAP_MIN,
     OTHER_BRAKE,
+    V_MAX,
     V_REST,
     least_gap,
 )
@@ -136,6 +139,20 @@ def test_the_compiled_kernel_gives_the_numpy_pair_margins(pair, state):
     compiled = pair.candidate_margins(state, CANDIDATES)
     reference = pair._margins_python(state, CANDIDATES)
     np.testing.assert_allclose(compiled, reference, rtol=1e-9, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_the_kernels_bound_table_bounds_the_pair_margin_from_below_in_every_cell(pair, seed):
+    table = pair._bound_table
+    counts, steps, low = table[:3].astype(int), table[3:6], np.array([0.0, V_REST, 0.0])
+    rng = np.random.default_rng(seed)
+    inside = rng.uniform(low, [D_MAX, V_MAX, V_MAX], size=(2000, 3))
+    edges = low + rng.integers(0, counts + 1, size=(500, 3)) * steps  # on the cells' faces
+    points = np.vstack([inside, np.minimum(edges, [D_MAX, V_MAX, V_MAX])])
+    cells = np.clip(((points - low) / steps).astype(int), 0, counts - 1)  # as the kernel looks up
+    bounds = table[6:].reshape(counts)[tuple(cells.T)]
+    assert (pair.network(points)[:, 0] * pair.metres_per_unit >= bounds).all()
 
 
 def test_a_close_slow_vehicle_ahead_makes_speeding_up_unsafe(pair):

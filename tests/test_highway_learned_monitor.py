@@ -153,6 +153,11 @@ def test_the_kernel_refuses_a_malformed_plan_or_output(beside):
                        (np.concatenate([good[:2], [65], good[3:]]), "N <= 64")]:  # fmt: skip
         with pytest.raises(ValueError, match=match):
             kernel_call.compiled_margins(STATE, bad, np.empty((5, 4)))
+    table = 2 + 1 + 5 + 5 + len(beside.rss_monitor._rss(0.2)[3]) + len(beside.pair._pair_vector)
+    no_cells = good.copy()
+    no_cells[table] = 0  # the bound table's cell count along the gap
+    with pytest.raises(ValueError, match="bound table"):
+        kernel_call.compiled_margins(STATE, no_cells, np.empty((5, 4)))
     with pytest.raises(ValueError, match="out needs"):
         kernel_call.compiled_margins(STATE, good, np.empty((5, 3)))
     with pytest.raises(TypeError, match="3 arguments"):

@@ -350,7 +350,28 @@ static PyObject *release(Py_buffer *buffers, int count, const char *error) {
 }
 
 /* The pair parameter vector, in this order (pair_barrier.py's _pair_vector). */
-enum { Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_RANGE, Q_COUNT };
+enum {
+    Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_RANGE, Q_COUNT
+};
+
+/* The pair barrier's bound table (pair_barrier.py's _bound_table): the network's inputs (gap
+ * from 0, ego speed from Q_V_REST, other speed from 0) cut into cells of the given steps, and
+ * per cell, in row-major order (gap, ego speed, other speed), a lower bound (m) of the margin
+ * the network gives there. */
+enum { B_CELLS_D, B_CELLS_E, B_CELLS_O, B_STEP_D, B_STEP_E, B_STEP_O, B_HEADER };
+
+static int cell(double x, double step, int count) {
+    int i = (int)(x / step);
+    return i < 0 ? 0 : (i >= count ? count - 1 : i);
+}
+
+/* The table's lower bound of the network's margin at the input x. */
+static double cell_bound(const double *table, const double *q, const double *x) {
+    int nd = (int)table[B_CELLS_D], ne = (int)table[B_CELLS_E], no = (int)table[B_CELLS_O];
+    int i = cell(x[0], table[B_STEP_D], nd), j = cell(x[1] - q[Q_V_REST], table[B_STEP_E], ne);
+    int k = cell(x[2], table[B_STEP_O], no);
+    return table[B_HEADER + ((Py_ssize_t)i * ne + j) * no + k];
+}
 
 #define BATCH 16 /* inputs the network evaluates together */
 
@@ -415,29 +436,49 @@ typedef struct {
     double *margin[BATCH];
 } Pairs;
 
+/* A pair state's margin (m) from the network's value there and its gap (m). */
+static double pair_value(double value, double gap, const double *q) {
+    double v = value * q[Q_METRES];
+    return gap < 0.0 && gap < v ? gap : v; /* below the domain: unsafe */
+}
+
 /* The network at the waiting pair states, each lowering its margin to its value. */
 static void flush_pairs(Pairs *pairs, const double *q, const double *net) {
     double value[BATCH];
     network_batch(net, pairs->x, pairs->count, value);
     for (int k = 0; k < pairs->count; ++k) {
-        double v = value[k] * q[Q_METRES], gap = pairs->gap[k];
-        if (gap < 0.0 && gap < v) v = gap; /* below the domain: unsafe */
+        double v = pair_value(value[k], pairs->gap[k], q);
         if (v < *pairs->margin[k]) *pairs->margin[k] = v;
     }
     pairs->count = 0;
 }
 
+/* A pair state (network input x, gap m) to wait for the network, lowering *margin then. */
+static void push_pair(Pairs *pairs, const double *q, const double *net, const double *x,
+                      double gap, double *margin) {
+    memcpy(pairs->x + 3 * pairs->count, x, 3 * sizeof(double));
+    pairs->gap[pairs->count] = gap;
+    pairs->margin[pairs->count] = margin;
+    if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
+}
+
+#define LOCAL 64 /* a candidate's pair states the bound table can spare the network */
+
 /* One candidate's pair barrier margin from its path (its target lane's centre target_d, m), into
  * *margin: the least over the vehicles ahead in lateral conflict after the period (RSS's lateral
  * situation margin at the period's end below zero, end_lateral), at the worst corner of the
- * pair's state at the period's end (the states the network judges wait in `pairs`: *margin is
- * final after flush_pairs). */
+ * pair's state at the period's end. Of the states the network judges, the one with the least
+ * table bound is judged at once and the others wait in `pairs` (*margin is final after
+ * flush_pairs), but for those whose bound is at least *margin by then: they cannot lower it
+ * (the margin is the same as with all of them judged, with fewer evaluations). */
 static void pair_row(const double *state, int m, const double *p, const double *q,
-                     const double *net, double target_d, const Path *path, const Spans *spans,
-                     Pairs *pairs, double *margin) {
+                     const double *table, const double *net, double target_d, const Path *path,
+                     const Spans *spans, Pairs *pairs, double *margin) {
     const double *ego = state + HEADER;
     const double period = state[1], b = q[Q_OTHER_BRAKE];
     const int steps = path->steps;
+    double x[LOCAL][3], gap[LOCAL], bound[LOCAL];
+    int count = 0, least = 0;
     *margin = q[Q_RANGE];
     const double e_along_end = path->along[steps];
     double ego_speed = path->speed[steps] * cos(path->heading[steps]);
@@ -451,24 +492,34 @@ static void pair_row(const double *state, int m, const double *p, const double *
         double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
         double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
         double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
-        double gap = o[0] + travelled - path->s[steps] - (e_along_end + o_along);
+        double g = o[0] + travelled - path->s[steps] - (e_along_end + o_along);
         double value;
         if (ego_speed > q[Q_V_MAX]) {
             value = q[Q_OUTSIDE];
         } else if (ego_speed < q[Q_V_REST]) {
-            value = gap - q[Q_GAP_MIN];
-        } else { /* the network's: waits for flush_pairs */
-            double *x = pairs->x + 3 * pairs->count;
-            x[0] = clip(gap, 0.0, q[Q_D_MAX]);
-            x[1] = ego_speed;
-            x[2] = v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX];
-            pairs->gap[pairs->count] = gap;
-            pairs->margin[pairs->count] = margin;
-            if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
+            value = g - q[Q_GAP_MIN];
+        } else { /* the network's */
+            double in[3] = {clip(g, 0.0, q[Q_D_MAX]), ego_speed,
+                            v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
+            if (count == LOCAL) { /* no room to wait for the others: to the network */
+                push_pair(pairs, q, net, in, g, margin);
+                continue;
+            }
+            double lower = cell_bound(table, q, in);
+            memcpy(x[count], in, sizeof in);
+            gap[count] = g;
+            bound[count] = g < 0.0 && g < lower ? g : lower; /* below the domain: the gap */
+            if (bound[count] < bound[least]) least = count;
+            ++count;
             continue;
         }
         if (value < *margin) *margin = value;
     }
+    if (count == 0) return;
+    double v = pair_value(network(net, x[least]), gap[least], q);
+    if (v < *margin) *margin = v;
+    for (int k = 0; k < count; ++k)
+        if (k != least && bound[k] < *margin) push_pair(pairs, q, net, x[k], gap[k], margin);
 }
 
 /* The margins `columns` asks for (C_ order -> output column, or -1), `width` per candidate:
@@ -476,8 +527,8 @@ static void pair_row(const double *state, int m, const double *p, const double *
  * braking share one path, so their margins are copied), then its RSS margins and (with q and
  * net) its pair barrier margin. */
 static void highway_margins(const double *state, int m, const double *kinds, int n,
-                            const double *p, const double *q, const double *net,
-                            const int *columns, int width, double *out) {
+                            const double *p, const double *q, const double *table,
+                            const double *net, const int *columns, int width, double *out) {
     double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
     double values[MAX_CANDIDATES][C_COUNT];
     int same[MAX_CANDIDATES];
@@ -511,7 +562,8 @@ static void highway_margins(const double *state, int m, const double *kinds, int
         }
         if (rss) rss_row(state, m, p, target_d[i], &path, &spans, values[i]);
         if (pair)
-            pair_row(state, m, p, q, net, target_d[i], &path, &spans, &pairs, &values[i][C_PAIR]);
+            pair_row(state, m, p, q, table, net, target_d[i], &path, &spans, &pairs,
+                     &values[i][C_PAIR]);
     }
     if (pairs.count > 0) flush_pairs(&pairs, q, net);
     for (int i = 0; i < n; ++i)
@@ -524,13 +576,13 @@ static void highway_margins(const double *state, int m, const double *kinds, int
  * (s) it is for, the number N of candidates, the five columns (for rss_ahead, rss_behind, road,
  * boxes_ahead and pair_barrier in C_ order, the margin's column in the output or -1), the N
  * candidates' meta-action kinds, the P_COUNT parameters, then, when pair_barrier is asked for,
- * the Q_COUNT pair parameters and the flat network. */
+ * the Q_COUNT pair parameters, the bound table and the flat network. */
 enum { PLAN_SIM_DT, PLAN_POLICY_DT, PLAN_CANDIDATES, PLAN_COLUMNS,
        PLAN_KINDS = PLAN_COLUMNS + C_COUNT };
 
 typedef struct {
     int n, width, columns[C_COUNT];
-    const double *kinds, *p, *q, *net;
+    const double *kinds, *p, *q, *table, *net;
 } Plan;
 
 /* The columns of a plan (C_COUNT values) and their number, or what is wrong with them. */
@@ -563,13 +615,24 @@ static const char *plan_error(const double *flat, Py_ssize_t size, Plan *plan) {
     Py_ssize_t used = PLAN_KINDS + plan->n + P_COUNT;
     plan->kinds = flat + PLAN_KINDS;
     plan->p = plan->kinds + plan->n;
-    plan->q = plan->net = NULL;
+    plan->q = plan->table = plan->net = NULL;
     if (plan->columns[C_PAIR] < 0)
         return size == used ? NULL : "a plan without pair_barrier ends with its parameters";
-    if (size < used + Q_COUNT) return "the pair barrier margin needs the pair parameters";
+    if (size < used + Q_COUNT + B_HEADER)
+        return "the pair barrier margin needs the pair parameters and the bound table";
     plan->q = plan->p + P_COUNT;
-    plan->net = plan->q + Q_COUNT;
-    return network_error(plan->net, size - used - Q_COUNT, 3);
+    plan->table = plan->q + Q_COUNT;
+    Py_ssize_t cells = 1;
+    for (int k = B_CELLS_D; k <= B_CELLS_O; ++k) {
+        double c = plan->table[k], step = plan->table[B_STEP_D + k];
+        if (!(c >= 1.0 && c <= 4096.0 && c == (int)c && step > 0.0 && isfinite(step)))
+            return "the bound table needs 1 .. 4096 cells of a positive step per input";
+        cells *= (Py_ssize_t)c;
+    }
+    used += Q_COUNT + B_HEADER + cells;
+    if (size < used) return "the bound table is shorter than its cells";
+    plan->net = plan->table + B_HEADER + cells;
+    return network_error(plan->net, size - used, 3);
 }
 
 static const char margins_doc[] =
@@ -610,7 +673,7 @@ static PyObject *py_margins(PyObject *Py_UNUSED(self), PyObject *const *args, Py
                s[1] == steps[PLAN_POLICY_DT];
     if (fits && (error = scene_error(s, size)) == NULL)
         highway_margins(s, (int)((size - HEADER) / ROW) - 1, plan.kinds, plan.n, plan.p, plan.q,
-                        plan.net, plan.columns, plan.width, out.buf);
+                        plan.table, plan.net, plan.columns, plan.width, out.buf);
     PyObject *done = release((Py_buffer[]){state, flat, out}, 3, error);
     if (done == NULL) return NULL;
     Py_DECREF(done);

@@ -75,6 +75,8 @@ from .monitor import CompiledCandidateMonitor, HighwayRSSMonitor
 CERTIFICATE = Path(__file__).resolve().parents[2] / "controllers/models/following_barrier.json"
 OUTSIDE = -1.0  # m, the margin of a pair the certificate does not cover (an ego above V_MAX)
 KERNEL_MAX_WIDTH, KERNEL_MAX_LAYERS = 64, 8  # the tanh networks the compiled kernel holds
+BOUND_CELL = (10.0, 2.0, 2.0)  # m, m/s, m/s: the bound table's cells (gap, ego and other speed)
+BOUND_SLACK = 1e-6  # m, m/s: how far each cell's bound reaches past it, and below it (rounding)
 
 
 class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
@@ -108,6 +110,7 @@ class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
         pair = (self.other_brake, D_MAX, V_REST, V_MAX, GAP_MIN, OUTSIDE, self.metres_per_unit)
         self._pair_vector = np.array([*pair, RANGE], dtype=float)
         usable = compiled and self._flat_network is not None
+        self._bound_table = _bound_table(self.barrier, self.metres_per_unit) if usable else None
         super().__init__(rss_monitor._kinds, self.kernel_parameters if usable else None)
 
     def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
@@ -119,7 +122,7 @@ class HighwayPairBarrierMonitor(CompiledCandidateMonitor):
         """The compiled kernel's parameters for the pair barrier at simulation step ``sim_dt``
         (s): the RSS monitor's, the pair parameters, the flat network."""
         rss = self.rss_monitor._rss(sim_dt)[3]
-        return np.concatenate([rss, self._pair_vector, self._flat_network])
+        return np.concatenate([rss, self._pair_vector, self._bound_table, self._flat_network])
 
     def _margins_python(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The margins in numpy: the reference the compiled kernel is tested against, and the
@@ -171,6 +174,23 @@ def _metres_per_unit(barrier) -> float:
     if not slope > 0:
         raise ValueError("the pair barrier does not grow with the gap near its zero")
     return 1.0 / slope
+
+
+def _bound_table(barrier, metres_per_unit: float) -> np.ndarray:
+    """The compiled kernel's bound table: the network's inputs (gap in ``[0, D_MAX]``, ego speed
+    in ``[V_REST, V_MAX]``, other speed in ``[0, V_MAX]``) cut into cells of
+    :data:`BOUND_CELL`, and per cell (row-major: gap, ego speed, other speed) a lower bound of the
+    margin (m) the network gives in it: the barrier's value bounds over the cell widened by
+    :data:`BOUND_SLACK`, less that slack. The layout: the three cell counts, the three steps,
+    the bounds. The kernel spares the network a pair state whose bound is at least the
+    candidate's margin already found, which it cannot lower."""
+    steps, low = np.array(BOUND_CELL), np.array([0.0, V_REST, 0.0])
+    counts = np.ceil((np.array([D_MAX, V_MAX, V_MAX]) - low) / steps).astype(int)
+    cells = np.stack(np.meshgrid(*map(np.arange, counts), indexing="ij"), axis=-1).reshape(-1, 3)
+    lower, _ = barrier.value_bounds(
+        low + cells * steps - BOUND_SLACK, low + (cells + 1) * steps + BOUND_SLACK
+    )
+    return np.concatenate([counts, steps, lower * metres_per_unit - BOUND_SLACK])
 
 
 def _flat_network(network) -> np.ndarray | None:
