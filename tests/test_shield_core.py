@@ -287,9 +287,10 @@ def test_the_compiled_nan_test_is_built_where_ci_runs_and_agrees_with_numpy():
             array = values.copy()
             if poison is not None:
                 array[1, 8] = poison
-            expected = bool(np.isfinite(array.ravel().dot(array.ravel())))
+            with np.errstate(over="ignore"):  # the sum of squares of 1e160s overflows
+                expected = bool(np.isfinite(array.ravel().dot(array.ravel())))
+                assert core.all_finite(array[:, ::2]) is expected  # a strided view: numpy's path
             assert core._compiled_all_finite(array) is expected
-            assert core.all_finite(array[:, ::2]) is expected  # a strided view: numpy decides
     # not a C-contiguous float64 buffer: no answer, numpy's path decides
     for other in (np.ones(4, dtype=np.float32), np.ones((4, 4))[:, 0], [1.0, 2.0]):
         assert core._compiled_all_finite(other) is None
