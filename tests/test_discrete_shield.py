@@ -71,6 +71,20 @@ def test_an_integer_of_any_kind_is_the_same_proposal(state, index, dtype):
     assert "not in the action space" in shield.step(state, np.array(9)).fault
 
 
+@given(state=positions, index=st.integers(0, 4))
+def test_a_decision_cannot_change_the_actions_later_decisions_execute(state, index):
+    """The executed actions are the shield's shared arrays: read-only, and a caller cannot make
+    them writeable again, so no caller changes what a later decision executes."""
+    shield, _ = shield_for("discrete")
+    decision = shield.step(state, np.int64(index))
+    with pytest.raises(ValueError):
+        decision.executed[...] = 4
+    with pytest.raises(ValueError):
+        decision.executed.flags.writeable = True
+    again = shield.step(state, np.int64(index))
+    np.testing.assert_array_equal(again.executed, decision.executed)
+
+
 @given(state=positions, scores=st.lists(st.floats(-10, 10), min_size=9, max_size=9))
 def test_the_correction_is_the_safe_action_the_policy_values_most(state, scores):
     shield, env = shield_for("discrete", "filter")

@@ -30,10 +30,10 @@ _FLOAT = np.dtype(float)
 
 
 def _read_only(action: np.ndarray) -> np.ndarray:
-    """A read-only int64 copy of ``action``."""
-    array = np.array(action, dtype=np.int64)
-    array.flags.writeable = False
-    return array
+    """An int64 copy of ``action`` over an immutable buffer: no caller can make it writeable
+    again (``flags.writeable = True`` raises), so no decision can change a shared action."""
+    array = np.asarray(action, dtype=np.int64)
+    return np.frombuffer(array.tobytes(), dtype=np.int64).reshape(array.shape)
 
 
 def _margins_function(monitor: Monitor, candidates: np.ndarray) -> Callable[[np.ndarray], Any]:
