@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from controllers.highway.geometry import half_extents
 from controllers.highway.rule_based import aggressive_driver
 from controllers.highway.scene import HEADER, ROW, Scene
+from shield.highway.kernel_call import KernelCall
 from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor, highway_rss_parameters
 from shield.highway.pair_barrier import HighwayPairBarrierMonitor
 from shield.presets.registry import make_preset, preset_for
@@ -101,10 +102,11 @@ def test_a_vehicle_out_of_lateral_conflict_after_the_period_stays_laterally_clea
     gap, ego_speed, other_speed, offset, lateral_speed
 ):
     """The pair barrier leaves out a vehicle that RSS's lateral margin calls safe at the
-    period's end: from there, in RSS's lateral worst case (the other anywhere its lateral speed
-    or a merge into the ego's target lane takes it, both then accelerating towards each other
-    for their response times and braking to lateral rest), the boxes never touch across the
-    lane and end at least the fluctuation margin apart."""
+    period's end: from anywhere the other may be then (where its lateral speed takes it, or
+    stopped on the way there, or merging into the ego's target lane), at its lateral speed or at
+    rest, in RSS's lateral worst case (both accelerating towards each other for their response
+    times, then braking to lateral rest), the boxes never touch across the lane and end at
+    least the fluctuation margin apart."""
     state = follow_scene(gap, ego_speed, other_speed)
     state[HEADER + ROW + 1 : HEADER + ROW + 4 : 2] = offset, lateral_speed
     scene = Scene.from_state(state)
@@ -115,18 +117,35 @@ def test_a_vehicle_out_of_lateral_conflict_after_the_period_stays_laterally_clea
     mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
     t = np.linspace(0.0, 12.0, 2401)
     for k in np.flatnonzero(lateral >= 0):
-        moved = offset + lateral_speed * 1.0
-        low, high = min(offset, moved), max(offset, moved)
+        ends = list(offset + lateral_speed * np.linspace(0.0, 1.0, 21))  # stopped on the way
         target = targets[1][k] * 4.0
         beyond = offset - target
         if abs(target) > 2.0 and np.sign(beyond) == np.sign(target) and abs(beyond) < 6.0:
-            low, high = min(low, target), max(high, target)  # it may merge into the target lane
+            ends += list(np.linspace(offset, target, 21))  # it may merge into the target lane
         e_d, heading = path[-1, 1, k], path[-1, 3, k]
-        side = 1.0 if 0.5 * (low + high) >= e_d else -1.0  # the other's side of the ego
-        ego = e_d + lateral_excursion(path[-1, 2, k] * np.sin(heading), ego_p, side, t)
-        other = (low if side > 0 else high) + lateral_excursion(lateral_speed, others_p, -side, t)
-        clear = side * (other - ego) - (1.0 + half_extents(5.0, 2.0, heading)[1])
-        assert clear.min() >= -1e-9 and clear[-1] >= mu - 1e-9
+        ego_vd = path[-1, 2, k] * np.sin(heading)
+        half_gap = 1.0 + half_extents(5.0, 2.0, heading)[1]
+        for end in ends:
+            side = 1.0 if end >= e_d else -1.0  # the other's side of the ego
+            ego = e_d + lateral_excursion(ego_vd, ego_p, side, t)
+            for speed in (0.0, lateral_speed):
+                other = end + lateral_excursion(speed, others_p, -side, t)
+                clear = side * (other - ego) - half_gap
+                assert clear.min() >= -1e-9 and clear[-1] >= mu - 1e-9
+
+
+def test_a_vehicle_moving_away_within_reach_is_in_lateral_conflict(pair):
+    """A vehicle alongside the ego 1 cm away across the lane, moving away at 0.3 m/s, may end
+    its lane change at once: its speed away earns no lateral credit, so it stays in lateral
+    conflict and the pair barrier refuses keeping alongside it."""
+    state = follow_scene(-2.0, 25.0, 20.0)  # its centre 3 m ahead of the ego's
+    state[HEADER + ROW + 1 : HEADER + ROW + 4 : 2] = 2.01, 0.3  # 1 cm between the 2 m boxes
+    scene = Scene.from_state(state)
+    targets = RSS.targets(scene, CANDIDATES)
+    path = RSS.rollout(scene, CANDIDATES, targets)
+    idle_faster = [1, 3]  # NAMES' IDLE and FASTER
+    assert (RSS.lateral_margins(scene, path, targets)[idle_faster, 0] < 0).all()
+    assert (pair.candidate_margins(state, CANDIDATES)[idle_faster, 0] < 0).all()
 
 
 @settings(max_examples=150, deadline=None)
@@ -153,6 +172,40 @@ def test_the_kernels_bound_table_bounds_the_pair_margin_from_below_in_every_cell
     cells = np.clip(((points - low) / steps).astype(int), 0, counts - 1)  # as the kernel looks up
     bounds = table[6:].reshape(counts)[tuple(cells.T)]
     assert (pair.network(points)[:, 0] * pair.metres_per_unit >= bounds).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(scenes(), st.integers(0, 80), st.integers(0, 2**32 - 1))
+def test_the_bound_table_spares_the_network_only_states_that_cannot_lower_a_margin(
+    pair, state, queue, seed
+):
+    """The kernel with its bound table gives, bit for bit, the margins of judging every pair
+    state by the network (a table of -inf bounds spares none), and numpy's: up to 80 vehicles
+    ahead in the ego's lane, of close margins, fill the kernel's store of waiting states (256)
+    past its end."""
+    if not pair.compiled:
+        pytest.skip("the compiled kernel was not built (no C compiler at install)")
+    rng = np.random.default_rng(seed)
+    ego_d, ego_speed = state[HEADER + 1], state[HEADER + 2]
+    rows = [[rng.uniform(8.0, 40.0), ego_d, ego_speed + rng.uniform(-8.0, 4.0), 0.0, 0.0, 5.0,
+             2.0, 0.0] for _ in range(queue)]  # fmt: skip
+    state = np.concatenate([state, np.ravel(rows)])
+    state[0] = 0.2  # highway-fast-v0's simulation step (the network's inputs are the same)
+    table = pair._bound_table.copy()
+    table[6:] = -np.inf
+
+    def every_state(sim_dt: float) -> np.ndarray:
+        parameters = pair.kernel_parameters(sim_dt)
+        start = len(parameters) - len(pair._flat_network) - len(table)
+        parameters[start : start + len(table)] = table
+        return parameters
+
+    kinds = pair.rss_monitor._kinds(CANDIDATES)
+    judged_all = KernelCall(pair.names, kinds, every_state, lambda s: pytest.fail("fallback"))
+    margins = pair.candidate_margins(state, CANDIDATES)
+    np.testing.assert_array_equal(margins, judged_all(state))
+    reference = pair._margins_python(state, CANDIDATES)
+    np.testing.assert_allclose(margins, reference, rtol=1e-9, atol=1e-9)
 
 
 def test_a_close_slow_vehicle_ahead_makes_speeding_up_unsafe(pair):

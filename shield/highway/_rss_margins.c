@@ -241,16 +241,18 @@ static double end_lateral(const double *state, const double *p, const Path *path
     double outside = low - d > d - high ? low - d : d - high;
     double lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + path->across[steps]);
     double safe_lat;
+    /* the other's lateral speed at the near end of its interval, which may be where it is now:
+     * 0 or its speed, whichever is towards the ego (_lateral_margins) */
     if (0.5 * (low + high) < d)
-        safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+        safe_lat = lateral_reach(o[3] > 0.0 ? o[3] : 0.0, p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
                                  p[P_OTHER_LAT_BRAKE], +1.0) -
                    lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
                                  -1.0);
     else
         safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
                                  +1.0) -
-                   lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                 p[P_OTHER_LAT_BRAKE], -1.0);
+                   lateral_reach(o[3] < 0.0 ? o[3] : 0.0, p[P_OTHER_RESPONSE],
+                                 p[P_OTHER_LAT_ACCEL], p[P_OTHER_LAT_BRAKE], -1.0);
     safe_lat += p[P_MU];
     return lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
 }
@@ -436,18 +438,13 @@ typedef struct {
     double *margin[BATCH];
 } Pairs;
 
-/* A pair state's margin (m) from the network's value there and its gap (m). */
-static double pair_value(double value, double gap, const double *q) {
-    double v = value * q[Q_METRES];
-    return gap < 0.0 && gap < v ? gap : v; /* below the domain: unsafe */
-}
-
 /* The network at the waiting pair states, each lowering its margin to its value. */
 static void flush_pairs(Pairs *pairs, const double *q, const double *net) {
     double value[BATCH];
     network_batch(net, pairs->x, pairs->count, value);
     for (int k = 0; k < pairs->count; ++k) {
-        double v = pair_value(value[k], pairs->gap[k], q);
+        double v = value[k] * q[Q_METRES], gap = pairs->gap[k];
+        if (gap < 0.0 && gap < v) v = gap; /* below the domain: unsafe */
         if (v < *pairs->margin[k]) *pairs->margin[k] = v;
     }
     pairs->count = 0;
@@ -462,23 +459,28 @@ static void push_pair(Pairs *pairs, const double *q, const double *net, const do
     if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
 }
 
-#define LOCAL 64 /* a candidate's pair states the bound table can spare the network */
+#define STORE 256 /* pair states the bound table may spare the network, per call */
 
-/* One candidate's pair barrier margin from its path (its target lane's centre target_d, m), into
+/* The pair states of a call that the network is to judge: its inputs, the gap (m), the table's
+ * bound (m) and the candidate whose margin it lowers; and per candidate the state of least
+ * bound (or -1). */
+typedef struct {
+    int count, least[MAX_CANDIDATES];
+    double x[STORE][3], gap[STORE], bound[STORE];
+    int candidate[STORE];
+} Store;
+
+/* Candidate i's pair barrier margin from its path (its target lane's centre target_d, m), into
  * *margin: the least over the vehicles ahead in lateral conflict after the period (RSS's lateral
  * situation margin at the period's end below zero, end_lateral), at the worst corner of the
- * pair's state at the period's end. Of the states the network judges, the one with the least
- * table bound is judged at once and the others wait in `pairs` (*margin is final after
- * flush_pairs), but for those whose bound is at least *margin by then: they cannot lower it
- * (the margin is the same as with all of them judged, with fewer evaluations). */
+ * pair's state at the period's end. The states the network judges wait in `store` (or, when it
+ * is full, in `pairs`): *margin is final after judge_stored. */
 static void pair_row(const double *state, int m, const double *p, const double *q,
                      const double *table, const double *net, double target_d, const Path *path,
-                     const Spans *spans, Pairs *pairs, double *margin) {
+                     const Spans *spans, int i, Store *store, Pairs *pairs, double *margin) {
     const double *ego = state + HEADER;
     const double period = state[1], b = q[Q_OTHER_BRAKE];
     const int steps = path->steps;
-    double x[LOCAL][3], gap[LOCAL], bound[LOCAL];
-    int count = 0, least = 0;
     *margin = q[Q_RANGE];
     const double e_along_end = path->along[steps];
     double ego_speed = path->speed[steps] * cos(path->heading[steps]);
@@ -492,34 +494,51 @@ static void pair_row(const double *state, int m, const double *p, const double *
         double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
         double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
         double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
-        double g = o[0] + travelled - path->s[steps] - (e_along_end + o_along);
+        double gap = o[0] + travelled - path->s[steps] - (e_along_end + o_along);
         double value;
         if (ego_speed > q[Q_V_MAX]) {
             value = q[Q_OUTSIDE];
         } else if (ego_speed < q[Q_V_REST]) {
-            value = g - q[Q_GAP_MIN];
+            value = gap - q[Q_GAP_MIN];
         } else { /* the network's */
-            double in[3] = {clip(g, 0.0, q[Q_D_MAX]), ego_speed,
-                            v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
-            if (count == LOCAL) { /* no room to wait for the others: to the network */
-                push_pair(pairs, q, net, in, g, margin);
+            double x[3] = {clip(gap, 0.0, q[Q_D_MAX]), ego_speed,
+                           v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
+            if (store->count == STORE) { /* no room to wait: to the network */
+                push_pair(pairs, q, net, x, gap, margin);
                 continue;
             }
-            double lower = cell_bound(table, q, in);
-            memcpy(x[count], in, sizeof in);
-            gap[count] = g;
-            bound[count] = g < 0.0 && g < lower ? g : lower; /* below the domain: the gap */
-            if (bound[count] < bound[least]) least = count;
-            ++count;
+            int k = store->count++;
+            double lower = cell_bound(table, q, x);
+            memcpy(store->x[k], x, sizeof x);
+            store->gap[k] = gap;
+            store->bound[k] = gap < 0.0 && gap < lower ? gap : lower; /* below the domain */
+            store->candidate[k] = i;
+            if (store->least[i] < 0 || store->bound[k] < store->bound[store->least[i]])
+                store->least[i] = k;
             continue;
         }
         if (value < *margin) *margin = value;
     }
-    if (count == 0) return;
-    double v = pair_value(network(net, x[least]), gap[least], q);
-    if (v < *margin) *margin = v;
-    for (int k = 0; k < count; ++k)
-        if (k != least && bound[k] < *margin) push_pair(pairs, q, net, x[k], gap[k], margin);
+}
+
+/* The stored pair states judged, each lowering its candidate's margin (values[i][C_PAIR]):
+ * first each candidate's state of least bound, together; then the others, but for those whose
+ * bound is at least their candidate's margin by then, which cannot lower it (the margins are
+ * those of judging them all, with fewer evaluations; a NaN bound spares nothing). */
+static void judge_stored(Store *store, Pairs *pairs, const double *q, const double *net,
+                         int n, double (*values)[C_COUNT]) {
+    for (int i = 0; i < n; ++i) {
+        int k = store->least[i];
+        if (k >= 0) push_pair(pairs, q, net, store->x[k], store->gap[k], &values[i][C_PAIR]);
+    }
+    if (pairs->count > 0) flush_pairs(pairs, q, net);
+    for (int k = 0; k < store->count; ++k) {
+        int i = store->candidate[k];
+        double *margin = &values[i][C_PAIR];
+        if (k != store->least[i] && !(store->bound[k] >= *margin)) /* a NaN bound is judged */
+            push_pair(pairs, q, net, store->x[k], store->gap[k], margin);
+    }
+    if (pairs->count > 0) flush_pairs(pairs, q, net);
 }
 
 /* The margins `columns` asks for (C_ order -> output column, or -1), `width` per candidate:
@@ -546,6 +565,9 @@ static void highway_margins(const double *state, int m, const double *kinds, int
     if (path.steps < 1) path.steps = 1;
     Pairs pairs;
     pairs.count = 0;
+    Store store;
+    store.count = 0;
+    for (int i = 0; i < n; ++i) store.least[i] = -1;
     for (int i = 0; i < n; ++i) {
         int braking = (int)kinds[i] == KIND_BRAKE;
         same[i] = i;
@@ -562,10 +584,10 @@ static void highway_margins(const double *state, int m, const double *kinds, int
         }
         if (rss) rss_row(state, m, p, target_d[i], &path, &spans, values[i]);
         if (pair)
-            pair_row(state, m, p, q, table, net, target_d[i], &path, &spans, &pairs,
+            pair_row(state, m, p, q, table, net, target_d[i], &path, &spans, i, &store, &pairs,
                      &values[i][C_PAIR]);
     }
-    if (pairs.count > 0) flush_pairs(&pairs, q, net);
+    if (pair) judge_stored(&store, &pairs, q, net, n, values);
     for (int i = 0; i < n; ++i)
         for (int c = 0; c < C_COUNT; ++c)
             if (columns[c] >= 0) out[width * i + columns[c]] = values[same[i]][c];

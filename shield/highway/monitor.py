@@ -391,9 +391,9 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         ego at the end of each candidate's ``path`` (:meth:`rollout`, its ``targets``) and each
         other vehicle of the scene, as ``rss_ahead`` and ``rss_behind`` judge it: the lateral
         gap between the boxes at the period's end (the other anywhere its lateral worst case
-        takes it) less RSS's lateral safe distance (both respond, after their response times, by
-        braking their lateral speeds) and the fluctuation margin; ``-RANGE`` for crossing
-        traffic."""
+        takes it, its lateral speed away from the ego uncredited) less RSS's lateral safe
+        distance (both respond, after their response times, by braking their lateral speeds)
+        and the fluctuation margin; ``-RANGE`` for crossing traffic."""
         t = np.arange(path.shape[0])[-1:, None] * scene.sim_dt  # the period's end, (1, 1)
         low, high = self._lateral_bounds(scene, targets, t)
         return self._lateral_margins(scene, path, low[0], high[0])
@@ -442,10 +442,14 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         e_vd = (path[-1, 2] * np.sin(path[-1, 3]))[:, None]
         other_left = 0.5 * (low + high) < e_d  # (N, M)
         mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
+        # the other is placed at the near end of its interval, which may be where it is now
+        # (its lane change ended at once): there its lateral speed may be 0, so a speed away
+        # from the ego earns no credit (the reach grows with the speed towards the ego)
+        o_vd = others[:, 3]
         lat_safe = np.where(
             other_left,
-            lateral_reach(others[:, 3], others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
-            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(others[:, 3], others_p, -1.0),
+            lateral_reach(np.maximum(o_vd, 0.0), others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
+            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(np.minimum(o_vd, 0.0), others_p, -1.0),
         )
         lat = gap - np.maximum(lat_safe + mu, 0.0)
         # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as

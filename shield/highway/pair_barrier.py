@@ -25,14 +25,16 @@ sense of RSS's end-of-period rule, that is whose RSS lateral situation margin at
 end is below zero (:meth:`~shield.highway.monitor.HighwayRSSMonitor.lateral_margins`: the
 lateral gap between the boxes, the other anywhere its lateral worst case takes it, a merge into
 the ego's target lane included, less RSS's lateral safe distance and the fluctuation margin
-``mu``), crossing traffic always. Why that is sound, under the shield's assumptions (RSS's
+``mu``; where the other may be where it is now, having ended its lane change at once, its
+lateral speed away from the ego earns no credit), crossing traffic always. Why that is sound, under the shield's assumptions (RSS's
 about the others, laterally as longitudinally). RSS composes a pair's safety as longitudinally
 *or* laterally safe. A vehicle laterally safe at the period's end stays laterally clear of the
 ego for as long as both respond as RSS assumes (each accelerating towards the other at most at
 its ``lateral_accel_max`` for its response time, then braking its lateral speed at least at its
 ``lateral_brake_min``, as the RSS monitor takes the ego's lane keeping to do, under the safety
 controller's braking too): the boxes never touch across the lane and end at least ``mu`` apart
-(``tests/test_highway_learned.py`` checks it in simulation), so no longitudinal distance to it
+(``tests/test_highway_learned.py`` integrates that worst case from every end position, at
+rest and at the other's lateral speed), so no longitudinal distance to it
 is needed, the certificate's included; a vehicle that closes in faster breaks RSS's assumption
 and is the one responsible (RSS's responsibility rule), as under ``highway-discrete``, whose
 ``rss_ahead`` rests on the same lateral rule. A vehicle laterally unsafe at the period's end may
