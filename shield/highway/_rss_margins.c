@@ -8,17 +8,18 @@
  * (proportional speed control, lateral -> heading -> steering cascade, kinematic bicycle, Euler
  * steps of the simulation), then per other vehicle its worst-case motion (ahead: brakes; behind:
  * accelerates; laterally an interval), the overlap of the boxes at every step and the RSS
- * situation margin max(lon, lat) at the end. Output rows: rss_ahead, rss_behind, road (metres,
- * > 0 safe, capped at the scene's range).
+ * situation margin max(lon, lat) at the end: rss_ahead, rss_behind, road (metres, > 0 safe,
+ * capped at the scene's range).
  *
- * The certified pair barrier's margins (pair_margins), compiled: the same computation as
+ * The certified pair barrier's margin, compiled: the same computation as
  * shield.highway.pair_barrier.HighwayPairBarrierMonitor's numpy path (which documents it and
  * which the tests check this against), on the same rollouts, with the barrier's tanh network.
  *
- * Both from one rollout per distinct candidate (highway_margins): the margins of
- * shield.highway.learned_monitor.HighwayLearnedMonitor, in the columns it asks for, with
+ * One call (margins) gives the margins a plan asks for (shield/highway/kernel_call.py plans it),
+ * in its columns, from one rollout per distinct candidate: any of rss_ahead, rss_behind, road,
  * boxes_ahead (the boxes' least distance over the period, vehicles ahead: rss_ahead's overlap
- * check alone). candidate_margins and pair_margins are two of its column choices.
+ * check alone) and pair_barrier; the RSS monitor, the pair barrier and
+ * shield.highway.learned_monitor.HighwayLearnedMonitor are three choices of them.
  *
  * The scene barrier's predicted states (scene_states), compiled: the same computation as
  * shield.highway.scene_monitor.HighwaySceneBarrierMonitor's numpy path (which documents it and
@@ -31,6 +32,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
+#include <string.h>
 
 #define HEADER 11
 #define ROW 8
@@ -40,7 +42,7 @@
 #define MAX_WIDTH 64 /* the pair barrier network's widest layer */
 #define MAX_LAYERS 8
 
-/* The parameter vector, in this order (see monitor.py's _kernel_parameters). */
+/* The parameter vector, in this order (monitor.py's HighwayRSSMonitor._rss makes it). */
 enum {
     P_KP_LATERAL, P_KP_HEADING, P_KP_A, P_MAX_STEERING, P_MAX_SPEED,
     P_EGO_RESPONSE, P_EGO_ACCEL, P_EGO_SPEED_CAP, P_EGO_BRAKE_MIN,
@@ -98,6 +100,15 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
     heading[0] = ego[4];
     for (int k = 0; k < steps; ++k) {
         double v = speed[k], h = heading[k];
+        if (d[k] == target_d && h == 0.0 && v <= p[P_MAX_SPEED] && !braking) {
+            /* centred in the target lane along it: the steering cascade gives zero (as
+             * HighwayRSSMonitor._rollout_one's shortcut, the same operations) */
+            s[k + 1] = s[k] + v * dt;
+            d[k + 1] = d[k];
+            heading[k + 1] = h;
+            speed[k + 1] = v + p[P_KP_A] * (target_speed - v) * dt;
+            continue;
+        }
         double safe = fabs(v) > 1e-2 ? v : (v >= 0.0 ? 1e-2 : -1e-2);
         double command = asin(clip(-p[P_KP_LATERAL] * (d[k] - target_d) / safe, -1.0, 1.0));
         double reference = clip(command, -M_PI / 4, M_PI / 4);
@@ -188,12 +199,69 @@ static void spans_of(const Spans *spans, int j, const double *o, double *along, 
     }
 }
 
+/* Whether other vehicle j, on the far side of the target lane (within 1.5 lanes of its centre
+ * target_d, m) while the ego changes lanes, may merge into that lane too; its offset beyond that
+ * centre (m) into *beyond. Not the first known_intents rows: their motion is known. */
+static int merges(const double *state, int j, double target_d, double *beyond) {
+    const double lane_width = state[2], *ego = state + HEADER, *o = ego + ROW * (j + 1);
+    double towards = target_d - ego[1];
+    *beyond = o[1] - target_d;
+    return fabs(towards) > 0.5 * lane_width && j >= (int)state[10] && *beyond * towards > 0.0 &&
+           fabs(*beyond) < 1.5 * lane_width;
+}
+
+/* Where a vehicle (row o) may be across the lane at time t (s) of a period of `horizon` s:
+ * between where it is and where its lateral speed takes it, and (merging: `far`, `beyond` m
+ * beyond the target lane's centre) anywhere on its way to that centre by the period's end. */
+static void lateral_bounds(const double *o, int far, double beyond, double t, double horizon,
+                           double *low, double *high) {
+    double moved = o[1] + o[3] * t;
+    *low = o[1] < moved ? o[1] : moved;
+    *high = o[1] > moved ? o[1] : moved;
+    if (far) {
+        double merging = o[1] - beyond * (t / horizon);
+        if (merging < *low) *low = merging;
+        if (merging > *high) *high = merging;
+    }
+}
+
+/* RSS's lateral situation margin (m, >= 0 laterally safe) between the ego at its path's end and
+ * other vehicle j (row o, half span across o_across), as rss_row's: the lateral gap between the
+ * boxes less the lateral safe distance of RSS's response times and lateral accelerations and the
+ * fluctuation margin; -range for crossing traffic (in lateral conflict, as ad-rss-lib assumes). */
+static double end_lateral(const double *state, const double *p, const Path *path, double target_d,
+                          int j, const double *o, double o_across) {
+    if (fabs(o[4]) > p[P_CROSSING_HEADING]) return -p[P_RANGE];
+    const int steps = path->steps;
+    const double horizon = steps * state[0], d = path->d[steps];
+    const double e_vd = path->speed[steps] * sin(path->heading[steps]);
+    double beyond, low, high;
+    int far = merges(state, j, target_d, &beyond);
+    lateral_bounds(o, far, beyond, horizon, horizon, &low, &high);
+    double outside = low - d > d - high ? low - d : d - high;
+    double lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + path->across[steps]);
+    double safe_lat;
+    /* the other's lateral speed at the near end of its interval, which may be where it is now:
+     * 0 or its speed, whichever is towards the ego (_lateral_margins) */
+    if (0.5 * (low + high) < d)
+        safe_lat = lateral_reach(o[3] > 0.0 ? o[3] : 0.0, p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
+                                 p[P_OTHER_LAT_BRAKE], +1.0) -
+                   lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
+                                 -1.0);
+    else
+        safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL], p[P_EGO_LAT_BRAKE],
+                                 +1.0) -
+                   lateral_reach(o[3] < 0.0 ? o[3] : 0.0, p[P_OTHER_RESPONSE],
+                                 p[P_OTHER_LAT_ACCEL], p[P_OTHER_LAT_BRAKE], -1.0);
+    safe_lat += p[P_MU];
+    return lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
+}
+
 /* One candidate's rss_ahead, rss_behind, road and boxes_ahead (the least distance between the
  * boxes over the period, vehicles ahead) from its path, into row[C_RSS_AHEAD..C_BOXES_AHEAD]. */
 static void rss_row(const double *state, int m, const double *p, double target_d,
                     const Path *path, const Spans *spans, double *row) {
     const double dt = state[0], lane_width = state[2], range = p[P_RANGE];
-    const int known = (int)state[10]; /* the first rows whose motion is known: no guessing */
     const double left_edge = -(state[3] * lane_width + 0.5 * lane_width);
     const double right_edge = state[4] * lane_width + 0.5 * lane_width;
     const double *ego = state + HEADER;
@@ -211,36 +279,25 @@ static void rss_row(const double *state, int m, const double *p, double target_d
     int changes_lane = fabs(target_d - ego[1]) > 0.5 * lane_width;
     double e_vs = speed[steps] * cos(heading[steps]);
     if (e_vs < 0.0) e_vs = 0.0;
-    double e_vd = speed[steps] * sin(heading[steps]);
     for (int j = 0; j < m; ++j) {
         const double *o = ego + ROW * (j + 1);
         int ahead_now = o[0] > 0.0;
         if (!ahead_now && !changes_lane) continue;
         double o_along, o_across;
         spans_of(spans, j, o, &o_along, &o_across);
-        double stop = o[2] / b, overlap = INFINITY, pos = o[0], low = o[1], high = o[1];
-        /* on the far side of the target lane, within 1.5 lanes: it may merge into it too */
-        double beyond = o[1] - target_d, towards = target_d - ego[1];
-        int far = changes_lane && j >= known && beyond * towards > 0.0 &&
-                  fabs(beyond) < 1.5 * lane_width;
-        double lon_gap = 0.0, lat_gap = 0.0;
+        double stop = o[2] / b, overlap = INFINITY, pos = o[0], beyond;
+        int far = merges(state, j, target_d, &beyond); /* it may merge into the target lane */
+        double lon_gap = 0.0;
         for (int k = 0; k <= steps; ++k) {
-            double t = k * dt;
+            double t = k * dt, low, high;
             if (ahead_now)
                 pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
             else
                 pos = o[0] + o[2] * t + 0.5 * a * t * t;
-            double moved = o[1] + o[3] * t;
-            low = o[1] < moved ? o[1] : moved;
-            high = o[1] > moved ? o[1] : moved;
-            if (far) {
-                double merging = o[1] - beyond * (t / horizon);
-                if (merging < low) low = merging;
-                if (merging > high) high = merging;
-            }
+            lateral_bounds(o, far, beyond, t, horizon, &low, &high);
             lon_gap = fabs(pos - s[k]) - (o_along + e_along[k]);
             double outside = low - d[k] > d[k] - high ? low - d[k] : d[k] - high;
-            lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
+            double lat_gap = (outside > 0.0 ? outside : 0.0) - (o_across + e_across[k]);
             double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
             if (apart < overlap) overlap = apart;
         }
@@ -256,24 +313,7 @@ static void rss_row(const double *state, int m, const double *p, double target_d
                                       p[P_OTHER_SPEED_CAP], p[P_OTHER_BRAKE_MIN]) -
                        e_vs * e_vs / (2 * p[P_EGO_AS_FRONT_BRAKE_MAX]);
         double lon = lon_gap - (safe_lon > 0.0 ? safe_lon : 0.0);
-        double lat;
-        if (fabs(o[4]) > p[P_CROSSING_HEADING]) {
-            lat = -range; /* crossing traffic: in lateral conflict */
-        } else {
-            double safe_lat;
-            if (0.5 * (low + high) < d[steps])
-                safe_lat = lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                         p[P_OTHER_LAT_BRAKE], +1.0) -
-                           lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                         p[P_EGO_LAT_BRAKE], -1.0);
-            else
-                safe_lat = lateral_reach(e_vd, p[P_EGO_RESPONSE], p[P_EGO_LAT_ACCEL],
-                                         p[P_EGO_LAT_BRAKE], +1.0) -
-                           lateral_reach(o[3], p[P_OTHER_RESPONSE], p[P_OTHER_LAT_ACCEL],
-                                         p[P_OTHER_LAT_BRAKE], -1.0);
-            safe_lat += p[P_MU];
-            lat = lat_gap - (safe_lat > 0.0 ? safe_lat : 0.0);
-        }
+        double lat = end_lateral(state, p, path, target_d, j, o, o_across);
         double pair = lon > lat ? lon : lat;
         if (overlap < pair) pair = overlap;
         if (ahead_now) {
@@ -311,11 +351,29 @@ static PyObject *release(Py_buffer *buffers, int count, const char *error) {
     Py_RETURN_NONE;
 }
 
-/* The pair parameter vector, in this order (see pair_barrier.py's _kernel_parameters). */
+/* The pair parameter vector, in this order (pair_barrier.py's _pair_vector). */
 enum {
-    Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_MU, Q_RANGE,
-    Q_CROSSING_HEADING, Q_COUNT
+    Q_OTHER_BRAKE, Q_D_MAX, Q_V_REST, Q_V_MAX, Q_GAP_MIN, Q_OUTSIDE, Q_METRES, Q_RANGE, Q_COUNT
 };
+
+/* The pair barrier's bound table (pair_barrier.py's _bound_table): the network's inputs (gap
+ * from 0, ego speed from Q_V_REST, other speed from 0) cut into cells of the given steps, and
+ * per cell, in row-major order (gap, ego speed, other speed), a lower bound (m) of the margin
+ * the network gives there. */
+enum { B_CELLS_D, B_CELLS_E, B_CELLS_O, B_STEP_D, B_STEP_E, B_STEP_O, B_HEADER };
+
+static int cell(double x, double step, int count) {
+    int i = (int)(x / step);
+    return i < 0 ? 0 : (i >= count ? count - 1 : i);
+}
+
+/* The table's lower bound of the network's margin at the input x. */
+static double cell_bound(const double *table, const double *q, const double *x) {
+    int nd = (int)table[B_CELLS_D], ne = (int)table[B_CELLS_E], no = (int)table[B_CELLS_O];
+    int i = cell(x[0], table[B_STEP_D], nd), j = cell(x[1] - q[Q_V_REST], table[B_STEP_E], ne);
+    int k = cell(x[2], table[B_STEP_O], no);
+    return table[B_HEADER + ((Py_ssize_t)i * ne + j) * no + k];
+}
 
 #define BATCH 16 /* inputs the network evaluates together */
 
@@ -385,20 +443,38 @@ static void flush_pairs(Pairs *pairs, const double *q, const double *net) {
     pairs->count = 0;
 }
 
-/* One candidate's pair barrier margin from its path, into *margin: the least over the vehicles
- * ahead in lateral conflict, at the worst corner of the pair's state at the period's end (the
- * states the network judges wait in `pairs`: *margin is final after flush_pairs). */
-static void pair_row(const double *state, int m, const double *q, const double *net,
-                     const Path *path, const Spans *spans, Pairs *pairs, double *margin) {
+/* A pair state (network input x, gap m) to wait for the network, lowering *margin then. */
+static void push_pair(Pairs *pairs, const double *q, const double *net, const double *x,
+                      double gap, double *margin) {
+    memcpy(pairs->x + 3 * pairs->count, x, 3 * sizeof(double));
+    pairs->gap[pairs->count] = gap;
+    pairs->margin[pairs->count] = margin;
+    if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
+}
+
+#define STORE 256 /* pair states the bound table may spare the network, per call */
+
+/* The pair states of a call that the network is to judge: its inputs, the gap (m), the table's
+ * bound (m) and the candidate whose margin it lowers; and per candidate the state of least
+ * bound (or -1). */
+typedef struct {
+    int count, least[MAX_CANDIDATES];
+    double x[STORE][3], gap[STORE], bound[STORE];
+    int candidate[STORE];
+} Store;
+
+/* Candidate i's pair barrier margin from its path (its target lane's centre target_d, m), into
+ * *margin: the least over the vehicles ahead in lateral conflict after the period (RSS's lateral
+ * situation margin at the period's end below zero, end_lateral), at the worst corner of the
+ * pair's state at the period's end. The states the network judges wait in `store` (or, when it
+ * is full, in `pairs`): *margin is final after judge_stored. */
+static void pair_row(const double *state, int m, const double *p, const double *q,
+                     const double *table, const double *net, double target_d, const Path *path,
+                     const Spans *spans, int i, Store *store, Pairs *pairs, double *margin) {
     const double *ego = state + HEADER;
     const double period = state[1], b = q[Q_OTHER_BRAKE];
     const int steps = path->steps;
-    double e_low = INFINITY, e_high = -INFINITY;
     *margin = q[Q_RANGE];
-    for (int k = 0; k <= steps; ++k) {
-        if (path->d[k] - path->across[k] < e_low) e_low = path->d[k] - path->across[k];
-        if (path->d[k] + path->across[k] > e_high) e_high = path->d[k] + path->across[k];
-    }
     const double e_along_end = path->along[steps];
     double ego_speed = path->speed[steps] * cos(path->heading[steps]);
     if (ego_speed < 0.0) ego_speed = 0.0;
@@ -407,11 +483,7 @@ static void pair_row(const double *state, int m, const double *q, const double *
         if (!(o[0] > 0.0)) continue;
         double o_along, o_across;
         spans_of(spans, j, o, &o_along, &o_across);
-        double moved = o[1] + o[3] * period;
-        double o_low = (o[1] < moved ? o[1] : moved) - o_across;
-        double o_high = (o[1] > moved ? o[1] : moved) + o_across;
-        double apart = o_low - e_high > e_low - o_high ? o_low - e_high : e_low - o_high;
-        if (apart > q[Q_MU] && !(fabs(o[4]) > q[Q_CROSSING_HEADING])) continue;
+        if (end_lateral(state, p, path, target_d, j, o, o_across) >= 0.0) continue;
         double v = o[2] > 0.0 ? o[2] : 0.0, stop = v / b;
         double travelled = period < stop ? v * period - 0.5 * b * period * period : 0.5 * v * stop;
         double v_end = v - b * period > 0.0 ? v - b * period : 0.0;
@@ -421,18 +493,45 @@ static void pair_row(const double *state, int m, const double *q, const double *
             value = q[Q_OUTSIDE];
         } else if (ego_speed < q[Q_V_REST]) {
             value = gap - q[Q_GAP_MIN];
-        } else { /* the network's: waits for flush_pairs */
-            double *x = pairs->x + 3 * pairs->count;
-            x[0] = clip(gap, 0.0, q[Q_D_MAX]);
-            x[1] = ego_speed;
-            x[2] = v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX];
-            pairs->gap[pairs->count] = gap;
-            pairs->margin[pairs->count] = margin;
-            if (++pairs->count == BATCH) flush_pairs(pairs, q, net);
+        } else { /* the network's */
+            double x[3] = {clip(gap, 0.0, q[Q_D_MAX]), ego_speed,
+                           v_end < q[Q_V_MAX] ? v_end : q[Q_V_MAX]};
+            if (store->count == STORE) { /* no room to wait: to the network */
+                push_pair(pairs, q, net, x, gap, margin);
+                continue;
+            }
+            int k = store->count++;
+            double lower = cell_bound(table, q, x);
+            memcpy(store->x[k], x, sizeof x);
+            store->gap[k] = gap;
+            store->bound[k] = gap < 0.0 && gap < lower ? gap : lower; /* below the domain */
+            store->candidate[k] = i;
+            if (store->least[i] < 0 || store->bound[k] < store->bound[store->least[i]])
+                store->least[i] = k;
             continue;
         }
         if (value < *margin) *margin = value;
     }
+}
+
+/* The stored pair states judged, each lowering its candidate's margin (values[i][C_PAIR]):
+ * first each candidate's state of least bound, together; then the others, but for those whose
+ * bound is at least their candidate's margin by then, which cannot lower it (the margins are
+ * those of judging them all, with fewer evaluations; a NaN bound spares nothing). */
+static void judge_stored(Store *store, Pairs *pairs, const double *q, const double *net,
+                         int n, double (*values)[C_COUNT]) {
+    for (int i = 0; i < n; ++i) {
+        int k = store->least[i];
+        if (k >= 0) push_pair(pairs, q, net, store->x[k], store->gap[k], &values[i][C_PAIR]);
+    }
+    if (pairs->count > 0) flush_pairs(pairs, q, net);
+    for (int k = 0; k < store->count; ++k) {
+        int i = store->candidate[k];
+        double *margin = &values[i][C_PAIR];
+        if (k != store->least[i] && !(store->bound[k] >= *margin)) /* a NaN bound is judged */
+            push_pair(pairs, q, net, store->x[k], store->gap[k], margin);
+    }
+    if (pairs->count > 0) flush_pairs(pairs, q, net);
 }
 
 /* The margins `columns` asks for (C_ order -> output column, or -1), `width` per candidate:
@@ -440,8 +539,8 @@ static void pair_row(const double *state, int m, const double *q, const double *
  * braking share one path, so their margins are copied), then its RSS margins and (with q and
  * net) its pair barrier margin. */
 static void highway_margins(const double *state, int m, const double *kinds, int n,
-                            const double *p, const double *q, const double *net,
-                            const int *columns, int width, double *out) {
+                            const double *p, const double *q, const double *table,
+                            const double *net, const int *columns, int width, double *out) {
     double target_speed[MAX_CANDIDATES], target_d[MAX_CANDIDATES];
     double values[MAX_CANDIDATES][C_COUNT];
     int same[MAX_CANDIDATES];
@@ -459,6 +558,9 @@ static void highway_margins(const double *state, int m, const double *kinds, int
     if (path.steps < 1) path.steps = 1;
     Pairs pairs;
     pairs.count = 0;
+    Store store;
+    store.count = 0;
+    for (int i = 0; i < n; ++i) store.least[i] = -1;
     for (int i = 0; i < n; ++i) {
         int braking = (int)kinds[i] == KIND_BRAKE;
         same[i] = i;
@@ -474,84 +576,32 @@ static void highway_margins(const double *state, int m, const double *kinds, int
             half_extents(row, &path.along[k], &path.across[k]);
         }
         if (rss) rss_row(state, m, p, target_d[i], &path, &spans, values[i]);
-        if (pair) pair_row(state, m, q, net, &path, &spans, &pairs, &values[i][C_PAIR]);
+        if (pair)
+            pair_row(state, m, p, q, table, net, target_d[i], &path, &spans, i, &store, &pairs,
+                     &values[i][C_PAIR]);
     }
-    if (pairs.count > 0) flush_pairs(&pairs, q, net);
+    if (pair) judge_stored(&store, &pairs, q, net, n, values);
     for (int i = 0; i < n; ++i)
         for (int c = 0; c < C_COUNT; ++c)
             if (columns[c] >= 0) out[width * i + columns[c]] = values[same[i]][c];
 }
 
-/* Check and run one call of highway_margins (pair and net NULL: no pair barrier); what is
- * wrong with it, or NULL. */
-static const char *run_margins(Py_buffer *state, Py_buffer *kinds, Py_buffer *params,
-                             Py_buffer *pair, Py_buffer *net, const int *columns, int width,
-                             Py_buffer *out) {
-    Py_ssize_t size = state->len / (Py_ssize_t)sizeof(double);
-    Py_ssize_t n = kinds->len / (Py_ssize_t)sizeof(double);
-    const char *error = NULL;
-    if (out->len != width * kinds->len || n > MAX_CANDIDATES)
-        error = "kinds needs N <= 64 values, out one row of the asked margins per candidate";
-    else if (params->len != P_COUNT * (Py_ssize_t)sizeof(double) ||
-             (pair != NULL && pair->len != Q_COUNT * (Py_ssize_t)sizeof(double)))
-        error = "a parameter vector has the wrong length";
-    else if (columns[C_PAIR] >= 0 && (pair == NULL || net == NULL))
-        error = "the pair barrier margin needs the pair parameters and the network";
-    else if (columns[C_PAIR] >= 0)
-        error = network_error(net->buf, net->len / (Py_ssize_t)sizeof(double), 3);
-    if (error == NULL) error = scene_error(state->buf, size);
-    if (error == NULL) {
-        int m = (int)((size - HEADER) / ROW) - 1;
-        const double *q = pair != NULL ? pair->buf : NULL, *w = net != NULL ? net->buf : NULL;
-        Py_BEGIN_ALLOW_THREADS
-        highway_margins(state->buf, m, kinds->buf, (int)n, params->buf, q, w, columns, width,
-                        out->buf);
-        Py_END_ALLOW_THREADS
-    }
-    return error;
-}
+/* A plan: the fixed arguments of margins calls for one candidate set, one choice of margins and
+ * one scene's steps (shield/highway/kernel_call.py plans them): the simulation and policy steps
+ * (s) it is for, the number N of candidates, the five columns (for rss_ahead, rss_behind, road,
+ * boxes_ahead and pair_barrier in C_ order, the margin's column in the output or -1), the N
+ * candidates' meta-action kinds, the P_COUNT parameters, then, when pair_barrier is asked for,
+ * the Q_COUNT pair parameters, the bound table and the flat network. */
+enum { PLAN_SIM_DT, PLAN_POLICY_DT, PLAN_CANDIDATES, PLAN_COLUMNS,
+       PLAN_KINDS = PLAN_COLUMNS + C_COUNT };
 
-static const char candidate_margins_doc[] =
-    "candidate_margins(state, kinds, parameters, out) -> None\n\n"
-    "The rss_ahead, rss_behind and road margins (m) of N candidates into out (N * 3 float64):\n"
-    "state is the flat highway scene, kinds the candidates' meta-action kinds (N float64,\n"
-    "monitor.ACTION_KINDS), parameters the kernel's parameter vector.";
+typedef struct {
+    int n, width, columns[C_COUNT];
+    const double *kinds, *p, *q, *table, *net;
+} Plan;
 
-static PyObject *py_candidate_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    static const int columns[C_COUNT] = {0, 1, 2, -1, -1};
-    Py_buffer state, kinds, params, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*w*", &state, &kinds, &params, &out)) return NULL;
-    const char *error = run_margins(&state, &kinds, &params, NULL, NULL, columns, 3, &out);
-    return release((Py_buffer[]){state, kinds, params, out}, 4, error);
-}
-
-static const char pair_margins_doc[] =
-    "pair_margins(state, kinds, parameters, pair_parameters, network, out) -> None\n\n"
-    "The pair barrier margin (m) of N candidates into out (N float64): state, kinds and\n"
-    "parameters as candidate_margins, the pair parameter vector, the flat tanh network.";
-
-static PyObject *py_pair_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    static const int columns[C_COUNT] = {-1, -1, -1, -1, 0};
-    Py_buffer state, kinds, params, pair, net, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &out))
-        return NULL;
-    const char *error = run_margins(&state, &kinds, &params, &pair, &net, columns, 1, &out);
-    return release((Py_buffer[]){state, kinds, params, pair, net, out}, 6, error);
-}
-
-static const char highway_margins_doc[] =
-    "highway_margins(state, kinds, parameters, pair_parameters, network, columns, out) -> None\n\n"
-    "The margins (m) that columns asks for, of N candidates, from one rollout per distinct\n"
-    "candidate, into out (N * width float64): columns gives, for rss_ahead, rss_behind, road,\n"
-    "boxes_ahead and pair_barrier in this order, the margin's column in out or -1 (5 float64;\n"
-    "the columns used are 0 .. width - 1, each once); the other arguments as candidate_margins\n"
-    "and pair_margins take them.";
-
-/* The columns of a highway_margins call and their number, or what is wrong with them. */
-static const char *columns_error(const Py_buffer *given, int *columns, int *width) {
-    if (given->len != C_COUNT * (Py_ssize_t)sizeof(double))
-        return "columns needs 5 values (rss_ahead, rss_behind, road, boxes_ahead, pair_barrier)";
-    const double *c = given->buf;
+/* The columns of a plan (C_COUNT values) and their number, or what is wrong with them. */
+static const char *columns_error(const double *c, int *columns, int *width) {
     int used = 0;
     *width = 0;
     for (int k = 0; k < C_COUNT; ++k) {
@@ -568,16 +618,81 @@ static const char *columns_error(const Py_buffer *given, int *columns, int *widt
     return NULL;
 }
 
-static PyObject *py_highway_margins(PyObject *Py_UNUSED(self), PyObject *args) {
-    Py_buffer state, kinds, params, pair, net, given, out;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*", &state, &kinds, &params, &pair, &net, &given,
-                          &out))
+/* A flat plan of `size` values read into *plan, or what is wrong with it. */
+static const char *plan_error(const double *flat, Py_ssize_t size, Plan *plan) {
+    if (size < PLAN_KINDS) return "a plan starts with the steps, N and the 5 columns";
+    double n = flat[PLAN_CANDIDATES];
+    if (!(n >= 0.0 && n <= MAX_CANDIDATES && n == (int)n))
+        return "a plan holds N <= 64 candidates";
+    plan->n = (int)n;
+    const char *error = columns_error(flat + PLAN_COLUMNS, plan->columns, &plan->width);
+    if (error != NULL) return error;
+    Py_ssize_t used = PLAN_KINDS + plan->n + P_COUNT;
+    plan->kinds = flat + PLAN_KINDS;
+    plan->p = plan->kinds + plan->n;
+    plan->q = plan->table = plan->net = NULL;
+    if (plan->columns[C_PAIR] < 0)
+        return size == used ? NULL : "a plan without pair_barrier ends with its parameters";
+    if (size < used + Q_COUNT + B_HEADER)
+        return "the pair barrier margin needs the pair parameters and the bound table";
+    plan->q = plan->p + P_COUNT;
+    plan->table = plan->q + Q_COUNT;
+    Py_ssize_t cells = 1;
+    for (int k = B_CELLS_D; k <= B_CELLS_O; ++k) {
+        double c = plan->table[k], step = plan->table[B_STEP_D + k];
+        if (!(c >= 1.0 && c <= 4096.0 && c == (int)c && step > 0.0 && isfinite(step)))
+            return "the bound table needs 1 .. 4096 cells of a positive step per input";
+        cells *= (Py_ssize_t)c;
+    }
+    used += Q_COUNT + B_HEADER + cells;
+    if (size < used) return "the bound table is shorter than its cells";
+    plan->net = plan->table + B_HEADER + cells;
+    return network_error(plan->net, size - used, 3);
+}
+
+static const char margins_doc[] =
+    "margins(state, plan, out) -> bool\n\n"
+    "The margins (m) a plan asks for, of its N candidates, from one rollout per distinct\n"
+    "candidate, into out (N * width float64, a row per candidate); state is the flat highway\n"
+    "scene. False (out untouched) when the plan is not for this state: the state is no\n"
+    "C-contiguous float64 buffer, or its simulation and policy steps are not the plan's.\n"
+    "ValueError for a malformed plan, out or scene.";
+
+static PyObject *py_margins(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t count) {
+    if (count != 3) {
+        PyErr_SetString(PyExc_TypeError, "margins takes 3 arguments: state, plan, out");
         return NULL;
-    int columns[C_COUNT], width = 0;
-    const char *error = columns_error(&given, columns, &width);
-    if (error == NULL)
-        error = run_margins(&state, &kinds, &params, &pair, &net, columns, width, &out);
-    return release((Py_buffer[]){state, kinds, params, pair, net, given, out}, 7, error);
+    }
+    PyObject *given = args[0];
+    Py_buffer flat, out, state;
+    if (PyObject_GetBuffer(args[1], &flat, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (PyObject_GetBuffer(args[2], &out, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&flat);
+        return NULL;
+    }
+    Plan plan;
+    const char *error = plan_error(flat.buf, flat.len / (Py_ssize_t)sizeof(double), &plan);
+    if (error == NULL && out.len != (Py_ssize_t)sizeof(double) * plan.n * plan.width)
+        error = "out needs one row of the asked margins per candidate";
+    if (error != NULL) return release((Py_buffer[]){flat, out}, 2, error);
+    if (PyObject_GetBuffer(given, &state, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyErr_Clear(); /* not a contiguous buffer: the caller converts it */
+        PyBuffer_Release(&flat);
+        PyBuffer_Release(&out);
+        Py_RETURN_FALSE;
+    }
+    const double *s = state.buf, *steps = flat.buf;
+    Py_ssize_t size = state.len / (Py_ssize_t)sizeof(double);
+    int fits = state.itemsize == sizeof(double) && state.format != NULL &&
+               strcmp(state.format, "d") == 0 && size >= 2 && s[0] == steps[PLAN_SIM_DT] &&
+               s[1] == steps[PLAN_POLICY_DT];
+    if (fits && (error = scene_error(s, size)) == NULL)
+        highway_margins(s, (int)((size - HEADER) / ROW) - 1, plan.kinds, plan.n, plan.p, plan.q,
+                        plan.table, plan.net, plan.columns, plan.width, out.buf);
+    PyObject *done = release((Py_buffer[]){state, flat, out}, 3, error);
+    if (done == NULL) return NULL;
+    Py_DECREF(done);
+    return PyBool_FromLong(fits);
 }
 
 #define STATE_VEHICLES 5
@@ -693,9 +808,7 @@ static PyObject *py_scene_margins(PyObject *Py_UNUSED(self), PyObject *args) {
 }
 
 static PyMethodDef methods[] = {
-    {"candidate_margins", py_candidate_margins, METH_VARARGS, candidate_margins_doc},
-    {"pair_margins", py_pair_margins, METH_VARARGS, pair_margins_doc},
-    {"highway_margins", py_highway_margins, METH_VARARGS, highway_margins_doc},
+    {"margins", (PyCFunction)(void (*)(void))py_margins, METH_FASTCALL, margins_doc},
     {"scene_margins", py_scene_margins, METH_VARARGS, scene_margins_doc},
     {NULL, NULL, 0, NULL},
 };

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -42,13 +42,9 @@ from controllers.highway.geometry import CROSSING_HEADING, half_extents
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
-try:
-    from ._rss_margins import candidate_margins as _compiled_margins
-except ImportError:  # built without a C compiler: the numpy path serves every call
-    _compiled_margins = None
+from .kernel_call import KernelCall, compiled_margins
+from .kernel_call import kernel_fits as kernel_fits  # the monitors' test of the kernel's reach
 
-KERNEL_MAX_STEPS = 255  # simulation steps per policy step the compiled kernel holds
-KERNEL_MAX_CANDIDATES = 64  # candidates per call the compiled kernel holds
 ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4, "BRAKE": 5}
 BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
 
@@ -73,27 +69,24 @@ def steering_command(
     return min(max_steering, max(-max_steering, math.atan(2 * math.tan(slip))))
 
 
-def kernel_fits(state: np.ndarray, candidates: int) -> bool:
-    """Whether the compiled kernels hold a call: at most :data:`KERNEL_MAX_CANDIDATES`
-    candidates and :data:`KERNEL_MAX_STEPS` simulation steps per policy step."""
-    sim_dt, policy_dt = float(state[0]), float(state[1])
-    return (
-        candidates <= KERNEL_MAX_CANDIDATES
-        and sim_dt > 0
-        and round(policy_dt / sim_dt) <= KERNEL_MAX_STEPS
-    )
-
-
 class CandidateMonitor:
     """What a meta-action monitor derives from its ``candidate_margins(state, candidates)``:
-    one action's margins, the braking override's, and no rows (discrete monitors give none)."""
+    the margins of fixed candidates as a function of the state, one action's margins, the
+    braking override's, and no rows (discrete monitors give none)."""
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, k)``: the margins of N candidates (the monitor's own)."""
         raise NotImplementedError
 
+    def candidates_function(self, candidates: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """``state -> (N, k)``: the margins of these candidates at any state (what a shield whose
+        candidates never change calls every step); here :meth:`candidate_margins` with them."""
+        candidates = np.array(candidates).reshape(-1)
+        return lambda state: self.candidate_margins(state, candidates)
+
     def braking_margins(self, state: np.ndarray) -> np.ndarray:
-        """The margins of the safety controller's braking override."""
+        """The margins of the safety controller's braking override (to a stop, in the target
+        lane), which is what drives while the SC acts."""
         return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -103,6 +96,60 @@ class CandidateMonitor:
     def rows(self, state: np.ndarray) -> None:
         """Discrete monitors give no rows."""
         return None
+
+
+class CompiledCandidateMonitor(CandidateMonitor):
+    """A candidate monitor whose margins come from the compiled kernel where it serves (one
+    :class:`~shield.highway.kernel_call.KernelCall` per candidate set) and from the subclass's
+    numpy path ``_numpy_margins(state, candidates)`` otherwise.
+
+    Args:
+        kinds: ``candidates -> kinds``, the candidates' :data:`ACTION_KINDS` numbers.
+        kernel_parameters: ``sim_dt -> vector``, the kernel's parameters (those of
+            :class:`~shield.highway.kernel_call.KernelCall`), or None: the numpy path serves
+            every call.
+
+    Attributes:
+        compiled: whether the compiled kernel serves the calls it holds (it was built and
+            asked for).
+    """
+
+    names: tuple[str, ...]
+
+    def __init__(
+        self,
+        kinds: Callable[[np.ndarray], np.ndarray],
+        kernel_parameters: Callable[[float], np.ndarray] | None,
+    ) -> None:
+        self.compiled = kernel_parameters is not None and compiled_margins is not None
+        self._kinds_of, self._kernel_parameters = kinds, kernel_parameters
+        self._functions: dict[tuple[str, bytes], Callable[[np.ndarray], np.ndarray]] = {}
+
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: the margins in numpy (a contiguous float64 ``state``)."""
+        raise NotImplementedError
+
+    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """``(N, k)``: each candidate's margins, in :attr:`names` order."""
+        candidates = np.asarray(candidates).reshape(-1)
+        key = (candidates.dtype.str, candidates.tobytes())
+        function = self._functions.get(key)
+        if function is None:
+            function = self._functions[key] = self.candidates_function(candidates)
+        return function(state)
+
+    def candidates_function(self, candidates: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+        """``state -> (N, k)``: the margins of these candidates at any state, by one compiled
+        call where the kernel serves."""
+        candidates = np.array(candidates).reshape(-1)
+
+        def fallback(state: np.ndarray) -> np.ndarray:
+            return self._numpy_margins(np.ascontiguousarray(state, dtype=float), candidates)
+
+        if not self.compiled:
+            return fallback
+        kinds = self._kinds_of(candidates)
+        return KernelCall(self.names, kinds, self._kernel_parameters, fallback)
 
 
 @functools.lru_cache(maxsize=64)
@@ -126,7 +173,7 @@ def highway_rss_parameters(
     return ego, ego_as_front, others
 
 
-class HighwayRSSMonitor:
+class HighwayRSSMonitor(CompiledCandidateMonitor):
     """Margins of every DiscreteMetaAction candidate (see the module docstring).
 
     Args:
@@ -147,17 +194,12 @@ class HighwayRSSMonitor:
         self.safety_brake = float(safety_brake)
         self._law = ControlledVehicle  # gains and limits of highway-env's controller
         self._parameters: dict[float, tuple] = {}
-        self._kernel = _compiled_margins if compiled else None
         self._kind_cache: dict[bytes, np.ndarray] = {}
+        super().__init__(self._kinds, (lambda sim_dt: self._rss(sim_dt)[3]) if compiled else None)
 
     def _name(self, action: int) -> str:
         """The meta-action's name; ``BRAKE`` for :data:`BRAKE_CANDIDATE`; unknown ones idle."""
         return "BRAKE" if action == BRAKE_CANDIDATE else self.action_names.get(action, "IDLE")
-
-    def braking_margins(self, state: np.ndarray) -> np.ndarray:
-        """The margins of the safety controller's braking override (``safety_brake`` m/s^2 to
-        a stop, in the target lane), which is what drives while the SC acts."""
-        return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
 
     def targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
@@ -281,22 +323,10 @@ class HighwayRSSMonitor:
             self._kind_cache[key] = np.array([ACTION_KINDS.get(n, 0) for n in names], float)
         return self._kind_cache[key]
 
-    def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+    def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """``(N, 3)``: each candidate's ``rss_ahead``, ``rss_behind`` and ``road`` margins."""
-        candidates = np.asarray(candidates).reshape(-1)
-        state = np.ascontiguousarray(state, dtype=float)
-        header = state[:2].tolist()
-        if (
-            self._kernel is None
-            or len(candidates) > KERNEL_MAX_CANDIDATES
-            or not (header[0] > 0 and round(header[1] / header[0]) <= KERNEL_MAX_STEPS)
-        ):
-            scene = Scene.from_state(state)
-            margins = self._margins_python(scene, candidates, self.targets(scene, candidates))
-            return margins[:, :3]
-        margins = np.empty((len(candidates), 3))
-        self._kernel(state, self._kinds(candidates), self._rss(header[0])[3], margins)
-        return margins
+        scene = Scene.from_state(state)
+        return self._margins_python(scene, candidates, self.targets(scene, candidates))[:, :3]
 
     def _margins_python(
         self, scene: Scene, candidates: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
@@ -317,7 +347,7 @@ class HighwayRSSMonitor:
         if len(others) == 0:
             return margins
         t = np.arange(path.shape[0])[:, None] * scene.sim_dt  # (K+1, 1)
-        o_s, o_d, o_vs, o_vd = others[:, 0], others[:, 1], others[:, 2], others[:, 3]
+        o_s, o_vs = others[:, 0], others[:, 2]
         ahead_now = o_s > 0
         # the others' worst case over the period, (K+1, M): those ahead brake, those behind speed up
         b, a = others_p.brake_max, others_p.accel_max
@@ -325,12 +355,62 @@ class HighwayRSSMonitor:
         braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
         o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
         o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
+        o_lat_low, o_lat_high = self._lateral_bounds(scene, targets, t)  # (K+1, N, M)
+        # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
+        # across the lane are taken with its heading (the ego's at every step)
+        o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
+        e_along, e_across = half_extents(ego_len, ego_width, path[:, 3])  # (K+1, N)
+        half_len = e_along[:, :, None] + o_along  # (K+1, N, M)
+        half_width = e_across[:, :, None] + o_across
+        lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
+        e_lat = e_d[:, :, None]
+        lat_gaps = np.maximum(np.maximum(o_lat_low - e_lat, e_lat - o_lat_high), 0.0) - half_width
+        overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
+        # RSS at the end of the period, (N, M)
+        e_vs = np.maximum(path[-1, 2] * np.cos(path[-1, 3]), 0.0)[:, None]
+        ahead = o_pos[-1] > path[-1, 0][:, None]
+        safe_ahead = stated_braking_distance(e_vs, ego_p, ego_p.brake_min) - o_speed**2 / (2 * b)
+        safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
+            2 * ego_front_p.brake_max
+        )
+        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
+        lat = self._lateral_margins(scene, path, o_lat_low[-1], o_lat_high[-1])
+        pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
+        # constraints by where the vehicles are now: one ahead cannot be passed in its lane
+        # without the overlap check seeing it (the RSS formula above is chosen by the end order)
+        margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
+        changing = np.abs(targets[1] * scene.lane_width - scene.ego[1]) > 0.5 * scene.lane_width
+        margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
+        margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
+        return margins
+
+    def lateral_margins(
+        self, scene: Scene, path: np.ndarray, targets: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
+        """``(N, M)``: RSS's lateral situation margin (m, ``>= 0`` laterally safe) between the
+        ego at the end of each candidate's ``path`` (:meth:`rollout`, its ``targets``) and each
+        other vehicle of the scene, as ``rss_ahead`` and ``rss_behind`` judge it: the lateral
+        gap between the boxes at the period's end (the other anywhere its lateral worst case
+        takes it, its lateral speed away from the ego uncredited) less RSS's lateral safe
+        distance (both respond, after their response times, by braking their lateral speeds)
+        and the fluctuation margin; ``-RANGE`` for crossing traffic."""
+        t = np.arange(path.shape[0])[-1:, None] * scene.sim_dt  # the period's end, (1, 1)
+        low, high = self._lateral_bounds(scene, targets, t)
+        return self._lateral_margins(scene, path, low[0], high[0])
+
+    def _lateral_bounds(
+        self, scene: Scene, targets: tuple[np.ndarray, np.ndarray], t: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(len(t), N, M)`` each: where each other vehicle may be across the lane (m) at the
+        times ``t`` (s, ``(len(t), 1)``, the last the period's end) under each candidate."""
+        others = scene.others
+        o_d, o_vd = others[:, 1], others[:, 3]
         # laterally a vehicle may be anywhere between where it is and where its lateral speed
-        # takes it (it may end its lane change at any moment): an interval per step, (K+1, N, M)
+        # takes it (it may end its lane change at any moment): an interval per step
         moved = o_d + o_vd * t
-        shape = (len(t), len(candidates), len(others))
-        o_lat_low = np.broadcast_to(np.minimum(o_d, moved)[:, None, :], shape)
-        o_lat_high = np.broadcast_to(np.maximum(o_d, moved)[:, None, :], shape)
+        shape = (len(t), len(targets[1]), len(others))
+        low = np.broadcast_to(np.minimum(o_d, moved)[:, None, :], shape)
+        high = np.broadcast_to(np.maximum(o_d, moved)[:, None, :], shape)
         # a lane change by the ego: a vehicle on the far side of the target lane (within 1.5
         # lanes) may move into it in the same step, reaching its centre at the step's end
         target_d = targets[1] * scene.lane_width  # (N,)
@@ -343,52 +423,35 @@ class HighwayRSSMonitor:
             & (np.abs(beyond) < 1.5 * scene.lane_width)
             & (np.arange(len(others)) >= scene.known_intents)  # known motion: no guessing
         )
-        merging = o_d - beyond[None] * (t[:, :, None] / t[-1])  # (K+1, N, M)
-        o_lat_low = np.where(far, np.minimum(o_lat_low, merging), o_lat_low)
-        o_lat_high = np.where(far, np.maximum(o_lat_high, merging), o_lat_high)
-        # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
-        # across the lane are taken with its heading (the ego's at every step)
-        o_along, o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])
-        e_along, e_across = half_extents(ego_len, ego_width, path[:, 3])  # (K+1, N)
-        half_len = e_along[:, :, None] + o_along  # (K+1, N, M)
-        half_width = e_across[:, :, None] + o_across
-        lon_gaps = np.abs(o_pos[:, None, :] - path[:, 0, :, None]) - half_len
-        e_lat = e_d[:, :, None]
-        lat_gaps = np.maximum(np.maximum(o_lat_low - e_lat, e_lat - o_lat_high), 0.0) - half_width
-        overlap = np.maximum(lon_gaps, lat_gaps).min(axis=0)
-        # RSS at the end of the period, (N, M)
-        e_speed, e_heading = path[-1, 2], path[-1, 3]
-        e_vs = np.maximum(e_speed * np.cos(e_heading), 0.0)[:, None]
-        e_vd = (e_speed * np.sin(e_heading))[:, None]
-        ahead = o_pos[-1] > path[-1, 0][:, None]
-        safe_ahead = stated_braking_distance(e_vs, ego_p, ego_p.brake_min) - o_speed**2 / (2 * b)
-        safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
-            2 * ego_front_p.brake_max
+        merging = o_d - beyond[None] * (t[:, :, None] / t[-1])  # (len(t), N, M)
+        return np.where(far, np.minimum(low, merging), low), np.where(
+            far, np.maximum(high, merging), high
         )
-        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
-        other_left = 0.5 * (o_lat_low[-1] + o_lat_high[-1]) < e_d[-1][:, None]  # (N, M)
+
+    def _lateral_margins(
+        self, scene: Scene, path: np.ndarray, low: np.ndarray, high: np.ndarray
+    ) -> np.ndarray:
+        """``(N, M)``: :meth:`lateral_margins`, the others between ``low`` and ``high`` (m,
+        ``(N, M)``) across the lane at the period's end."""
+        ego_p, _, others_p, _ = self._rss(scene.sim_dt)
+        others = scene.others
+        o_across = half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
+        e_across = half_extents(scene.ego[5], scene.ego[6], path[-1, 3])[1][:, None]  # (N, 1)
+        e_d = path[-1, 1][:, None]
+        gap = np.maximum(np.maximum(low - e_d, e_d - high), 0.0) - (e_across + o_across)
+        e_vd = (path[-1, 2] * np.sin(path[-1, 3]))[:, None]
+        other_left = 0.5 * (low + high) < e_d  # (N, M)
         mu = 0.5 * (ego_p.lateral_fluctuation_margin + others_p.lateral_fluctuation_margin)
+        # the other is placed at the near end of its interval, which may be where it is now
+        # (its lane change ended at once): there its lateral speed may be 0, so a speed away
+        # from the ego earns no credit (the reach grows with the speed towards the ego)
+        o_vd = others[:, 3]
         lat_safe = np.where(
             other_left,
-            lateral_reach(o_vd, others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
-            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(o_vd, others_p, -1.0),
+            lateral_reach(np.maximum(o_vd, 0.0), others_p, +1.0) - lateral_reach(e_vd, ego_p, -1.0),
+            lateral_reach(e_vd, ego_p, +1.0) - lateral_reach(np.minimum(o_vd, 0.0), others_p, -1.0),
         )
-        lat = lat_gaps[-1] - np.maximum(lat_safe + mu, 0.0)
+        lat = gap - np.maximum(lat_safe + mu, 0.0)
         # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as
         # ad-rss-lib does, so only the longitudinal distance can make the pair safe
-        lat = np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)
-        pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
-        # constraints by where the vehicles are now: one ahead cannot be passed in its lane
-        # without the overlap check seeing it (the RSS formula above is chosen by the end order)
-        margins[:, 0] = np.where(ahead_now, pair, RANGE).min(axis=1)
-        margins[:, 1] = np.where(changing, np.where(ahead_now, RANGE, pair).min(axis=1), RANGE)
-        margins[:, 3] = np.minimum(np.where(ahead_now, overlap, RANGE).min(axis=1), RANGE)
-        return margins
-
-    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """The margins of one meta-action."""
-        return self.candidate_margins(state, np.asarray(action).reshape(1))[0]
-
-    def rows(self, state: np.ndarray) -> None:
-        """Discrete monitors give no rows."""
-        return None
+        return np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)

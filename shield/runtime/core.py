@@ -47,9 +47,15 @@ from .decision import Decision, ShieldFault
 from .meta_controller import HYBRID_SWITCHING, MetaController, Mode, SwitchingPolicy
 from .monitors import Monitor, judged_margins
 
+try:
+    from ._finite import all_finite as _compiled_all_finite
+except ImportError:  # built without a C compiler: numpy's dot product tests every state
+    _compiled_all_finite = None
+
 InterventionStyle = Literal["filter", "switch", "hybrid"]
 _AC, _SC = Mode.AC, Mode.SC  # an enum member lookup costs a descriptor call
 _SATISFIED = (0.0).__le__  # margin -> whether it is >= 0 (False for NaN)
+_FLOAT = np.dtype(float)
 STYLES = ("filter", "switch", "hybrid")
 
 
@@ -84,7 +90,11 @@ def as_state(state: object) -> tuple[np.ndarray, str]:
     """The state as a flat float array, and a fault message if it is not numbers or not finite
     (the array is then NaN and must not be used)."""
     try:
-        array = np.asarray(state, dtype=float)
+        array = (
+            state
+            if type(state) is np.ndarray and state.dtype is _FLOAT
+            else np.asarray(state, dtype=float)
+        )
     except (TypeError, ValueError, OverflowError) as exc:
         return np.array([np.nan]), f"the state is not an array of numbers: {exc}"
     if not all_finite(array):
@@ -93,7 +103,10 @@ def as_state(state: object) -> tuple[np.ndarray, str]:
 
 
 def all_finite(values: np.ndarray) -> bool:
-    """Whether every entry is finite (one dot product; entries beyond 1e154 count as not)."""
+    """Whether every entry is finite (the sum of the squares is: entries beyond 1e154 count as
+    not); compiled for C-contiguous float64 arrays where built, else one dot product."""
+    if _compiled_all_finite is not None and (finite := _compiled_all_finite(values)) is not None:
+        return finite
     flat = values.ravel()
     return math.isfinite(flat.dot(flat))
 
@@ -377,7 +390,7 @@ class ShieldBase:
             if sc_fault:
                 fault = f"{fault}; {sc_fault}" if fault else sc_fault
             reason = reason or fault or "no safe correction"
-        intervened = (
+        intervened = executed is not action and (
             action is None or executed.shape != action.shape or executed.tolist() != action.tolist()
         )
         return Decision(

@@ -2,12 +2,14 @@
 
 The action set is enumerated once (MultiDiscrete in ``numpy.ndindex`` order of its ``nvec``,
 offset by its ``start``).
-Each step every monitor gives the margins of every candidate (``candidate_margins`` when the
-monitor has it, else ``margins`` one candidate at a time); a candidate is safe when all its
-margins are ``>= 0``. The correction keeps a safe proposal; otherwise it takes the safe
-candidate the policy prefers most: the highest ``preferences`` score (its Q-values) when given,
-else the candidate nearest the proposal (for MultiDiscrete: fewest components changed, then the
-smallest L1 change), ties broken by the largest smallest margin. No safe candidate: infeasible.
+Each step every monitor gives the margins of every candidate: by the function of the state that
+its ``candidates_function(candidates)`` gave for this shield's candidates at construction, when
+it has one; else by ``candidate_margins``; else by ``margins``, one candidate at a time. A
+candidate is safe when all its margins are ``>= 0``. The correction keeps a safe proposal;
+otherwise it takes the safe candidate the policy prefers most: the highest ``preferences`` score
+(its Q-values) when given, else the candidate nearest the proposal (for MultiDiscrete: fewest
+components changed, then the smallest L1 change), ties broken by the largest smallest margin. No
+safe candidate: infeasible.
 """
 
 from __future__ import annotations
@@ -24,6 +26,25 @@ from .meta_controller import SwitchingPolicy
 from .monitors import Monitor
 
 MAX_CANDIDATES = 4096
+_FLOAT = np.dtype(float)
+
+
+def _read_only(action: np.ndarray) -> np.ndarray:
+    """An int64 copy of ``action`` over an immutable buffer: no caller can make it writeable
+    again (``flags.writeable = True`` raises), so no decision can change a shared action."""
+    array = np.asarray(action, dtype=np.int64)
+    return np.frombuffer(array.tobytes(), dtype=np.int64).reshape(array.shape)
+
+
+def _margins_function(monitor: Monitor, candidates: np.ndarray) -> Callable[[np.ndarray], Any]:
+    """``state -> margins of every candidate`` for ``monitor`` (module docstring)."""
+    bound = getattr(monitor, "candidates_function", None)
+    if bound is not None:
+        return bound(candidates)
+    batched = getattr(monitor, "candidate_margins", None)
+    if batched is not None:
+        return lambda state: batched(state, candidates)
+    return lambda state: [monitor.margins(state, c) for c in candidates]
 
 
 class DiscreteShield(ShieldBase):
@@ -31,7 +52,9 @@ class DiscreteShield(ShieldBase):
 
     Args:
         monitors: each answers ``margins(state, action)`` (and optionally the batched
-            ``candidate_margins(state, candidates) -> (N, k)``) for this space's actions.
+            ``candidate_margins(state, candidates) -> (N, k)``, or
+            ``candidates_function(candidates) -> (state -> (N, k))`` for candidates that never
+            change) for this space's actions.
         safety_controller: ``state -> action`` in the space, the SC.
         action_space: the space shielded (at most 4096 joint actions).
         The other arguments are those of :class:`~shield.runtime.core.ShieldBase`.
@@ -79,25 +102,31 @@ class DiscreteShield(ShieldBase):
         self._discrete_range = (
             (start, start + n) if isinstance(action_space, gym.spaces.Discrete) else None
         )
-        self._batched = [getattr(monitor, "candidate_margins", None) for monitor in self.monitors]
+        # Discrete: each action's array, made once and read-only (the decisions share them)
+        self._arrays = tuple(_read_only(c) for c in self.candidates) if self._discrete_range else ()
+        self._functions = [
+            (_margins_function(monitor, self.candidates), (n, len(monitor.names)))
+            for monitor in self.monitors
+        ]
         self._check_emergency_action()
 
     def index_of(self, action: np.ndarray) -> int:
         """The candidate number of a valid action."""
-        if isinstance(self.action_space, gym.spaces.Discrete):
-            return int(action) - int(self.action_space.start)
+        if self._discrete_range is not None:
+            return int(action) - self._discrete_range[0]
         offsets = np.asarray(action) - np.asarray(self.action_space.start)
         return int(np.ravel_multi_index(tuple(offsets), self.action_space.nvec))
 
     def validate_action(self, action: object) -> np.ndarray:
-        """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space."""
+        """An int64 array (shape ``()`` for Discrete, ``(d,)`` for MultiDiscrete) in the space;
+        for Discrete, the action's own read-only array."""
         if self._discrete_range is not None:
             if isinstance(action, np.ndarray) and action.ndim == 0 and action.dtype.kind in "iu":
                 action = int(action)  # SB3's predict gives 0-d arrays
             if isinstance(action, (int, np.integer)):
                 low, high = self._discrete_range  # the common case, without numpy's conversions
                 if low <= action < high:
-                    return np.array(action, dtype=np.int64)
+                    return self._arrays[action - low]
         array = np.asarray(action)
         if array.dtype.kind not in "iub" and not (
             array.dtype.kind == "f"
@@ -113,17 +142,20 @@ class DiscreteShield(ShieldBase):
         array = array.astype(np.int64).reshape(shape)
         if not self.action_space.contains(array.astype(self.action_space.dtype)):
             raise ValueError(f"{array.tolist()} is not in the action space {self.action_space}")
-        return array
+        return array if self._discrete_range is None else self._arrays[self.index_of(array)]
+
+    def _candidate(self, index: int) -> np.ndarray:
+        """Candidate ``index`` as an action: its read-only array (Discrete), else a copy."""
+        return self._arrays[index] if self._arrays else self.candidates[index].copy()
 
     def candidate_margins(self, state: np.ndarray) -> np.ndarray:
         """``(N, k)``: every candidate's margins at ``state``, monitors in order."""
         blocks = []
-        for monitor, batched in zip(self.monitors, self._batched, strict=True):
-            if batched is not None:
-                block = np.asarray(batched(state, self.candidates), dtype=float)
-            else:
-                block = np.array([monitor.margins(state, c) for c in self.candidates], dtype=float)
-            blocks.append(block.reshape(self.n_candidates, len(monitor.names)))
+        for function, shape in self._functions:
+            block = function(state)
+            if type(block) is not np.ndarray or block.dtype is not _FLOAT or block.shape != shape:
+                block = np.asarray(block, dtype=float).reshape(shape)
+            blocks.append(block)
         return blocks[0] if len(blocks) == 1 else np.hstack(blocks)
 
     def _choose(
@@ -169,7 +201,7 @@ class DiscreteShield(ShieldBase):
                     return assessment
                 chosen = self._choose(rows, safe, proposal, preferences)
             assessment.solver_status = "optimal"
-            assessment.candidate = self.candidates[chosen].copy()
+            assessment.candidate = action if chosen == proposal else self._candidate(chosen)
             assessment.candidate_margins = (
                 assessment.proposed_margins if chosen == proposal else matrix[chosen]
             )
