@@ -21,33 +21,29 @@ boxes must not meet, which RSS's overlap check says (``rss_ahead`` beside it, ``
 in its place: :mod:`~shield.highway.learned_monitor`).
 
 Which vehicles it judges: those ahead now that are in lateral conflict after the period in the
-sense of RSS's end-of-period rule, that is whose RSS lateral situation margin at the period's
-end is below zero (:meth:`~shield.highway.monitor.HighwayRSSMonitor.lateral_margins`: the
-lateral gap between the boxes, the other anywhere its lateral worst case takes it, a merge into
-the ego's target lane included, less RSS's lateral safe distance and the fluctuation margin
-``mu``; where the other may be where it is now, having ended its lane change at once, its
-lateral speed away from the ego earns no credit), crossing traffic always. Why that is sound, under the shield's assumptions (RSS's
-about the others, laterally as longitudinally). RSS composes a pair's safety as longitudinally
-*or* laterally safe. A vehicle laterally safe at the period's end stays laterally clear of the
-ego for as long as both respond as RSS assumes (each accelerating towards the other at most at
-its ``lateral_accel_max`` for its response time, then braking its lateral speed at least at its
-``lateral_brake_min``, as the RSS monitor takes the ego's lane keeping to do, under the safety
+sense of RSS's end-of-period rule, that is whose RSS lateral situation margin at the period's end
+is below zero (:meth:`~shield.highway.monitor.HighwayRSSMonitor.lateral_margins`: the lateral gap
+between the boxes, the other anywhere its lateral worst case takes it, a merge into the ego's
+target lane included, less RSS's lateral safe distance and the fluctuation margin ``mu``; where the
+other may be where it is now, having ended its lane change at once, its lateral speed away from the
+ego earns no credit), crossing traffic always. Why that is sound, under the shield's assumptions
+(RSS's about the others, laterally as longitudinally). RSS composes a pair's safety as
+longitudinally *or* laterally safe. A vehicle laterally safe at the period's end stays laterally
+clear of the ego for as long as both respond as RSS assumes (each accelerating towards the other at
+most at its ``lateral_accel_max`` for its response time, then braking its lateral speed at least at
+its ``lateral_brake_min``, as the RSS monitor takes the ego's lane keeping to do, under the safety
 controller's braking too): the boxes never touch across the lane and end at least ``mu`` apart
-(``tests/test_highway_learned.py`` integrates that worst case from every end position, at
-rest and at the other's lateral speed), so no longitudinal distance to it
-is needed, the certificate's included; a vehicle that closes in faster breaks RSS's assumption
-and is the one responsible (RSS's responsibility rule), as under ``highway-discrete``, whose
-``rss_ahead`` rests on the same lateral rule. A vehicle laterally unsafe at the period's end may
-come into lateral conflict at any later time, so the certificate must hold for it from the
-period's end on; the pair's state (gap along the lane, speeds) does not depend on where the
-vehicles are across the lane, so judging it as a follower from then on, before it is in the
-ego's lane, is conservative. In sign, the margin per vehicle is RSS's situation margin
-``max(lon, lat)`` with the certificate as its longitudinal rule; as a number, a vehicle out of
-lateral conflict is not judged (``RANGE``) and one in conflict has its certificate margin.
-(Before, the conflict was judged over the ego's whole path during the period, within ``mu`` of
-the other's span: a lane change away from a close vehicle ahead stayed in conflict with it
-though RSS lets it go, and a vehicle drifting towards the ego's lane beyond that span was not
-judged at all; the end-of-period rule lets the first go and judges the second.)
+(``tests/test_highway_learned.py`` integrates that worst case from every end position, at rest and
+at the other's lateral speed), so no longitudinal distance to it is needed, the certificate's
+included; a vehicle that closes in faster breaks RSS's assumption and is the one responsible (RSS's
+responsibility rule), as under ``highway-discrete``, whose ``rss_ahead`` rests on the same lateral
+rule. A vehicle laterally unsafe at the period's end may come into lateral conflict at any later
+time, so the certificate must hold for it from the period's end on; the pair's state (gap along the
+lane, speeds) does not depend on where the vehicles are across the lane, so judging it as a
+follower from then on, before it is in the ego's lane, is conservative. In sign, the margin per
+vehicle is RSS's situation margin ``max(lon, lat)`` with the certificate as its longitudinal rule;
+as a number, a vehicle out of lateral conflict is not judged (``RANGE``) and one in conflict has
+its certificate margin.
 
 Margins are in metres of gap: ``B`` divided by its typical slope along the gap near ``{B = 0}``
 (:attr:`HighwayPairBarrierMonitor.metres_per_unit`); only their sign is proven, the scale
