@@ -186,10 +186,16 @@ def _evaluate_and_report(
 
 
 def _eval(args: argparse.Namespace) -> int:
+    from shield.evaluation.environments import env_kwargs, read_env_config
     from shield.evaluation.runner import EvalConfig
 
     runs = ("raw",) if args.no_shield else ("raw", "shielded") if args.compare else ("shielded",)
     try:
+        kwargs = (
+            {}
+            if args.env_config is None
+            else env_kwargs(args.env, read_env_config(args.env_config))
+        )
         config = EvalConfig(
             env_id=args.env,
             policy=args.policy,
@@ -198,6 +204,7 @@ def _eval(args: argparse.Namespace) -> int:
             preset=args.preset,
             style=args.style,
             max_steps=args.max_steps,
+            env_kwargs=kwargs,
         )
     except ValueError as exc:
         raise UsageError(f"shield eval: {exc}") from exc
@@ -294,6 +301,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument(
         "--env", required=True, help="Gymnasium id, e.g. barrier_shield/IntegratorObstacles-v0"
+    )
+    evaluate.add_argument(
+        "--env-config",
+        metavar="FILE|JSON",
+        help="the environment's configuration: highway-env's config (e.g. "
+        "'{\"vehicles_density\": 1.5}'), else keyword arguments of gymnasium.make; inline "
+        "JSON or a .json/.yaml file",
     )
     evaluate.add_argument(
         "--policy",

@@ -17,7 +17,6 @@ shield's safety controller acts (the raw run's episode ends there), and the repo
 
 from __future__ import annotations
 
-import importlib
 import itertools
 import json
 import multiprocessing
@@ -36,6 +35,7 @@ from shield.files import atomic_write
 from shield.presets.registry import has_preset, make_preset, preset_for
 from shield.runtime.deployment import policy_preferences
 
+from .environments import make_env, shown
 from .folder import CONFIG, RUNS, Reuse, finished, log_path, prepare, remove
 from .recorder import EpisodeLog, EpisodeRecorder, json_safe
 from .workers import init_worker, sigint_ignored
@@ -59,7 +59,9 @@ class EvalConfig:
         episodes: episodes per run; seed: the first episode's seed.
         preset: the shield preset (None: chosen from the env); style: its intervention style.
         max_steps: a cap on each episode's steps (the env's own time limit applies too).
-        env_kwargs: keyword arguments for ``gymnasium.make``.
+        env_kwargs: keyword arguments for ``gymnasium.make`` (highway-env's ``{"config":
+            {...}}``; :func:`~shield.evaluation.environments.env_kwargs` makes them from an
+            ``--env-config``), JSON data.
     """
 
     env_id: str
@@ -79,43 +81,18 @@ class EvalConfig:
                 isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
             ):
                 raise ValueError(f"{name} must be an integer from {low} to {high:,}, got {value!r}")
+        kwargs = self.env_kwargs
+        if not (isinstance(kwargs, dict) and all(isinstance(k, str) for k in kwargs)):
+            raise ValueError(f"env_kwargs must be a dict of named values, got {kwargs!r}")
+        try:
+            json.dumps(kwargs, allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"env_kwargs must be JSON data (numbers, strings, lists, objects): "
+                             f"{exc}") from exc  # fmt: skip
 
     def as_dict(self) -> dict:
         """The configuration as JSON-friendly data."""
         return asdict(self)
-
-
-def make_env(env_id: str, **kwargs: Any) -> gym.Env:
-    """``gymnasium.make(env_id)``, registering the reference envs (and highway-env's, when it is
-    installed) first. An id ``module:Env-v0`` imports ``module`` first (where a user registers
-    their own environments), as Gymnasium does. An id Gymnasium does not know (or cannot read,
-    or whose module does not import) raises ``ValueError`` with the reference ids."""
-    from shield import envs
-
-    module, _, name = env_id.rpartition(":")  # Gymnasium's "module:Env-v0" imports module first
-    try:
-        if module:
-            _import_env_module(module)
-        try:
-            gym.spec(name)
-        except gym.error.Error:
-            import highway_env  # noqa: F401 - registers highway-env's ids
-
-            gym.spec(name)
-    except (gym.error.Error, ImportError, ValueError) as exc:
-        raise ValueError(
-            f"unknown environment {env_id!r} ({exc}); the reference environments are "
-            f"{sorted(envs.REGISTERED)}, and highway-env's ids need `pip install highway-env`"
-        ) from exc
-    return gym.make(name, **kwargs)
-
-
-def _import_env_module(name: str) -> None:
-    """Import the module of a ``module:Env-v0`` id; any failure of it is a ``ValueError``."""
-    try:
-        importlib.import_module(name)
-    except Exception as exc:
-        raise ValueError(f"importing {name!r} failed: {type(exc).__name__}: {exc}") from exc
 
 
 def step_seconds(env: gym.Env) -> float | None:
@@ -158,7 +135,13 @@ class _Episodes:
         problem = self.policy.mismatch(env.observation_space, env.action_space)
         if not problem:
             self.policy.seed(self.config.seed)
-            observation, _ = env.reset(seed=self.config.seed)
+            try:
+                observation, _ = env.reset(seed=self.config.seed)
+            except Exception as exc:  # a configured value the environment cannot run with
+                raise ValueError(
+                    f"{self.config.env_id} cannot reset with the configuration "
+                    f"{shown(self.config.env_kwargs)}: {type(exc).__name__}: {exc}"
+                ) from exc
             try:
                 action = self.policy(observation)
             except Exception:  # a policy that raises: a fault of each step, handled in the run

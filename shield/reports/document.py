@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import json
 import re
 from collections import Counter
 from collections.abc import Mapping, Sequence
@@ -68,6 +69,11 @@ def sections(report: Mapping[str, Any]) -> list[Section]:
         f"preset `{preset_label(report)}`, style `{config.get('style')}`; "
         f"{report['generator']}."
     ]
+    if config.get("env_kwargs"):
+        intro.append(
+            f"Environment configuration (`gymnasium.make` arguments): "
+            f"`{json.dumps(config['env_kwargs'], sort_keys=True)}`."
+        )
     completion = report.get("completion", {})
     if not completion.get("complete", True):
         intro.append(
