@@ -12,7 +12,9 @@ import math
 import sys
 from collections.abc import Sequence
 
-from .messages import OneLineParser, one_line
+from .arguments import add_run_folder_arguments, reuse_of
+from .campaign import add_campaign_parser
+from .messages import OneLineParser, UsageError, one_line
 from .scene import add_scene_parser
 from .verify import add_verify_parser
 
@@ -24,10 +26,6 @@ INSTALL = {
     "stable_baselines3": 'stable-baselines3, which is not installed: pip install -e ".[train]" '
                          "in a clone of barrier-shield, or pip install stable-baselines3",
 }  # fmt: skip
-
-
-class UsageError(Exception):
-    """A command that cannot run as given; its message is the one line printed on stderr."""
 
 
 def _error(message: str) -> None:
@@ -154,7 +152,7 @@ def _evaluate_and_report(
         TimeElapsedColumn(),
         TimeRemainingColumn(),
     )
-    reuse = "resume" if args.resume else "overwrite" if args.overwrite else "refuse"
+    reuse = reuse_of(args)
     try:
         with Progress(*columns, console=console) as progress:
             bars = {
@@ -247,20 +245,6 @@ def _report(args: argparse.Namespace) -> int:
     return _show_report("report", report, args.dir, Console(), title)
 
 
-def _add_run_folder_arguments(parser: argparse.ArgumentParser, **out: object) -> None:
-    """``--out``, and what to do when it holds a previous run (``--resume``/``--overwrite``)."""
-    parser.add_argument("--out", **out)
-    reuse = parser.add_mutually_exclusive_group()
-    reuse.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue the run in --out (the same arguments): its finished episodes are kept",
-    )
-    reuse.add_argument(
-        "--overwrite", action="store_true", help="remove the previous run's files in --out first"
-    )
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``shield`` and its subcommands."""
     parser = OneLineParser(
@@ -281,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--episodes", type=int, default=20, help="episodes per run (20)")
     demo.add_argument("--seed", type=int, default=0, help="seed of the first episode (0)")
     demo.add_argument("--workers", type=int, default=2, help="worker processes (2)")
-    _add_run_folder_arguments(demo, default="shield-demo", help="report folder (shield-demo)")
+    add_run_folder_arguments(demo, default="shield-demo", help="report folder (shield-demo)")
     demo.add_argument("--acc", action="store_true", help="the ACC CBF-QP demo instead")
     demo.add_argument("--duration", type=float, default=30.0, help="ACC: simulated seconds")
     demo.add_argument("--dt", type=float, default=0.02, help="ACC: integration step in s")
@@ -328,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     evaluate.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     evaluate.add_argument("--max-steps", type=int, default=1000, help="step cap per episode")
-    _add_run_folder_arguments(evaluate, required=True, help="folder for the logs and reports")
+    add_run_folder_arguments(evaluate, required=True, help="folder for the logs and reports")
     evaluate.set_defaults(handler=_eval)
 
     report = commands.add_parser(
@@ -338,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("dir", help="the folder `shield eval --out` wrote")
     report.set_defaults(handler=_report)
+    add_campaign_parser(commands)
     add_verify_parser(commands)
     add_scene_parser(commands)
     return parser

@@ -6,6 +6,11 @@ import argparse
 from typing import NoReturn
 
 
+class UsageError(Exception):
+    """A command that cannot run as given; its message is the one line printed on stderr
+    (exit code 2)."""
+
+
 def one_line(text: str) -> str:
     """``text`` as one printable line: line breaks and other control characters (a user's
     path or spec may hold any) written as their escapes."""

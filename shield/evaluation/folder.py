@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal
 
@@ -36,13 +36,13 @@ def previous_run(out: Path) -> list[Path]:
     return [out / name for name in names if (out / name).exists()]
 
 
-def read_config(out: Path) -> dict:
-    """``config.json`` of the folder (``{}`` when there is none).
+def read_config(out: Path, name: str = CONFIG) -> dict:
+    """The configuration file ``name`` of the folder (``{}`` when there is none).
 
     Raises:
         ValueError: naming the file, when it is not a JSON object (a foreign or damaged file).
     """
-    path = out / CONFIG
+    path = out / name
     if not path.exists():
         return {}
     try:
@@ -54,12 +54,26 @@ def read_config(out: Path) -> dict:
     return data
 
 
-def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> list[Path]:
+Differences = Callable[[Mapping[str, Any], Mapping[str, Any]], list[str]]
+
+
+def prepare(
+    out: Path,
+    written: Mapping[str, Any],
+    reuse: Reuse,
+    files: Sequence[str] | None = None,
+    config: str = CONFIG,
+    differences: Differences | None = None,
+) -> list[Path]:
     """Check that ``out`` can take the run described by ``written`` (the content of its
-    ``config.json``): create it, check that it can be written into, and check a previous run
-    there against ``reuse`` (``refuse``, ``resume`` or ``overwrite``). Returns the previous
-    run's files that ``overwrite`` removes (:func:`remove`, once the new run is known to
-    start), else ``[]``.
+    configuration file ``config``): create it, check that it can be written into, and check a
+    previous run there against ``reuse`` (``refuse``, ``resume`` or ``overwrite``). Returns the
+    previous run's files that ``overwrite`` removes (:func:`remove`, once the new run is known
+    to start), else ``[]``.
+
+    ``files``: the names of a run's files (default: an evaluation's, :func:`previous_run`);
+    ``differences(stored, written)``: what differs between the stored configuration and this
+    one, as ``key: there -> here`` lines (default: an evaluation's ``config`` and runs).
 
     Raises:
         ValueError: ``out`` is a file or cannot be written into; it holds a previous run and
@@ -75,7 +89,10 @@ def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> list[Path]:
             pass
     except OSError as exc:
         raise ValueError(f"cannot write into --out {out}: {exc.strerror or exc}") from exc
-    previous = previous_run(out)
+    if files is None:
+        previous = previous_run(out)
+    else:
+        previous = [out / name for name in files if (out / name).exists()]
     if not previous:
         return []
     if reuse == "refuse":
@@ -85,10 +102,12 @@ def prepare(out: Path, written: Mapping[str, Any], reuse: Reuse) -> list[Path]:
         )
     if reuse == "overwrite":
         return previous
-    differences = _differences(read_config(out), json.loads(json.dumps(dict(written))))
-    if differences:
+    differ = (differences or _differences)(
+        read_config(out, config), json.loads(json.dumps(dict(written)))
+    )
+    if differ:
         raise ValueError(
-            f"cannot resume {out}: its run had another configuration ({'; '.join(differences)}); "
+            f"cannot resume {out}: its run had another configuration ({'; '.join(differ)}); "
             "pass --overwrite to replace it, or choose another --out"
         )
     return []

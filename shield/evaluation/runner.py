@@ -17,12 +17,9 @@ shield's safety controller acts (the raw run's episode ends there), and the repo
 
 from __future__ import annotations
 
-import itertools
 import json
-import multiprocessing
-import os
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,19 +29,17 @@ import numpy as np
 
 from controllers.policies import PolicyAdapter, action_mismatch, load_policy
 from shield.files import atomic_write
-from shield.presets.registry import has_preset, make_preset, preset_for
+from shield.presets.registry import chosen_preset, has_preset, make_preset, preset_for
 from shield.runtime.deployment import policy_preferences
 
 from .environments import make_env, shown
 from .folder import CONFIG, RUNS, Reuse, finished, log_path, prepare, remove
+from .pool import check_workers, run_in_pool
 from .recorder import EpisodeLog, EpisodeRecorder, json_safe
-from .workers import init_worker, sigint_ignored
 
 MAX_EPISODES = 1_000_000  # per run
 MAX_STEPS = 1_000_000  # per episode (an episode's columns are held in memory until it ends)
 MAX_SEED = 2**32 - 1  # the first episode's seed (a 32-bit seed, as numpy's legacy seeding takes)
-WORKERS_PER_CORE = 4  # more only slow a run down: each worker holds its own env and policy
-IN_FLIGHT_PER_WORKER = 2  # episodes queued per worker at a time
 
 
 @dataclass(frozen=True)
@@ -105,8 +100,10 @@ def step_seconds(env: gym.Env) -> float | None:
     return 1.0 / frequency if frequency else None
 
 
-class _Episodes:
-    """One process's environment, policy and shield for a configuration (built once)."""
+class EpisodeRunner:
+    """One process's environment, policy and shield for a configuration (built once), and its
+    episodes (:meth:`run`). ``shielded``: build the shield even when the environment has no
+    preset and none is asked for (a raw run builds it only to judge the policy's actions)."""
 
     def __init__(self, config: EvalConfig, shielded: bool) -> None:
         self.config = config
@@ -125,33 +122,8 @@ class _Episodes:
         return self.config.preset or preset_for(self.env)
 
     def check_fits(self) -> None:
-        """Refuse a policy made for another environment: its model's spaces differ from the
-        environment's, or its action at the first step is no action of this environment.
-
-        Raises:
-            ValueError: saying what does not fit.
-        """
-        env = self.env
-        problem = self.policy.mismatch(env.observation_space, env.action_space)
-        if not problem:
-            self.policy.seed(self.config.seed)
-            try:
-                observation, _ = env.reset(seed=self.config.seed)
-            except Exception as exc:  # a configured value the environment cannot run with
-                raise ValueError(
-                    f"{self.config.env_id} cannot reset with the configuration "
-                    f"{shown(self.config.env_kwargs)}: {type(exc).__name__}: {exc}"
-                ) from exc
-            try:
-                action = self.policy(observation)
-            except Exception:  # a policy that raises: a fault of each step, handled in the run
-                return
-            problem = action_mismatch(action, env.action_space)
-        if problem:
-            raise ValueError(
-                f"the policy {self.config.policy!r} does not fit {self.config.env_id}: "
-                f"{problem}; is it a policy for another environment?"
-            )
+        """Refuse a policy made for another environment (see :func:`check_policy_fits`)."""
+        check_policy_fits(self.config, self.env, self.policy)
 
     def _propose(self, observation: Any) -> tuple[Any, str, np.ndarray | None]:
         try:
@@ -245,14 +217,73 @@ def _outcome(info: dict, terminated: bool) -> str:
     return "terminated" if terminated else "time limit"
 
 
-_WORKER: dict[tuple[str, bool], _Episodes] = {}
+def check_policy_fits(config: EvalConfig, env: gym.Env, policy: PolicyAdapter) -> None:
+    """Refuse a policy made for another environment: its model's spaces differ from the
+    environment's, or its action at the first step is no action of this environment (the
+    environment is reset with the configuration's seed for it).
+
+    Raises:
+        ValueError: saying what does not fit, or that the environment cannot reset with its
+            configuration.
+    """
+    problem = policy.mismatch(env.observation_space, env.action_space)
+    if not problem:
+        policy.seed(config.seed)
+        try:
+            observation, _ = env.reset(seed=config.seed)
+        except Exception as exc:  # a configured value the environment cannot run with
+            raise ValueError(
+                f"{config.env_id} cannot reset with the configuration "
+                f"{shown(config.env_kwargs)}: {type(exc).__name__}: {exc}"
+            ) from exc
+        try:
+            action = policy(observation)
+        except Exception:  # a policy that raises: a fault of each step, handled in the run
+            return
+        problem = action_mismatch(action, env.action_space)
+    if problem:
+        raise ValueError(
+            f"the policy {config.policy!r} does not fit {config.env_id}: "
+            f"{problem}; is it a policy for another environment?"
+        )
+
+
+def check_config(config: EvalConfig, shielded: bool) -> str | None:
+    """Check everything an :class:`EpisodeRunner` of ``config`` builds except the shield
+    itself: the environment (made and reset), the preset (it fits the environment), the policy
+    (it loads and fits). Returns the preset's name (None when the run has no shield).
+
+    Raises:
+        ValueError: saying what is wrong (see :func:`check_policy_fits`, ``make_env``).
+    """
+    env = make_env(config.env_id, **config.env_kwargs)
+    try:
+        preset = None
+        if shielded or config.preset is not None or has_preset(env):
+            preset = chosen_preset(env, config.preset)
+        check_policy_fits(config, env, load_policy(config.policy, env.action_space, config.seed))
+    finally:
+        env.close()
+    return preset
+
+
+RUNNERS_KEPT = 4  # per process: the configurations whose environments and shields stay built
+_RUNNERS: OrderedDict[tuple[str, bool], EpisodeRunner] = OrderedDict()
+
+
+def episode_runner(config: EvalConfig, shielded: bool) -> EpisodeRunner:
+    """This process's :class:`EpisodeRunner` of ``config``, built on first use and kept for the
+    next episodes (the :data:`RUNNERS_KEPT` most recently used configurations are kept)."""
+    key = (json.dumps(config.as_dict(), sort_keys=True), shielded)
+    runner = _RUNNERS.pop(key, None) or EpisodeRunner(config, shielded)
+    _RUNNERS[key] = runner
+    while len(_RUNNERS) > RUNNERS_KEPT:
+        _RUNNERS.popitem(last=False)
+    return runner
 
 
 def _run_in_worker(config: EvalConfig, run: str, index: int) -> dict:
-    key = (json.dumps(config.as_dict(), sort_keys=True), run == "shielded")
-    if key not in _WORKER:
-        _WORKER[key] = _Episodes(config, shielded=run == "shielded")
-    return _WORKER[key].run(run, index)
+    return episode_runner(config, run == "shielded").run(run, index)
 
 
 def run_evaluation(
@@ -281,16 +312,11 @@ def run_evaluation(
     unknown = set(runs) - set(RUNS)
     if unknown or not runs:
         raise ValueError(f"runs must be among {RUNS}, got {list(runs)}")
-    most = WORKERS_PER_CORE * (os.cpu_count() or 1)
-    if not (isinstance(workers, int) and 1 <= workers <= most):
-        raise ValueError(
-            f"workers must be an integer from 1 to {most} ({WORKERS_PER_CORE} per core: each "
-            f"holds its own environment and policy), got {workers!r}"
-        )
+    check_workers(workers)
     out = Path(out_dir)
     written = {"config": config.as_dict(), "runs": list(runs)}
     replaced = prepare(out, written, reuse)
-    probe = _Episodes(config, shielded="shielded" in runs)  # fail fast, here, on misuse
+    probe = EpisodeRunner(config, shielded="shielded" in runs)  # fail fast, here, on misuse
     probe.check_fits()
     remove(replaced)  # only now: a run refused above leaves the previous one as it was
     evidence = getattr(probe.shield, "evidence", []) if "shielded" in runs else []
@@ -317,49 +343,13 @@ def run_evaluation(
             for run, index in tasks:
                 collect(run, _run_in_worker(config, run, index))
         else:
-            _run_in_pool(config, tasks, workers, collect)
+            run_in_pool(
+                _run_in_worker,
+                [(config, run, index) for run, index in tasks],
+                workers,
+                lambda task, record: collect(task[1], record),
+            )
     finally:
         for recorder in recorders.values():
             recorder.close()
     return {run: sorted(records, key=lambda r: r["episode"]) for run, records in results.items()}
-
-
-def _run_in_pool(
-    config: EvalConfig,
-    tasks: Sequence[tuple[str, int]],
-    workers: int,
-    collect: Callable[[str, dict], None],
-) -> None:
-    """The tasks' episodes in a pool of ``workers`` processes (spawned, so that nothing of the
-    parent's state leaks into them), each collected as it finishes; at most
-    :data:`IN_FLIGHT_PER_WORKER` episodes per worker are queued at a time. The workers are
-    started with SIGINT ignored (:func:`~shield.evaluation.workers.sigint_ignored`), so that a
-    Ctrl-C reaches only this process. On any exception the queued episodes are cancelled and
-    the workers stopped at once (their running episodes are lost; the finished ones have been
-    collected)."""
-    context = multiprocessing.get_context("spawn")
-    queue = iter(tasks)
-    futures: dict[Future, tuple[str, int]] = {}
-
-    def submit(pool: ProcessPoolExecutor, count: int) -> None:
-        for task in itertools.islice(queue, count):
-            futures[pool.submit(_run_in_worker, config, *task)] = task
-
-    with sigint_ignored():  # the pool starts its workers as the first episodes are queued
-        pool = ProcessPoolExecutor(
-            min(workers, len(tasks)), mp_context=context, initializer=init_worker,
-            initargs=(os.getpid(),),
-        )  # fmt: skip
-        submit(pool, IN_FLIGHT_PER_WORKER * workers)
-    with pool:
-        try:
-            while futures:
-                done, _ = wait(futures, return_when=FIRST_COMPLETED)
-                for future in done:
-                    collect(futures.pop(future)[0], future.result())
-                submit(pool, len(done))
-        except BaseException:
-            for process in list(pool._processes.values()):  # the pool has no public terminate
-                process.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise

@@ -114,6 +114,25 @@ def preset_for(env: gym.Env) -> str:
     return name
 
 
+def chosen_preset(env: gym.Env, name: str | None = None) -> str:
+    """The preset a shield of ``env`` is built from: ``name``, checked to fit ``env``, or (None)
+    the one chosen for it. Builds nothing.
+
+    Raises:
+        ValueError: an unknown name, a preset for other environments, or none that fits.
+    """
+    name = name or preset_for(env)
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
+    preset = PRESETS[name]
+    if not preset.matches(env):
+        raise ValueError(
+            f"preset {name!r} is for {preset.kind} environments, not "
+            f"{type(env.unwrapped).__name__}; leave --preset out to choose one automatically"
+        )
+    return name
+
+
 def make_preset(
     env: gym.Env,
     name: str | None = None,
@@ -126,15 +145,8 @@ def make_preset(
     :class:`~shield.runtime.learned_switching.LearnedMetaController`); it needs a single-agent
     preset in ``switch`` or ``hybrid`` style (``filter`` style does not switch).
     """
-    name = name or preset_for(env)
-    if name not in PRESETS:
-        raise ValueError(f"unknown preset {name!r}; presets: {sorted(PRESETS)}")
+    name = chosen_preset(env, name)
     preset = PRESETS[name]
-    if not preset.matches(env):
-        raise ValueError(
-            f"preset {name!r} is for {preset.kind} environments, not "
-            f"{type(env.unwrapped).__name__}; leave --preset out to choose one automatically"
-        )
     if style not in STYLES:
         raise ValueError(f"style must be one of {STYLES}, got {style!r}")
     if switching is not None and not (

@@ -14,7 +14,7 @@ import html
 import json
 import re
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -242,8 +242,13 @@ def _episode_rows(report: Mapping[str, Any]) -> tuple[list[str], list[list[str]]
 
 def render_markdown(report: Mapping[str, Any]) -> str:
     """``report.md``: the sections, the first as the title."""
+    return markdown_page(sections(report))
+
+
+def markdown_page(parts: Sequence[Section]) -> str:
+    """Sections as one Markdown document, the first one's title as the document's."""
     lines: list[str] = []
-    for number, section in enumerate(sections(report)):
+    for number, section in enumerate(parts):
         lines += [f"{'#' if number == 0 else '##'} {section.title}", ""]
         for paragraph in section.before:
             lines += [paragraph, ""]
@@ -264,17 +269,30 @@ def _markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> lis
 
 def render_html(report: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> str:
     """``report.html``: the sections as one self-contained page, with the plots embedded."""
+    return html_page("Safety-violation report", sections(report),
+                     {PLOTS: lambda: report_figures(report, runs)})  # fmt: skip
+
+
+def html_page(
+    title: str,
+    parts: Sequence[Section],
+    figures: Mapping[str, Callable[[], Sequence[tuple[str, bytes]]]] | None = None,
+) -> str:
+    """Sections as one self-contained HTML page. A section whose title is a key of ``figures``
+    shows the plots that its function makes (``(alt text, PNG bytes)``, embedded) in place of
+    its sentences and table."""
     style = (
         "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;"
         "padding:3px 8px;text-align:right}th{background:#f3f3f3}img{max-width:100%}"
     )
+    figures = figures or {}
     body = []
-    for number, section in enumerate(sections(report)):
+    for number, section in enumerate(parts):
         level = 1 if number == 0 else 2
         body.append(f"<h{level}>{html.escape(section.title)}</h{level}>")
-        if section.title == PLOTS:
-            body += [_image(png, alt) for alt, png in report_figures(report, runs)]
+        if section.title in figures:
+            body += [_image(png, alt) for alt, png in figures[section.title]()]
             continue
         body += [f"<p>{_inline(p)}</p>" for p in section.before]
         if section.table is not None:
@@ -283,7 +301,7 @@ def render_html(report: Mapping[str, Any], runs: Mapping[str, list[dict]]) -> st
                         else table)  # fmt: skip
         body += [f"<p>{_inline(p)}</p>" for p in section.after]
     return (
-        "<!doctype html><html><head><meta charset='utf-8'><title>Safety-violation report"
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
         f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
     )
 
