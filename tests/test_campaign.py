@@ -25,7 +25,7 @@ from test_cli_misuse import refused
 
 from shield.campaigns.backends import LocalBackend
 from shield.campaigns.plan import campaign_from_dict, read_campaign
-from shield.campaigns.rows import COLUMNS, LATENCIES
+from shield.campaigns.rows import COLUMNS, MEASURED
 from shield.campaigns.run import run_campaign
 from shield.campaigns.summary import mean_interval, summarize_cells
 from shield.cli.main import main
@@ -44,7 +44,7 @@ def sweep(**changes) -> dict:
 
 def reproducible(rows: list[dict]) -> list[dict]:
     """The rows without their measured latencies."""
-    return [{k: v for k, v in row.items() if k not in LATENCIES} for row in rows]
+    return [{k: v for k, v in row.items() if k not in MEASURED} for row in rows]
 
 
 def table(out: Path) -> list[dict]:

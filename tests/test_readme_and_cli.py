@@ -37,7 +37,14 @@ def test_readme_commands_match_ci():
 
 
 @pytest.mark.parametrize(
-    "argv", [["--help"], ["demo", "--help"], ["eval", "--help"], ["verify", "--help"]]
+    "argv",
+    [
+        ["--help"],
+        ["demo", "--help"],
+        ["eval", "--help"],
+        ["campaign", "--help"],
+        ["verify", "--help"],
+    ],
 )
 def test_every_command_has_help(argv, capsys):
     with pytest.raises(SystemExit) as exit_info:

@@ -12,12 +12,14 @@ ran, for highway-env; null elsewhere), ``policy``, ``shield`` (``none``, ``auto`
 ``style``, ``first_seed``, ``episode`` (its index in the cell), ``seed``, ``outcome``, then the
 episode metrics of :data:`shield.reports.metrics.EPISODE_METRICS` (units there), then
 ``latency_median_us`` and ``latency_p99_us`` (the shield's decision latency over the episode's
-steps, µs).
+steps, µs) and ``episode_seconds`` (the episode's wall-clock time in its worker, s: what a
+campaign costs).
 """
 
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -28,7 +30,7 @@ from shield.reports.metrics import EPISODE_METRICS, episode_metrics
 
 from .plan import Cell
 
-LATENCIES = ("latency_median_us", "latency_p99_us")  # measured, so not reproducible
+MEASURED = ("latency_median_us", "latency_p99_us", "episode_seconds")  # so not reproducible
 PARAMETERS = {
     "cell": "int",
     "env": "str",
@@ -55,7 +57,7 @@ METRIC_TYPES = {
 COLUMNS: dict[str, str] = {
     **PARAMETERS,
     **{name: METRIC_TYPES.get(name, "float") for name in EPISODE_METRICS},
-    **dict.fromkeys(LATENCIES, "float"),
+    **dict.fromkeys(MEASURED, "float"),
 }
 
 
@@ -80,14 +82,15 @@ def cell_rows(cell: Cell, episodes: int, max_steps: int, indices: Sequence[int])
     }
     rows = []
     for index in indices:
+        start = time.perf_counter()
         record = runner.run(cell.run, index)
-        rows.append(episode_row(parameters, record))
+        rows.append(episode_row(parameters, record, time.perf_counter() - start))
     return rows
 
 
-def episode_row(parameters: dict[str, Any], record: dict) -> dict:
+def episode_row(parameters: dict[str, Any], record: dict, seconds_taken: float) -> dict:
     """The row of one episode record (:mod:`shield.evaluation.recorder`) of a cell with
-    ``parameters``."""
+    ``parameters``, which took ``seconds_taken`` of wall-clock time to run."""
     seconds = record["summary"].get("step_seconds")
     latencies = np.array(
         [v for v in record["columns"].get("latency_s", []) if v is not None], dtype=float
@@ -100,5 +103,6 @@ def episode_row(parameters: dict[str, Any], record: dict) -> dict:
         **episode_metrics(record, seconds),
         "latency_median_us": float(np.median(latencies) * 1e6) if latencies.size else None,
         "latency_p99_us": float(np.percentile(latencies, 99) * 1e6) if latencies.size else None,
+        "episode_seconds": seconds_taken,
     }
     return {column: row.get(column) for column in COLUMNS}

@@ -86,6 +86,10 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     return 0
 
 
+TERMINAL = ("env", "policy", "shield", "episodes", "collision_rate", "mean_speed",
+            "intervention_rate")  # fmt: skip
+
+
 def _print_summary(console, name: str, summary: list[dict]) -> None:
     from rich.table import Table
 
@@ -93,11 +97,12 @@ def _print_summary(console, name: str, summary: list[dict]) -> None:
     from shield.reports.document import format_cell
 
     table = Table(title=f"campaign {name}")
-    keys = [k for k in SHOWN if k[0] not in ("cell", "first_seed", "style", "min_margin")]
+    keys = [k for k in SHOWN if k[0] in TERMINAL]
     for _, title in keys:
         table.add_column(title, justify="left" if title in ("env", "policy", "shield") else "right")
     for row in summary:
-        table.add_row(*[format_cell(row[key]) for key, _ in keys])
+        shown = {**row, "policy": row["policy"].rpartition(":")[2]}
+        table.add_row(*[format_cell(shown[key]) for key, _ in keys])
     console.print(table)
 
 
