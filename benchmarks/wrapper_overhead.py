@@ -17,6 +17,13 @@ measurement of ours there. Peer venvs (see ``benchmarks/peers/*.py`` for the ins
 
     python benchmarks/wrapper_overhead.py [--episodes 20] \\
         [--rta-python /tmp/venv/rta/bin/python] [--cbfpy-python /tmp/venv/cbfpy/bin/python]
+
+``--vector [N]`` measures instead the vector shield (:mod:`shield.vector`) over a
+``SyncVectorEnv`` of N sub-environments (8): per sub-environment step, the overhead of the
+``ShieldVectorWrapper`` (its Box corrections solved in one batch) and of a ``ShieldWrapper``
+inside each sub-environment, against one ``ShieldWrapper`` on one environment::
+
+    python benchmarks/wrapper_overhead.py --vector 8 [--episodes 20]
 """
 
 from __future__ import annotations
@@ -158,6 +165,93 @@ def measure(names: list[str], episodes: int) -> list[dict]:
     ]
 
 
+def vector_overheads(kind: str, count: int, episode: int) -> list[float]:
+    """Per-sub-environment-step (wrapped - raw) nanoseconds of one run of ``STEPS`` vector steps
+    of ``count`` sub-environments: ``vector``, a ShieldVectorWrapper over a SyncVectorEnv;
+    ``inside``, a ShieldWrapper inside each sub-environment of a SyncVectorEnv. The raw run
+    replays the batches the sub-environments executed, from the same seeds."""
+    from gymnasium.vector import SyncVectorEnv
+
+    from shield.runtime.vector import ShieldVectorWrapper
+
+    def plain() -> gym.Env:
+        return SingleIntegratorObstacles(max_steps=STEPS // 4)
+
+    def shielded() -> gym.Env:
+        env = plain()
+        return ShieldWrapper(env, integrator_obstacles(env, "hybrid"))
+
+    if kind == "vector":
+        env = ShieldVectorWrapper(SyncVectorEnv([plain] * count),
+                                  lambda: integrator_obstacles(plain(), "hybrid"))  # fmt: skip
+    else:
+        env = SyncVectorEnv([shielded] * count)
+    rng = np.random.default_rng(episode)
+    seeds = [episode * count + i for i in range(count)]
+    observation, _ = env.reset(seed=seeds)
+    times, batches = [], []
+    for _ in range(STEPS):
+        actions = np.stack([policy(row, rng) for row in observation])
+        start = time.perf_counter_ns()
+        observation, _, _, _, info = env.step(actions)
+        times.append(time.perf_counter_ns() - start)
+        decisions = info.get("shield", [None] * count)
+        batches.append(np.stack([
+            actions[i] if decisions[i] is None else np.clip(decisions[i].executed, -1.0, 1.0)
+            for i in range(count)
+        ]))  # fmt: skip
+    raw = SyncVectorEnv([plain] * count)
+    raw.reset(seed=seeds)
+    overheads = []
+    for t, batch in enumerate(batches):
+        start = time.perf_counter_ns()
+        raw.step(batch)
+        overheads.append((times[t] - (time.perf_counter_ns() - start)) / count)
+    return overheads
+
+
+def measure_vector(count: int, episodes: int) -> list[dict]:
+    """Rows ``{shield, median_us, p99_us, steps}``: one ShieldWrapper (hybrid) per step, and per
+    sub-environment step the ShieldVectorWrapper and a ShieldWrapper inside each
+    sub-environment, taking turns run by run."""
+    single_wrap, single_executed = ours("hybrid")
+    paired_overheads(single_wrap, single_executed, episodes)  # warm up
+    vector_overheads("vector", count, episodes)
+    vector_overheads("inside", count, episodes)
+    values: dict[str, list[float]] = {"ShieldWrapper, one env": [],
+                                      f"ShieldVectorWrapper, {count} envs": [],
+                                      f"ShieldWrapper inside each of {count} envs": []}  # fmt: skip
+    names = list(values)
+    for episode in range(episodes):
+        values[names[0]] += paired_overheads(single_wrap, single_executed, episode)[0]
+        values[names[1]] += vector_overheads("vector", count, episode)
+        values[names[2]] += vector_overheads("inside", count, episode)
+    return [
+        {"shield": name, "median_us": float(np.median(v) / 1e3),
+         "p99_us": float(np.percentile(v, 99) / 1e3), "steps": len(v)}
+        for name, v in values.items()
+    ]  # fmt: skip
+
+
+def print_vector(count: int, episodes: int) -> None:
+    """The --vector table: per sub-environment step, against one ShieldWrapper."""
+    from rich.console import Console
+    from rich.table import Table
+
+    rows = measure_vector(count, episodes)
+    table = Table(title=f"Per-step overhead per sub-environment, hybrid style, {count} envs "
+                        "(wrapped minus raw, paired)")  # fmt: skip
+    for column in ("shield", "median µs", "p99 µs", "× one ShieldWrapper", "steps"):
+        table.add_column(column, justify="left" if column == "shield" else "right")
+    base = rows[0]["median_us"]
+    for row in rows:
+        table.add_row(row["shield"], f"{row['median_us']:.1f}", f"{row['p99_us']:.1f}",
+                      f"{row['median_us'] / base:.2f}", str(row["steps"]))  # fmt: skip
+    Console().print(table)
+    print(f"{episodes} runs of {STEPS} vector steps; a vector step's overhead is divided by the "
+          "number of sub-environments; SyncVectorEnv, NEXT_STEP autoreset")  # fmt: skip
+
+
 def main() -> None:
     """Measure here, then in each peer venv; print one table per environment."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -165,7 +259,12 @@ def main() -> None:
     parser.add_argument("--rta-python", default="/tmp/venv/rta/bin/python")
     parser.add_argument("--cbfpy-python", default="/tmp/venv/cbfpy/bin/python")
     parser.add_argument("--peers", nargs="*", help=argparse.SUPPRESS)  # in a peer venv
+    parser.add_argument("--vector", type=int, nargs="?", const=8, metavar="N",
+                        help="the vector wrapper over N sub-environments (8) instead")  # fmt: skip
     args = parser.parse_args()
+    if args.vector:
+        print_vector(args.vector, args.episodes)
+        return
     if args.peers is not None:
         print(json.dumps(measure(args.peers, args.episodes)))
         return

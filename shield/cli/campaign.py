@@ -115,7 +115,7 @@ def add_campaign_parser(commands: Any) -> None:
             "Runs every cell of the campaign file's grid (environments with their configs x "
             "policies x shields, including none, x seeds; N episodes each) on this machine's "
             "process pool or on Ray, logging each episode as it ends; writes episodes.parquet "
-            "and .csv (one row per episode), summary.csv and .json (per cell, with 95 %% "
+            "and .csv (one row per episode), summary.csv and .json (per cell, with 95 % "
             "intervals) and report.html into --out. For a given seed the rows are the same "
             "whichever backend and worker count (latencies aside); --resume skips the finished "
             "episodes. The file's format is in the README (and shield.campaigns.plan)."

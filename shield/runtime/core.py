@@ -314,12 +314,16 @@ class ShieldBase:
         proposed: object,
         policy_fault: str = "",
         preferences: np.ndarray | None = None,
+        assessment: Assessment | None = None,
     ) -> Decision:
         """The executed action for ``state`` given the AC's ``proposed`` action.
 
         ``policy_fault`` reports a failure the caller saw while asking the AC (it raised): the
         step is then a fault and the SC acts. ``preferences`` (discrete shields) scores the
-        candidate actions, higher preferred (e.g. the policy's Q-values).
+        candidate actions, higher preferred (e.g. the policy's Q-values). ``assessment``: the
+        proposal's assessment at this state made elsewhere (a batch's, by
+        :class:`~shield.runtime.vector.ShieldVectorWrapper`), used in place of :meth:`assess`
+        (its fault, if any, is this step's; the time budget is not applied to it).
         """
         start = time.perf_counter()
         state, state_fault = as_state(state)
@@ -329,9 +333,12 @@ class ShieldBase:
             action, fault = self._check_proposal(proposed)
         if not fault and state_fault:
             fault = self._fault(state_fault)
-        assessment = None
-        if not fault:
+        if fault:
+            assessment = None
+        elif assessment is None:
             assessment, fault = self._assess_guarded(state, action, preferences)
+        elif assessment.fault:
+            fault = self._fault(assessment.fault)
         named = self._named_or_nan
         if assessment is None:
             proposed_named = named(None)
@@ -494,20 +501,37 @@ class Shield(ShieldBase):
             raise ValueError("the monitors' rows contain NaN or inf")
         return A, b
 
+    def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The monitors' rows ``A u <= b`` at ``state``, stacked in monitor order.
+
+        Raises:
+            ValueError: a row holds NaN or inf (``b = +inf`` excepted: a row that never binds).
+        """
+        return self._rows(state)
+
     def assess(
         self, state: np.ndarray, action: np.ndarray, preferences: np.ndarray | None = None
     ) -> Assessment:
         """The rows' margins of the proposal, and its QP correction (filter, hybrid)."""
         A, b = self._rows(state)
+        if self.style not in ("filter", "hybrid"):
+            return self.assessment(A, b, action)
+        try:
+            result = self.qp.solve(action, A, b)
+        except Exception as exc:  # a solver error is a fault of this step, not a crash
+            result = FilterResult.failure(FilterStatus.FAULT, f"{type(exc).__name__}: {exc}", 0)
+        return self.assessment(A, b, action, result)
+
+    def assessment(
+        self, A: np.ndarray, b: np.ndarray, action: np.ndarray, result: FilterResult | None = None
+    ) -> Assessment:
+        """The assessment of ``action`` under the rows ``A u <= b``, with the QP's ``result``
+        as its correction (None: no correction, as in ``switch`` style)."""
         assessment = Assessment(
             None, None, None, "not_run", "", lambda u: b - A @ u,
             lambda: self.qp.config.row_tolerances(b),
         )  # fmt: skip
-        if self.style in ("filter", "hybrid"):
-            try:
-                result = self.qp.solve(action, A, b)
-            except Exception as exc:  # a solver error is a fault of this step, not a crash
-                result = FilterResult.failure(FilterStatus.FAULT, f"{type(exc).__name__}: {exc}", 0)
+        if result is not None:
             assessment.solver_status = result.status.value
             assessment.candidate, assessment.candidate_margins = result.action, result.margins
             if result.status is FilterStatus.FAULT:
