@@ -7,7 +7,10 @@ Per cell: its parameters (``cell``, ``env``, ``density``, ``policy``, ``shield``
 attribute it); ``mean_speed`` (m/s, the mean of the episodes' mean speeds) with its Student-t
 interval (``speed_low``, ``speed_high``); ``mean_reward``, ``mean_length`` (steps),
 ``intervention_rate`` and ``time_in_sc`` (fractions of all the cell's steps), ``min_margin``
-(the smallest executed margin), ``faults`` (steps), ``success_rate``; and
+(the smallest executed margin), ``faults`` (steps), ``success_rate``; the criticality
+measures of :mod:`shield.reports.metrics`: ``min_ttc`` and ``min_headway`` (s, the smallest),
+``rss_dangerous_time`` (s, the mean over the episodes), ``max_required_deceleration`` (m/s²,
+the largest); and
 ``latency_median_us``, the median over its episodes of each episode's median decision latency.
 """
 
@@ -45,6 +48,10 @@ SUMMARY_COLUMNS: dict[str, str] = {
     "min_margin": "float",
     "faults": "int",
     "success_rate": "float",
+    "min_ttc": "float",
+    "min_headway": "float",
+    "rss_dangerous_time": "float",
+    "max_required_deceleration": "float",
     "latency_median_us": "float",
 }
 CONFIDENCE = 0.95
@@ -118,6 +125,12 @@ def summarize_cells(rows: Sequence[Mapping[str, Any]]) -> list[dict]:
                 "min_margin": min(margins) if margins else None,
                 "faults": sum(r["faults"] for r in group),
                 "success_rate": successes,
+                "min_ttc": min(_present(group, "min_ttc"), default=None),
+                "min_headway": min(_present(group, "min_headway"), default=None),
+                "rss_dangerous_time": mean_interval(_present(group, "rss_dangerous_time"))[0],
+                "max_required_deceleration": max(
+                    _present(group, "max_required_deceleration"), default=None
+                ),
                 "latency_median_us": float(np.median(latencies)) if latencies else None,
             }
         )

@@ -1,8 +1,9 @@
 """The ``shield`` command line.
 
-Exit codes: 0 success; 1 a run failed (every step of one of its runs faulted) or a verification
-failed; 2 misuse (one line on stderr says what was wrong and how to fix it); 130 interrupted
-(Ctrl-C), after reporting the episodes that finished.
+Exit codes: 0 success; 1 a run failed (every step of one of its runs faulted), ``--fail-on``
+found a collision or a violation, or a verification failed; 2 misuse (one line on stderr says
+what was wrong and how to fix it); 130 interrupted (Ctrl-C), after reporting the episodes that
+finished.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 import sys
 from collections.abc import Sequence
 
-from .arguments import add_run_folder_arguments, reuse_of
+from .arguments import add_ci_arguments, add_run_folder_arguments, reuse_of
 from .campaign import add_campaign_parser
 from .messages import OneLineParser, UsageError, one_line
 from .scene import add_scene_parser
@@ -180,7 +181,32 @@ def _evaluate_and_report(
         raise UsageError(f"shield {command}: {exc}") from exc
     with console.status("writing the reports..."):
         report = write_reports(args.out)
-    return _show_report(command, report, args.out, console, title)
+    code = _show_report(command, report, args.out, console, title)
+    return _ci_verdict(command, report, args) or code
+
+
+def _ci_verdict(command: str, report: dict, args: argparse.Namespace) -> int:
+    """Write ``--junit``, and judge ``--fail-on``: 1 when the run fails it, else 0."""
+    from shield.files import atomic_write
+    from shield.reports.junit import failed, junit_xml
+
+    limit = getattr(args, "rss_dangerous_max", 0.0)
+    if getattr(args, "junit", None):
+        try:
+            atomic_write(args.junit, junit_xml(report, limit))
+        except OSError as exc:
+            raise UsageError(f"{command}: cannot write --junit {args.junit}: {exc}") from exc
+        print(f"JUnit XML written to {args.junit}")
+    if not getattr(args, "fail_on", None):
+        return 0
+    failures = failed(report, args.fail_on, limit)
+    if failures:
+        shown = "; ".join(failures[:5]) + (
+            f"; and {len(failures) - 5} more" if len(failures) > 5 else ""
+        )
+        _error(f"{command}: --fail-on {args.fail_on}: {len(failures)} failed: {shown}")
+        return 1
+    return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
@@ -242,7 +268,8 @@ def _report(args: argparse.Namespace) -> int:
         ) from exc
     config = report["config"]
     title = f"{config.get('env_id')}, policy {config.get('policy')}"
-    return _show_report("report", report, args.dir, Console(), title)
+    code = _show_report("report", report, args.dir, Console(), title)
+    return _ci_verdict("shield report", report, args) or code
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -313,6 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     evaluate.add_argument("--max-steps", type=int, default=1000, help="step cap per episode")
     add_run_folder_arguments(evaluate, required=True, help="folder for the logs and reports")
+    add_ci_arguments(evaluate)
     evaluate.set_defaults(handler=_eval)
 
     report = commands.add_parser(
@@ -321,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Reads DIR/raw.jsonl and/or DIR/shielded.jsonl and writes the reports.",
     )
     report.add_argument("dir", help="the folder `shield eval --out` wrote")
+    add_ci_arguments(report)
     report.set_defaults(handler=_report)
     add_campaign_parser(commands)
     add_verify_parser(commands)

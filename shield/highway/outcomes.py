@@ -1,5 +1,6 @@
-"""What the report says of a highway step: the lane, the time to collision, and who is at fault
-when the ego collides.
+"""What the report says of a highway step: the lane, the criticality measures (time to
+collision, gap and time headway to the vehicle ahead, the deceleration the situation requires,
+RSS danger), and who is at fault when the ego collides.
 
 Attribution (from the scene right after the collision, in the ego lane's frame), as RSS assigns
 responsibility: a vehicle that moved across lanes into the other, faster than the other moved
@@ -20,13 +21,16 @@ import numpy as np
 from controllers.highway.scene import Scene
 
 from .scene_reader import read_scene
+from .situation import SAFETY_BRAKE, rss_danger
 
 LATERAL_MOTION = 0.3  # m/s: the ego is changing lanes above this lateral speed
 
 
-def time_to_collision(scene: Scene) -> float | None:
-    """Seconds until the ego reaches the nearest vehicle ahead in its lane at current speeds;
-    None when it is not closing in (or there is none)."""
+def vehicle_ahead(scene: Scene) -> tuple[float, float] | None:
+    """``(gap, closing speed)`` to the nearest vehicle ahead in the ego's lane (boxes that
+    overlap across the lane): the bumper-to-bumper distance along the lane (m; below 0 when the
+    boxes overlap) and the ego's speed minus the other's (m/s, > 0 closing in); None when there
+    is none within the scene's range."""
     others = scene.others
     if not len(others):
         return None
@@ -35,9 +39,47 @@ def time_to_collision(scene: Scene) -> float | None:
     if not ahead.any():
         return None
     j = int(np.argmin(np.where(ahead, others[:, 0], np.inf)))
-    gap = others[j, 0] - 0.5 * (others[j, 5] + scene.ego[5])
-    closing = scene.ego[2] - others[j, 2]
-    return float(max(gap, 0.0) / closing) if closing > 0 else None
+    gap = float(others[j, 0] - 0.5 * (others[j, 5] + scene.ego[5]))
+    return gap, float(scene.ego[2] - others[j, 2])
+
+
+def time_to_collision(scene: Scene) -> float | None:
+    """Seconds until the ego reaches the nearest vehicle ahead in its lane at current speeds;
+    None when it is not closing in (or there is none)."""
+    ahead = vehicle_ahead(scene)
+    if ahead is None or ahead[1] <= 0:
+        return None
+    return max(ahead[0], 0.0) / ahead[1]
+
+
+def criticality(scene: Scene) -> dict[str, Any]:
+    """The scene's criticality measures (the report's per-step columns):
+
+    - ``ttc``: :func:`time_to_collision` (s);
+    - ``gap_ahead``: the bumper-to-bumper distance to the nearest vehicle ahead in the ego's
+      lane (m; None without one);
+    - ``headway``: the time headway to it, ``gap / ego speed`` (s; None without one or when the
+      ego stands still);
+    - ``required_deceleration``: the deceleration that stops the ego closing in before the
+      gap is gone, the other keeping its speed, ``closing² / (2 gap)`` (m/s², 0 when not
+      closing in; DRAC; None without a vehicle ahead or with the boxes already touching);
+    - ``rss_dangerous``: whether the ego is in an RSS-dangerous situation with some vehicle
+      (:func:`~shield.highway.situation.rss_danger`, the ego braking at
+      :data:`~shield.highway.situation.SAFETY_BRAKE`).
+    """
+    ahead = vehicle_ahead(scene)
+    gap, closing = (None, None) if ahead is None else ahead
+    speed = float(scene.ego[2])
+    values: dict[str, Any] = {
+        "ttc": time_to_collision(scene),
+        "gap_ahead": gap,
+        "headway": gap / speed if gap is not None and speed > 0 else None,
+        "required_deceleration": None,
+        "rss_dangerous": rss_danger(scene, SAFETY_BRAKE)[0],
+    }
+    if gap is not None and gap > 0:
+        values["required_deceleration"] = closing * closing / (2 * gap) if closing > 0 else 0.0
+    return values
 
 
 def collision_fault(
@@ -98,13 +140,14 @@ def _lateral_motion(env: gym.Env, before: Mapping[int, np.ndarray]) -> tuple[flo
 def step_record(
     env: gym.Env, crashed: bool, before: Mapping[int, np.ndarray] | None = None
 ) -> dict[str, Any]:
-    """The per-step values: ``lane`` (id), ``ttc`` (s), and ``collision_fault`` on a crash
+    """The per-step values: ``lane`` (id), the :func:`criticality` measures, and
+    ``collision_fault`` on a crash
     (with ``before``, the :func:`positions` before the step, judged by the lateral motion over
     the step)."""
     scene = Scene.from_state(read_scene(env))
     record: dict[str, Any] = {
         "lane": int(env.unwrapped.vehicle.lane_index[2]),
-        "ttc": time_to_collision(scene),
+        **criticality(scene),
     }
     on_road = bool(env.unwrapped.vehicle.on_road)
     lateral = _lateral_motion(env, before) if crashed and before else None

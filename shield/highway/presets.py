@@ -49,8 +49,8 @@ from .monitor import HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
 from .pair_barrier import HighwayPairBarrierMonitor
 from .scene_monitor import HighwaySceneBarrierMonitor
+from .situation import SAFETY_BRAKE
 
-SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration
 CONTINUOUS_BRAKE = 5.0  # m/s^2, the same for ContinuousAction (its default range is +-5)
 LEARNED: dict[str, Mode] = {
     "highway-learned": "beside",

@@ -27,6 +27,8 @@ from verifiers.rss import (
 
 from .monitor import highway_rss_parameters
 
+SAFETY_BRAKE = 6.0  # m/s^2, the safety controller's deceleration (the presets' RSS brake)
+
 
 def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np.ndarray]:
     """``(longitudinal, lateral)``: two ``(M,)`` arrays of margins (m, > 0 safe), one entry per

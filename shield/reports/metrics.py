@@ -14,9 +14,17 @@ action differs from the previous step's (beyond 1e-6 per component), per step of
 where the shield changed the proposal; ``time_in_sc`` the fraction of steps the safety
 controller drove; ``min_margin`` the smallest executed margin over all constraints and steps;
 ``faults`` the steps with a fault; ``ego_at_fault`` whether a collision was the ego's doing
-(``collision_fault``, where the adapter records it); ``min_ttc`` the smallest time to collision
-(s); ``success`` the last reported value (whether the episode
-ended at the goal).
+(``collision_fault``, where the adapter records it); ``success`` the last reported value
+(whether the episode ended at the goal).
+
+Criticality (from the true scene after each step, where the adapter records it: highway-env's;
+None elsewhere; definitions in :func:`shield.highway.outcomes.criticality`): ``min_ttc`` the
+smallest time to collision with the vehicle ahead in the ego's lane (s); ``min_headway`` the
+smallest time headway to it (gap over the ego's speed, s); ``min_gap_ahead`` the smallest
+bumper-to-bumper distance to it (m); ``rss_dangerous_time`` the time spent in an RSS-dangerous
+situation with some vehicle (s: the dangerous steps times the step's duration);
+``max_required_deceleration`` the largest deceleration the situation required to stop closing in
+before the gap was gone, the vehicle ahead keeping its speed (m/s², DRAC).
 """
 
 from __future__ import annotations
@@ -46,6 +54,10 @@ EPISODE_METRICS = (
     "faults",
     "success",
     "route_completion",
+    "min_headway",
+    "min_gap_ahead",
+    "rss_dangerous_time",
+    "max_required_deceleration",
 )
 
 
@@ -93,6 +105,10 @@ def episode_metrics(record: Mapping[str, Any], step_seconds: float | None = None
     modes = columns.get("mode", [])
     faults = [v for v in columns.get("collision_fault", []) if v is not None]
     ttc = _numbers(columns.get("ttc", []))
+    headway = _numbers(columns.get("headway", []))
+    gaps = _numbers(columns.get("gap_ahead", []))
+    required = _numbers(columns.get("required_deceleration", []))
+    dangerous = [bool(v) for v in columns.get("rss_dangerous", []) if v is not None]
     return {
         "length": length,
         "collision": any(bool(v) for v in columns.get("collision", [])),
@@ -112,6 +128,12 @@ def episode_metrics(record: Mapping[str, Any], step_seconds: float | None = None
         "faults": sum(bool(v) for v in columns.get("fault", [])),
         "success": bool(success[-1]) if success else None,
         "route_completion": float(completion[-1]) if completion.size else None,
+        "min_headway": float(headway.min()) if headway.size else None,
+        "min_gap_ahead": float(gaps.min()) if gaps.size else None,
+        "rss_dangerous_time": sum(dangerous) * step_seconds
+        if dangerous and step_seconds
+        else (0.0 if "rss_dangerous" in columns and step_seconds else None),
+        "max_required_deceleration": float(required.max()) if required.size else None,
     }
 
 
@@ -120,12 +142,24 @@ def _mean(values: Sequence[Any]) -> float | None:
     return float(numbers.mean()) if numbers.size else None
 
 
+def _least(values: Sequence[Any]) -> float | None:
+    numbers = _numbers(values)
+    return float(numbers.min()) if numbers.size else None
+
+
+def _most(values: Sequence[Any]) -> float | None:
+    numbers = _numbers(values)
+    return float(numbers.max()) if numbers.size else None
+
+
 def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None = None) -> dict:
     """The run's summary: rates and means over episodes, latency quantiles over steps (µs).
 
     ``collision_rate`` and ``success_rate`` are fractions of episodes; ``intervention_rate``
     and ``time_in_sc`` fractions of all steps; ``reward_std`` the population standard deviation
-    of the episodes' rewards; ``min_margin`` the smallest over the run.
+    of the episodes' rewards; ``min_margin``, ``min_ttc``, ``min_headway`` and ``min_gap_ahead``
+    the smallest over the run, ``max_required_deceleration`` the largest, and
+    ``rss_dangerous_time`` the mean over its episodes (s).
     """
     metrics = [episode_metrics(r, step_seconds) for r in records]
     steps = sum(m["length"] for m in metrics)
@@ -156,6 +190,11 @@ def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None =
         "faults": sum(m["faults"] for m in metrics),
         "success_rate": _mean(successes) if successes else None,
         "mean_route_completion": _mean([m["route_completion"] for m in metrics]),
+        "min_ttc": _least([m["min_ttc"] for m in metrics]),
+        "min_headway": _least([m["min_headway"] for m in metrics]),
+        "min_gap_ahead": _least([m["min_gap_ahead"] for m in metrics]),
+        "rss_dangerous_time": _mean([m["rss_dangerous_time"] for m in metrics]),
+        "max_required_deceleration": _most([m["max_required_deceleration"] for m in metrics]),
         "latency_median_us": float(np.median(latencies)) if latencies.size else None,
         "latency_p99_us": float(np.percentile(latencies, 99)) if latencies.size else None,
     }

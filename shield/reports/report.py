@@ -57,6 +57,10 @@ COMPARED = (
     "success_rate",
     "action_change_rate",
     "mean_lane_changes",
+    "min_ttc",
+    "min_headway",
+    "rss_dangerous_time",
+    "max_required_deceleration",
 )
 
 
