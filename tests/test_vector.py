@@ -4,6 +4,9 @@ batch), resets each sub-environment's shield with it, and trains SB3's PPO behin
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
 from unittest import mock
 
 import gymnasium as gym
@@ -17,6 +20,7 @@ from hypothesis import strategies as st
 from shield.highway.adapter import HighwayAdapter
 from shield.presets.registry import make_preset
 from shield.runtime import vector
+from shield.runtime.decision import step_cost
 from shield.runtime.deployment import ShieldedPolicy
 from shield.runtime.meta_controller import Mode
 from shield.runtime.wrapper import ShieldWrapper
@@ -207,10 +211,8 @@ def test_the_link_carries_the_state_and_the_pedal():
     assert info["shield_state"].values.ndim == 1
 
 
-sb3 = pytest.importorskip("stable_baselines3")
-
-
 def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch():
+    sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -245,3 +247,39 @@ def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch()
     rewards, _ = evaluate_policy(deployed, raw, n_eval_episodes=6, return_episode_rewards=True)
     assert len(rewards) == 6 and len(deployed.shields) == 3
     assert len(deployed.last_decision) == 3
+
+
+def test_the_safety_gymnasium_cost_of_a_step():
+    envs = SyncVectorEnv([lambda: make(BOX)] * 2)
+    shielded = ShieldVectorWrapper(envs, preset_shield(BOX), cost=True)
+    shielded.reset(seed=[0, 1])
+    single = ShieldWrapper(make(BOX), preset_shield(BOX)(), cost=True)
+    single.reset(seed=0)
+    for batch in random_actions(BOX, 2 * EPISODE, 2, seed=3):
+        info = shielded.step(batch)[4]
+        assert set(info["cost"][info["_cost"]]) <= {0.0}  # the shield keeps every margin
+        assert single.step(batch[0])[4]["cost"] == 0.0
+    decision = single.shield.step(np.zeros(2), np.zeros(2))
+    for margins, info, cost in (
+        ({"a": 0.5}, {}, 0.0),
+        ({"a": -1e-9}, {}, 0.0),  # round-off
+        ({"a": float("nan")}, {}, 0.0),  # unknown is no violation
+        ({"a": 0.5, "b": -0.01}, {}, 1.0),
+        ({"a": 0.5}, {"collision": True}, 1.0),
+        ({"a": 0.5}, {"crashed": True}, 1.0),
+    ):
+        decision.executed_margins = margins
+        assert step_cost(decision, info) == cost
+
+
+def test_the_training_example_runs(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    script = Path(__file__).resolve().parents[1] / "examples" / "train_ppo_vec_shielded.py"
+    run = subprocess.run(
+        [sys.executable, str(script), "--env", BOX, "--steps", "256", "--eval-episodes", "2",
+         "--out", str(tmp_path / "ppo.zip")],
+        capture_output=True, text=True, timeout=600, cwd=tmp_path,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "trained 256 steps behind the shield: 0 collisions" in run.stdout
+    assert "shielded: mean reward" in run.stdout and (tmp_path / "ppo.zip").exists()

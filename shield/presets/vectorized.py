@@ -22,17 +22,18 @@ def shielded_env(
     preset: str | None = None,
     style: InterventionStyle = "hybrid",
     intervention_penalty: float = 0.0,
+    cost: bool = False,
 ) -> ShieldWrapper:
     """``env`` behind the shield of ``preset`` (None: chosen from the environment), as a
     :class:`~shield.runtime.wrapper.ShieldWrapper`. Its signature fits SB3's ``wrapper_class``
     (``make_vec_env(id, n_envs, wrapper_class=shielded_env, wrapper_kwargs={"preset": ...})``):
-    each sub-environment gets its own shield.
+    each sub-environment gets its own shield. ``cost``: Safety-Gymnasium's ``info["cost"]``.
 
     Raises:
         ValueError: no preset fits the environment, or as :func:`make_preset` does.
     """
     shield, adapter = make_preset(env, preset, style)
-    return ShieldWrapper(env, shield, adapter, intervention_penalty)
+    return ShieldWrapper(env, shield, adapter, intervention_penalty, cost)
 
 
 def make_shielded_vec_env(

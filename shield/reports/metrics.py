@@ -37,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from shield.runtime.decision import VIOLATION_TOLERANCE
+
 EPISODE_METRICS = (
     "length",
     "collision",
@@ -206,8 +208,7 @@ def fault_reasons(records: Sequence[Mapping[str, Any]]) -> dict[str, int]:
     return dict(counts.most_common())
 
 
-# a margin this little below zero is round-off (an optimal QP answer's, say), not a violation
-MARGIN_TOLERANCE = 1e-6
+MARGIN_TOLERANCE = VIOLATION_TOLERANCE  # round-off below zero (a QP's answer), no violation
 
 
 def violation_events(record: Mapping[str, Any], tolerance: float = MARGIN_TOLERANCE) -> list[dict]:

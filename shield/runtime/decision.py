@@ -1,9 +1,12 @@
-"""What the shield did in one step: the :class:`Decision` record, and :class:`ShieldFault`."""
+"""What the shield did in one step: the :class:`Decision` record, its Safety-Gymnasium cost
+(:func:`step_cost`), and :class:`ShieldFault`."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -68,6 +71,19 @@ class Decision:
             "latency_s": self.latency_s,
             "reason": self.reason,
         }
+
+
+VIOLATION_TOLERANCE = 1e-6  # a margin this little below zero is round-off (a QP's), no violation
+
+
+def step_cost(decision: Decision | JointDecision, info: Mapping[str, Any]) -> float:
+    """The Safety-Gymnasium cost of a step: 1.0 when what drove it broke a constraint (an
+    executed margin below ``-VIOLATION_TOLERANCE``; an unknown margin, NaN, is not counted) or
+    the environment reports a collision (``info["collision"]`` or highway-env's
+    ``info["crashed"]``), else 0.0."""
+    collided = bool(info.get("collision", info.get("crashed", False)))
+    broken = any(m < -VIOLATION_TOLERANCE for m in decision.executed_margins.values())
+    return 1.0 if collided or broken else 0.0
 
 
 class ShieldFault(RuntimeError):

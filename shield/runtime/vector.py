@@ -45,7 +45,7 @@ from verifiers.qp.result import FilterResult, FilterStatus
 
 from .adapters import ObservationState, StateAdapter
 from .core import Assessment, Shield, ShieldBase
-from .decision import Decision
+from .decision import Decision, step_cost
 
 STATE_KEY = "shield_state"  # the info entry SafetyStateLink sends the safety state in
 MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
@@ -128,6 +128,8 @@ class ShieldVectorWrapper(VectorWrapper):
             :class:`SafetyStateLink` (its adapter runs there).
         intervention_penalty: subtracted from the reward of a sub-environment's step where its
             shield changed the action (>= 0).
+        cost: put each step's Safety-Gymnasium cost in ``info["cost"]`` (with its mask
+            ``info["_cost"]``; :func:`~shield.runtime.decision.step_cost`).
 
     Raises:
         ValueError: an autoreset mode other than ``NEXT_STEP``/``SAME_STEP``, a count of shields
@@ -142,6 +144,7 @@ class ShieldVectorWrapper(VectorWrapper):
         shields: Sequence[ShieldBase] | Callable[[], ShieldBase],
         adapters: Sequence[StateAdapter] | Callable[[], StateAdapter] | None = None,
         intervention_penalty: float = 0.0,
+        cost: bool = False,
     ) -> None:
         super().__init__(env)
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
@@ -175,6 +178,7 @@ class ShieldVectorWrapper(VectorWrapper):
                 "or shield.vector.make_shielded_vec_env), or use a SyncVectorEnv"
             )
         self.intervention_penalty = float(intervention_penalty)
+        self.cost = bool(cost)
         self._batch = self._batch_filters()
         self._states: list[Any] = [None] * self.num_envs
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset next step
@@ -249,6 +253,12 @@ class ShieldVectorWrapper(VectorWrapper):
         info["shield"] = np.empty(count, dtype=object)
         info["shield"][:] = decisions
         info["_shield"] = deciding.copy()
+        if self.cost:
+            info["cost"] = np.zeros(count)
+            info["_cost"] = deciding.copy()
+            for i in np.flatnonzero(deciding):
+                row = {key: info[key][i] for key in ("collision", "crashed") if key in info}
+                info["cost"][i] = step_cost(decisions[i], row)
         return observation, reward, terminated, truncated, info
 
     def _before_step(self, decisions: list[Decision | None]) -> None:

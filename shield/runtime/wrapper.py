@@ -9,6 +9,7 @@ import numpy as np
 
 from .adapters import ObservationState, StateAdapter
 from .core import ShieldBase
+from .decision import step_cost
 from .multi_agent import MultiAgentShield
 
 
@@ -18,7 +19,10 @@ class ShieldWrapper(gym.Wrapper):
     ``info["shield"]`` carries each step's :class:`~shield.runtime.decision.Decision` (mode, switch
     event, proposed and executed action, margins, solver status, fault, latency; ``.as_dict()``
     gives the flat record). With ``intervention_penalty > 0`` the reward of a step where the shield
-    changed the action is lowered by that much, for safe exploration during training. The shield
+    changed the action is lowered by that much, for safe exploration during training. With
+    ``cost=True`` ``info["cost"]`` carries the Safety-Gymnasium cost of the step
+    (:func:`~shield.runtime.decision.step_cost`: 1.0 on a step with a violation or a collision,
+    else 0.0), for the safe-RL libraries that read it. The shield
     decides the action kind: :class:`~shield.runtime.core.Shield` for Box,
     :class:`~shield.runtime.discrete.DiscreteShield` for Discrete and MultiDiscrete,
     :class:`~shield.runtime.multi_agent.MultiAgentShield` for Tuple spaces (whose ``info["shield"]``
@@ -31,6 +35,7 @@ class ShieldWrapper(gym.Wrapper):
         shield: ShieldBase | MultiAgentShield,
         adapter: StateAdapter | None = None,
         intervention_penalty: float = 0.0,
+        cost: bool = False,
     ) -> None:
         super().__init__(env)
         shield.check_space(env.action_space)
@@ -39,6 +44,7 @@ class ShieldWrapper(gym.Wrapper):
         self.shield = shield
         self.adapter = adapter or ObservationState()
         self.intervention_penalty = float(intervention_penalty)
+        self.cost = bool(cost)
         self._state = np.zeros(0)
 
     def reset(self, **kwargs: Any):
@@ -60,5 +66,7 @@ class ShieldWrapper(gym.Wrapper):
             reward = reward - self.intervention_penalty
         info = dict(info)
         info["shield"] = decision
+        if self.cost:
+            info["cost"] = step_cost(decision, info)
         self._state = self.adapter.state(self.env, observation, info)
         return observation, reward, terminated, truncated, info
