@@ -20,7 +20,8 @@ measurement of ours there. Peer venvs (see ``benchmarks/peers/*.py`` for the ins
 
 ``--vector [N]`` measures instead the vector shield (:mod:`shield.vector`) over a
 ``SyncVectorEnv`` of N sub-environments (8): per sub-environment step, the overhead of the
-``ShieldVectorWrapper`` (its Box corrections solved in one batch) and of a ``ShieldWrapper``
+``ShieldVectorWrapper`` (its Box corrections solved in one batch from 16 sub-environments on,
+``shield.runtime.vector.BATCH_MIN``) and of a ``ShieldWrapper``
 inside each sub-environment, against one ``ShieldWrapper`` on one environment::
 
     python benchmarks/wrapper_overhead.py --vector 8 [--episodes 20]

@@ -76,3 +76,11 @@ def test_the_rss_threshold_decides_the_rss_criterion():
     SCHEMA.validate(junit_xml(report, 1.0))
     with pytest.raises(ValueError, match="--fail-on must be one of"):
         failed(report, "anything")
+
+
+@pytest.mark.parametrize("limit", ["nan", "-1", "inf"])
+def test_a_threshold_that_is_no_duration_is_refused(tmp_path, capsys, limit):
+    argv = ["eval", *SEEKER[:6], "--episodes", "1", "--max-steps", "2", "--out",
+            str(tmp_path / "run"), "--rss-dangerous-max", limit]  # fmt: skip
+    assert main(argv) == 2
+    assert "--rss-dangerous-max must be seconds >= 0" in capsys.readouterr().err

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from unittest import mock
 
@@ -20,6 +21,7 @@ from hypothesis import strategies as st
 from shield.highway.adapter import HighwayAdapter
 from shield.presets.registry import make_preset
 from shield.runtime import vector
+from shield.runtime.adapters import ObservationState
 from shield.runtime.decision import step_cost
 from shield.runtime.deployment import ShieldedPolicy
 from shield.runtime.meta_controller import Mode
@@ -88,8 +90,8 @@ def same_decision(a, b) -> bool:
         a.mode is b.mode and a.intervened == b.intervened and a.fault == b.fault
         and np.array_equal(a.executed, b.executed) and a.solver_status == b.solver_status
         and a.executed_margins.keys() == b.executed_margins.keys()
-        and np.allclose(list(a.executed_margins.values()), list(b.executed_margins.values()),
-                        rtol=0, atol=1e-12, equal_nan=True)
+        and np.array_equal(list(a.executed_margins.values()), list(b.executed_margins.values()),
+                           equal_nan=True)
     )  # fmt: skip
 
 
@@ -146,7 +148,27 @@ def test_the_batched_box_corrections_are_the_single_filters(seed, count):
 
 
 def test_a_batch_of_the_default_size_decides_as_single_filters():
-    equal_to_alone(vector.BATCH_MIN + 1, seed=11)
+    solve = vector.BatchCBFQPFilter.solve
+    with mock.patch.object(vector.BatchCBFQPFilter, "solve", autospec=True,
+                           side_effect=solve) as batched:  # fmt: skip
+        equal_to_alone(vector.BATCH_MIN + 1, seed=11)
+    assert batched.call_count >= EPISODE - 1  # a batch nearly every step (none on the reset's)
+
+
+def test_shields_a_batch_would_not_decide_for_exactly_solve_alone():
+    def daqp_shield():
+        shield = preset_shield(BOX)()
+        shield.qp = type(shield.qp)(replace(shield.qp.config, backend="daqp"))
+        return shield
+
+    envs = SyncVectorEnv([lambda: make(BOX)] * (vector.BATCH_MIN + 1))
+    shielded = ShieldVectorWrapper(envs, daqp_shield)
+    assert all(batch is None for batch in shielded._batch)
+    budgeted = preset_shield(BOX)
+    shields = [budgeted() for _ in range(vector.BATCH_MIN + 1)]
+    for shield in shields:
+        shield.time_budget_s = 1.0
+    assert all(b is None for b in ShieldVectorWrapper(envs, shields)._batch)
 
 
 def test_a_reset_mask_resets_only_those_shields():
@@ -158,6 +180,22 @@ def test_a_reset_mask_resets_only_those_shields():
         shield.switching.mode = Mode.SC  # as if each had just taken over
     shielded.reset(options={"reset_mask": np.array([True, False])})
     assert [s.switching.mode for s in shielded.shields] == [Mode.AC, Mode.SC]
+
+
+def test_shields_and_adapters_are_one_per_sub_environment():
+    envs = SyncVectorEnv([lambda: make(BOX)] * 2)
+    one = preset_shield(BOX)()
+    with pytest.raises(ValueError, match="one Shield given for 2 sub-environments"):
+        ShieldVectorWrapper(envs, one)
+    with pytest.raises(ValueError, match="the same object is given for two"):
+        ShieldVectorWrapper(envs, [one, one])
+    with pytest.raises(ValueError, match="one HighwayAdapter given"):
+        ShieldVectorWrapper(envs, preset_shield(BOX), HighwayAdapter())
+    with pytest.raises(ValueError, match="listed twice"):
+        ShieldedPolicy(lambda o: o, [one, one])
+    agents = SyncVectorEnv([lambda: gym.make("barrier_shield/IntegratorAgents-v0")] * 2)
+    with pytest.raises(ValueError, match="Tuple"):
+        ShieldVectorWrapper(agents, lambda: make_preset(agents.envs[0])[0])
 
 
 def test_other_autoreset_modes_and_unreadable_states_are_refused():
@@ -205,10 +243,30 @@ def test_highway_env_in_both_vector_envs_decides_as_one_wrapper_each():
     assert any(d is not None and d.intervened for step in runs["sync"] for d in step)
 
 
-def test_the_link_carries_the_state_and_the_pedal():
-    env = SafetyStateLink(gym.make("highway-fast-v0"), HighwayAdapter())
-    _, info = env.reset(seed=0)
-    assert info["shield_state"].values.ndim == 1
+class Recording(ObservationState):
+    """The observation as the state, and every decision ``before_step`` was handed."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.handed: list = []
+
+    def before_step(self, env, decision) -> None:
+        self.handed.append(decision)
+
+
+def test_the_link_carries_the_state_and_hands_each_decision_to_the_pedal():
+    adapters = [Recording() for _ in range(2)]
+    factories = [lambda a=a: SafetyStateLink(make(BOX), a) for a in adapters]
+    shielded = ShieldVectorWrapper(SyncVectorEnv(factories), preset_shield(BOX))
+    assert shielded.linked
+    observation, info = shielded.reset(seed=[0, 1])
+    assert np.array_equal(info["shield_state"][1].values, observation[1])
+    decided = []
+    for batch in random_actions(BOX, EPISODE + 2, 2, seed=5):
+        decided.append(shielded.step(batch)[4]["shield"])
+    for i, adapter in enumerate(adapters):
+        mine = [step[i] for step in decided if step[i] is not None]
+        assert adapter.handed == mine  # every decision, none for the reset's step
 
 
 def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch():
@@ -247,6 +305,29 @@ def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch()
     rewards, _ = evaluate_policy(deployed, raw, n_eval_episodes=6, return_episode_rewards=True)
     assert len(rewards) == 6 and len(deployed.shields) == 3
     assert len(deployed.last_decision) == 3
+
+
+class CrashOnThirdStep(gym.Wrapper):
+    """Reports a collision and ends the episode on its third step."""
+
+    def reset(self, **kwargs):
+        self.steps = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        observation, reward, _, truncated, info = self.env.step(action)
+        self.steps += 1
+        crash = self.steps == 3
+        return observation, reward, crash, truncated, {**info, "collision": crash}
+
+
+@pytest.mark.parametrize("mode", MODES, ids=lambda m: m.name)
+def test_a_collision_costs_one_on_its_step_in_both_autoreset_modes(mode):
+    envs = SyncVectorEnv([lambda: CrashOnThirdStep(make(BOX))] * 2, autoreset_mode=mode)
+    shielded = ShieldVectorWrapper(envs, preset_shield(BOX), cost=True)
+    shielded.reset(seed=[0, 1])
+    costs = [shielded.step(np.zeros((2, 2)))[4]["cost"].tolist() for _ in range(4)]
+    assert costs[2] == [1.0, 1.0] and costs[0] == costs[1] == [0.0, 0.0]
 
 
 def test_the_safety_gymnasium_cost_of_a_step():

@@ -37,6 +37,8 @@ SHOWN = (
     ("time_in_sc", "time in SC"),
     ("min_margin", "min margin"),
     ("success_rate", "success"),
+    ("min_headway", "min headway s"),
+    ("rss_dangerous_time", "RSS-dangerous s"),
     ("latency_median_us", "latency µs"),
 )
 
@@ -71,7 +73,9 @@ def report_sections(plan: Mapping[str, Any], summary: Sequence[Mapping[str, Any]
         "Collision and ego-at-fault rates are fractions of episodes with their 95 % Wilson "
         "interval in brackets; speeds the mean of the episodes' mean speeds with its 95 % "
         "Student-t interval; intervention rates and time in SC fractions of all the cell's "
-        "steps; the latency the median of the episodes' median decision latency.",
+        "steps; the smallest time headway over the cell's episodes and the mean time an "
+        "episode spent RSS-dangerous (highway-env); the latency the median of the episodes' "
+        "median decision latency.",
     ]
     header = [title for _, title in SHOWN]
     rows = []

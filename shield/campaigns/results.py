@@ -8,7 +8,8 @@
   episode once; ``summary.csv`` and ``summary.json``: one row per cell
   (:mod:`~shield.campaigns.summary`); ``report.md`` and ``report.html``
   (:mod:`~shield.campaigns.report`). All are written atomically from the log, so they are the
-  same for a resumed campaign as for an uninterrupted one.
+  same for a resumed campaign as for an uninterrupted one, but for the measured columns (the
+  latencies and the episodes' wall time).
 """
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 
 :func:`cell_rows` is what a worker runs (in the process pool or as a Ray task): episodes of one
 cell, each reduced to its row where it ran, so that only rows travel back. A row's columns, in
-order, are :data:`COLUMNS`; every value but the latencies is the same for a seed whichever
-backend, worker or worker count ran it.
+order, are :data:`COLUMNS`; every value but the :data:`MEASURED` ones (latencies, wall time) is
+the same for a seed whichever backend, worker or worker count ran it.
 
 Columns: ``cell`` (the cell's index), ``env`` (its label), ``env_id``, ``env_config`` (the
 ``gymnasium.make`` arguments as JSON), ``density`` (the environment's ``vehicles_density`` as it

@@ -182,7 +182,15 @@ def _evaluate_and_report(
     with console.status("writing the reports..."):
         report = write_reports(args.out)
     code = _show_report(command, report, args.out, console, title)
-    return _ci_verdict(command, report, args) or code
+    return _ci_verdict(f"shield {command}", report, args) or code
+
+
+def _rss_limit(command: str, args: argparse.Namespace) -> float:
+    """``--rss-dangerous-max``, checked: finite seconds >= 0."""
+    limit = getattr(args, "rss_dangerous_max", 0.0)
+    if not (math.isfinite(limit) and limit >= 0):
+        raise UsageError(f"{command}: --rss-dangerous-max must be seconds >= 0, got {limit}")
+    return limit
 
 
 def _ci_verdict(command: str, report: dict, args: argparse.Namespace) -> int:
@@ -190,7 +198,7 @@ def _ci_verdict(command: str, report: dict, args: argparse.Namespace) -> int:
     from shield.files import atomic_write
     from shield.reports.junit import failed, junit_xml
 
-    limit = getattr(args, "rss_dangerous_max", 0.0)
+    limit = _rss_limit(command, args)
     if getattr(args, "junit", None):
         try:
             atomic_write(args.junit, junit_xml(report, limit))
@@ -214,6 +222,7 @@ def _eval(args: argparse.Namespace) -> int:
     from shield.evaluation.runner import EvalConfig
 
     runs = ("raw",) if args.no_shield else ("raw", "shielded") if args.compare else ("shielded",)
+    _rss_limit("shield eval", args)  # before the episodes run
     try:
         kwargs = (
             {}

@@ -29,7 +29,8 @@ import numpy as np
 
 from controllers.policies import PolicyAdapter, action_mismatch, load_policy
 from shield.files import atomic_write
-from shield.presets.registry import chosen_preset, has_preset, make_preset, preset_for
+from shield.presets.registry import has_preset, make_preset, preset_for
+from shield.runtime.decision import collided
 from shield.runtime.deployment import policy_preferences
 
 from .environments import make_env, shown
@@ -193,7 +194,7 @@ def _step_values(reward: float, info: dict) -> dict:
     """The env's per-step values the metrics read (see :mod:`shield.reports.metrics`)."""
     values = {
         "reward": float(reward),
-        "collision": bool(info.get("collision", info.get("crashed", False))),
+        "collision": collided(info),
     }
     for key, source in (
         ("speed", "speed"),
@@ -208,7 +209,7 @@ def _step_values(reward: float, info: dict) -> dict:
 
 
 def _outcome(info: dict, terminated: bool) -> str:
-    if bool(info.get("collision", info.get("crashed", False))):
+    if collided(info):
         return "collision"
     if info.get("success", info.get("is_success")):
         return "success"
@@ -246,25 +247,6 @@ def check_policy_fits(config: EvalConfig, env: gym.Env, policy: PolicyAdapter) -
             f"the policy {config.policy!r} does not fit {config.env_id}: "
             f"{problem}; is it a policy for another environment?"
         )
-
-
-def check_config(config: EvalConfig, shielded: bool) -> str | None:
-    """Check everything an :class:`EpisodeRunner` of ``config`` builds except the shield
-    itself: the environment (made and reset), the preset (it fits the environment), the policy
-    (it loads and fits). Returns the preset's name (None when the run has no shield).
-
-    Raises:
-        ValueError: saying what is wrong (see :func:`check_policy_fits`, ``make_env``).
-    """
-    env = make_env(config.env_id, **config.env_kwargs)
-    try:
-        preset = None
-        if shielded or config.preset is not None or has_preset(env):
-            preset = chosen_preset(env, config.preset)
-        check_policy_fits(config, env, load_policy(config.policy, env.action_space, config.seed))
-    finally:
-        env.close()
-    return preset
 
 
 RUNNERS_KEPT = 4  # per process: the configurations whose environments and shields stay built

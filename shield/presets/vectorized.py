@@ -45,6 +45,7 @@ def make_shielded_vec_env(
     autoreset_mode: AutoresetMode = AutoresetMode.NEXT_STEP,
     env_kwargs: dict[str, Any] | None = None,
     intervention_penalty: float = 0.0,
+    cost: bool = False,
 ) -> ShieldVectorWrapper:
     """``num_envs`` copies of ``env_id`` (``gymnasium.make_vec``, ``sync`` or ``async``) behind
     a :class:`~shield.runtime.vector.ShieldVectorWrapper` with the preset's shield for each.
@@ -52,7 +53,9 @@ def make_shielded_vec_env(
     With ``sync`` the shields and adapters are built on the sub-environments themselves; with
     ``async`` the shields are built here on one environment of the same configuration, and each
     sub-environment runs its preset's state adapter inside a
-    :class:`~shield.runtime.vector.SafetyStateLink`.
+    :class:`~shield.runtime.vector.SafetyStateLink` (each worker builds the whole preset for it,
+    once: the adapter's safety controller is part of it). ``cost``: Safety-Gymnasium's
+    ``info["cost"]``.
 
     Raises:
         ValueError: an unknown id or preset, a preset that does not fit the environment, or as
@@ -65,7 +68,7 @@ def make_shielded_vec_env(
         envs = gym.make_vec(name, num_envs, "sync", vector_kwargs=options, **kwargs)
         built = [make_preset(env, preset, style) for env in envs.unwrapped.envs]
         return ShieldVectorWrapper(envs, [b[0] for b in built], [b[1] for b in built],
-                                   intervention_penalty)  # fmt: skip
+                                   intervention_penalty, cost)  # fmt: skip
     if vectorization_mode != "async":
         raise ValueError(
             f"vectorization_mode must be 'sync' or 'async', got {vectorization_mode!r}"
@@ -75,7 +78,7 @@ def make_shielded_vec_env(
     reference.close()
     envs = gym.make_vec(name, num_envs, "async", vector_kwargs=options,
                         wrappers=[lambda env: _linked(env, preset, style)], **kwargs)  # fmt: skip
-    return ShieldVectorWrapper(envs, shields, intervention_penalty=intervention_penalty)
+    return ShieldVectorWrapper(envs, shields, intervention_penalty=intervention_penalty, cost=cost)
 
 
 def _linked(env: gym.Env, preset: str | None, style: InterventionStyle) -> SafetyStateLink:

@@ -26,7 +26,12 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping
 from typing import Any
 
-CRITERIA = ("no collision", "no ego-at-fault collision", "RSS-dangerous time", "no fault")
+CRITERIA = (
+    "no collision",
+    "no ego-at-fault collision",
+    "RSS-dangerous time at most {limit:g} s",
+    "no fault",
+)  # the test cases' names; {limit} is the threshold
 FAIL_ON = ("collision", "violation")
 
 
@@ -35,14 +40,14 @@ def _verdicts(episode: Mapping[str, Any], rss_limit_s: float) -> list[tuple[str,
     dangerous = episode.get("rss_dangerous_time")
     at_fault = episode.get("ego_at_fault")
     return [
-        ("no collision", "collision" if episode["collision"] else "",
+        (CRITERIA[0], "collision" if episode["collision"] else "",
          f"collided ({episode.get('outcome')})"),
-        ("no ego-at-fault collision", "ego_at_fault" if at_fault else "",
+        (CRITERIA[1], "ego_at_fault" if at_fault else "",
          "a collision attributed to the ego"),
-        (f"RSS-dangerous time at most {rss_limit_s:g} s",
+        (CRITERIA[2].format(limit=rss_limit_s),
          "rss_dangerous" if dangerous is not None and dangerous > rss_limit_s else "",
          f"{dangerous} s RSS-dangerous, more than {rss_limit_s:g} s"),
-        ("no fault", "fault" if episode.get("faults") else "",
+        (CRITERIA[3], "fault" if episode.get("faults") else "",
          f"{episode.get('faults')} steps faulted"),
     ]  # fmt: skip
 

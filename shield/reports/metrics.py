@@ -32,7 +32,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -144,14 +144,10 @@ def _mean(values: Sequence[Any]) -> float | None:
     return float(numbers.mean()) if numbers.size else None
 
 
-def _least(values: Sequence[Any]) -> float | None:
+def _extreme(values: Sequence[Any], reduce: Callable[[np.ndarray], Any]) -> float | None:
+    """``reduce`` (``np.min``, ``np.max``) of the non-null values; None without any."""
     numbers = _numbers(values)
-    return float(numbers.min()) if numbers.size else None
-
-
-def _most(values: Sequence[Any]) -> float | None:
-    numbers = _numbers(values)
-    return float(numbers.max()) if numbers.size else None
+    return float(reduce(numbers)) if numbers.size else None
 
 
 def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None = None) -> dict:
@@ -192,11 +188,13 @@ def summarize(records: Sequence[Mapping[str, Any]], step_seconds: float | None =
         "faults": sum(m["faults"] for m in metrics),
         "success_rate": _mean(successes) if successes else None,
         "mean_route_completion": _mean([m["route_completion"] for m in metrics]),
-        "min_ttc": _least([m["min_ttc"] for m in metrics]),
-        "min_headway": _least([m["min_headway"] for m in metrics]),
-        "min_gap_ahead": _least([m["min_gap_ahead"] for m in metrics]),
+        "min_ttc": _extreme([m["min_ttc"] for m in metrics], np.min),
+        "min_headway": _extreme([m["min_headway"] for m in metrics], np.min),
+        "min_gap_ahead": _extreme([m["min_gap_ahead"] for m in metrics], np.min),
         "rss_dangerous_time": _mean([m["rss_dangerous_time"] for m in metrics]),
-        "max_required_deceleration": _most([m["max_required_deceleration"] for m in metrics]),
+        "max_required_deceleration": _extreme(
+            [m["max_required_deceleration"] for m in metrics], np.max
+        ),
         "latency_median_us": float(np.median(latencies)) if latencies.size else None,
         "latency_p99_us": float(np.percentile(latencies, 99)) if latencies.size else None,
     }

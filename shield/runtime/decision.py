@@ -76,14 +76,18 @@ class Decision:
 VIOLATION_TOLERANCE = 1e-6  # a margin this little below zero is round-off (a QP's), no violation
 
 
+def collided(info: Mapping[str, Any]) -> bool:
+    """Whether a step's info reports a collision: ``info["collision"]`` (the reference
+    environments') or highway-env's ``info["crashed"]``."""
+    return bool(info.get("collision", info.get("crashed", False)))
+
+
 def step_cost(decision: Decision | JointDecision, info: Mapping[str, Any]) -> float:
     """The Safety-Gymnasium cost of a step: 1.0 when what drove it broke a constraint (an
     executed margin below ``-VIOLATION_TOLERANCE``; an unknown margin, NaN, is not counted) or
-    the environment reports a collision (``info["collision"]`` or highway-env's
-    ``info["crashed"]``), else 0.0."""
-    collided = bool(info.get("collision", info.get("crashed", False)))
+    the environment reports a collision (:func:`collided`), else 0.0."""
     broken = any(m < -VIOLATION_TOLERANCE for m in decision.executed_margins.values())
-    return 1.0 if collided or broken else 0.0
+    return 1.0 if broken or collided(info) else 0.0
 
 
 class ShieldFault(RuntimeError):

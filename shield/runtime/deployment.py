@@ -68,6 +68,9 @@ class ShieldedPolicy:
             self.shields, self._make_shield = list(shield), None
             if not self.shields:
                 raise ValueError("shield: an empty list; give a shield, a list or a function")
+            if len({id(s) for s in self.shields}) != len(self.shields):
+                raise ValueError("shield: the same shield is listed twice; environments that "
+                                 "shared one would share its state, so give one each")  # fmt: skip
         elif callable(shield):
             self.shields, self._make_shield = [shield()], shield
         else:

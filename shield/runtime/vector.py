@@ -2,16 +2,18 @@
 ``AsyncVectorEnv``), one shield per sub-environment, deciding the batch of actions each step.
 
 For Box actions the CBF-QP corrections of the whole batch are solved in one call of the batched
-filter (:class:`~verifiers.qp.batch.BatchCBFQPFilter`) when there are at least
-:data:`BATCH_MIN` of them (below that, one compiled call per shield is faster); each
+filter (:class:`~verifiers.qp.batch.BatchCBFQPFilter`, its compiled kernel) when there are at
+least :data:`BATCH_MIN` of them (below that, one compiled call per shield is faster) and the
+shields use the default QP backend without a time budget (the batch then gives each shield the
+answer its own filter would, bit for bit); each
 sub-environment's shield then decides (switching, dwell time, the safety controller) on its own
 row of it, as it would alone. Other action kinds are shielded sub-environment by
 sub-environment.
 
 The safety state of each sub-environment comes from:
 
-- its observation row and info (an :class:`~shield.runtime.adapters.ObservationState`-like
-  adapter; the default), in either vector environment;
+- its observation row and info (an :class:`~shield.runtime.adapters.ObservationState`, the
+  default), in either vector environment;
 - its environment object, for adapters that read the simulator (highway-env's), where the
   sub-environments are in this process (``SyncVectorEnv``);
 - :class:`SafetyStateLink`, a wrapper inside each sub-environment (``AsyncVectorEnv``, whose
@@ -33,7 +35,7 @@ vector environments' own info entries are.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
 import gymnasium as gym
@@ -41,6 +43,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv, VectorWrapper
 
 from verifiers.qp.batch import BatchCBFQPFilter
+from verifiers.qp.kernel import filter_hard_batch_function
 from verifiers.qp.result import FilterResult, FilterStatus
 
 from .adapters import ObservationState, StateAdapter
@@ -70,9 +73,10 @@ class SafetyStateLink(gym.Wrapper):
     after every reset and step, and the adapter's ``before_step`` applied with the decision that
     :class:`ShieldVectorWrapper` sets (``set_attr("shield_decision", ...)``) before each step.
 
-    Use it in the sub-environments' factories, e.g. ``gym.make_vec(id, n, vectorization_mode=
-    "async", wrappers=[lambda env: SafetyStateLink(env, HighwayAdapter())])``, or through
-    :func:`shield.vector.make_shielded_vec_env`.
+    Use it in the sub-environments' factories with the adapter of the shield's preset (it holds
+    the safety controller that takes the pedal), e.g. ``gym.make_vec(id, n,
+    vectorization_mode="async", wrappers=[lambda env: SafetyStateLink(env, make_preset(env)[1])])``,
+    or through :func:`shield.vector.make_shielded_vec_env`.
     """
 
     def __init__(self, env: gym.Env, adapter: StateAdapter) -> None:
@@ -98,14 +102,26 @@ class SafetyStateLink(gym.Wrapper):
         return observation, reward, terminated, truncated, {**info, STATE_KEY: state}
 
 
-def _per_env(given: Sequence[T] | Callable[[], T], count: int, name: str) -> list[T]:
-    """One item per sub-environment: the sequence given (of ``count``), or ``count`` calls."""
-    if callable(given) and not isinstance(given, Sequence):
-        return [given() for _ in range(count)]
-    items = list(given)
+def _per_env(given: Sequence[T] | Callable[[], T], count: int, name: str, kind: type) -> list[T]:
+    """One item per sub-environment: the sequence given (of ``count`` distinct objects), or
+    ``count`` calls of a function that makes one.
+
+    Raises:
+        ValueError: a single item (``kind``), a count other than ``count``, or one object given
+            for two sub-environments (they would share its state).
+    """
+    if isinstance(given, kind) or not (isinstance(given, Sequence) or callable(given)):
+        raise ValueError(
+            f"{name}: one {type(given).__name__} given for {count} sub-environments; give a list "
+            "with one per sub-environment, or a function that makes one"
+        )
+    items = list(given) if isinstance(given, Sequence) else [given() for _ in range(count)]
     if len(items) != count:
         raise ValueError(f"{name}: {len(items)} given for {count} sub-environments; give one "
                          "per sub-environment, or a function that makes one")  # fmt: skip
+    if len({id(item) for item in items}) != count:
+        raise ValueError(f"{name}: the same object is given for two sub-environments, which "
+                         "would share its state; give one each")  # fmt: skip
     return items
 
 
@@ -158,12 +174,18 @@ class ShieldVectorWrapper(VectorWrapper):
             )
         if not intervention_penalty >= 0:
             raise ValueError(f"intervention_penalty must be >= 0, got {intervention_penalty}")
+        if isinstance(self.single_action_space, gym.spaces.Tuple):
+            raise ValueError(
+                "ShieldVectorWrapper shields Box, Discrete and MultiDiscrete actions; for a Tuple "
+                "(multi-agent) space wrap each sub-environment in a ShieldWrapper instead"
+            )
         self.autoreset_mode = mode
-        self.shields = _per_env(shields, self.num_envs, "shields")
+        self.shields = _per_env(shields, self.num_envs, "shields", ShieldBase)
         for shield in self.shields:
             shield.check_space(self.single_action_space)
         self.linked = _has_link(env)
-        self.adapters = _per_env(adapters or ObservationState, self.num_envs, "adapters")
+        self.adapters = _per_env(adapters or ObservationState, self.num_envs, "adapters",
+                                 ObservationState)  # fmt: skip
         base = env.unwrapped
         self._sub_envs = list(base.envs) if isinstance(base, SyncVectorEnv) else None
         if (
@@ -184,19 +206,24 @@ class ShieldVectorWrapper(VectorWrapper):
         self._pending_reset = np.zeros(self.num_envs, dtype=bool)  # NEXT_STEP: reset next step
 
     def _batch_filters(self) -> list[BatchCBFQPFilter | None]:
-        """Per sub-environment, the batched filter that solves its shield's QP: one per distinct
-        QP configuration of the Box shields that correct (``filter``/``hybrid`` style, hard
-        mode); None for the other shields."""
-        filters: dict[str, BatchCBFQPFilter] = {}
+        """Per sub-environment, the batched filter that solves its shield's QP, one per distinct
+        QP configuration; None for the shields a batch would not decide for exactly as they
+        decide alone: other action kinds or styles, soft mode, a backend other than ``auto``, a
+        time budget (a batch's time is no one shield's), or no compiled kernel."""
+        filters: dict[tuple, BatchCBFQPFilter] = {}
         per_env: list[BatchCBFQPFilter | None] = []
         for shield in self.shields:
-            if not (isinstance(shield, Shield) and shield.style in ("filter", "hybrid")
-                    and shield.qp.config.mode == "hard"):  # fmt: skip
+            config = getattr(getattr(shield, "qp", None), "config", None)
+            if not (
+                isinstance(shield, Shield) and shield.style in ("filter", "hybrid")
+                and config.mode == "hard" and config.backend == "auto"
+                and shield.time_budget_s is None and filter_hard_batch_function() is not None
+            ):  # fmt: skip
                 per_env.append(None)
                 continue
-            key = repr(shield.qp.config)
+            key = _config_key(config)
             if key not in filters:
-                filters[key] = BatchCBFQPFilter(shield.qp.config)
+                filters[key] = BatchCBFQPFilter(config)
             per_env.append(filters[key])
         return per_env
 
@@ -204,10 +231,8 @@ class ShieldVectorWrapper(VectorWrapper):
         """Sub-environment ``i``'s safety state after a reset or a step."""
         if self.linked:
             return info[STATE_KEY][i].values
-        row_info = {key: value[i] for key, value in info.items()
-                    if not key.startswith("_") and isinstance(value, np.ndarray)}  # fmt: skip
         sub_env = self._sub_envs[i] if self._sub_envs is not None else None
-        return self.adapters[i].state(sub_env, observation[i], row_info)
+        return self.adapters[i].state(sub_env, observation[i], self._step_info(info, i, False))
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         """Reset the sub-environments (all, or ``options["reset_mask"]``'s) and their shields."""
@@ -257,9 +282,17 @@ class ShieldVectorWrapper(VectorWrapper):
             info["cost"] = np.zeros(count)
             info["_cost"] = deciding.copy()
             for i in np.flatnonzero(deciding):
-                row = {key: info[key][i] for key in ("collision", "crashed") if key in info}
-                info["cost"][i] = step_cost(decisions[i], row)
+                info["cost"][i] = step_cost(decisions[i], self._step_info(info, i, ended[i]))
         return observation, reward, terminated, truncated, info
+
+    def _step_info(self, info: dict, i: int, ended: bool) -> dict:
+        """Sub-environment ``i``'s info of the step it just took: with ``SAME_STEP`` the info of
+        an episode that ended is under ``final_info`` (the top level is the new episode's)."""
+        if ended and self.autoreset_mode is AutoresetMode.SAME_STEP and "final_info" in info:
+            info = info["final_info"]
+        return {key: value[i] for key, value in info.items()
+                if not key.startswith("_") and isinstance(value, np.ndarray)
+                and info.get(f"_{key}", np.ones(self.num_envs, dtype=bool))[i]}  # fmt: skip
 
     def _before_step(self, decisions: list[Decision | None]) -> None:
         """The adapters' ``before_step`` (the safety controller's pedal) for this step."""
@@ -315,6 +348,16 @@ class ShieldVectorWrapper(VectorWrapper):
                 reason = "non-finite numbers" if status is FilterStatus.FAULT else "no input fits"
                 single = FilterResult.failure(status, reason, share, "batch")
             found[i] = self.shields[i].assessment(A_i, b_i, action, single)
+
+
+def _config_key(config: Any) -> tuple:
+    """A QP configuration's exact identity: each field, arrays by their bytes (their repr rounds
+    to 8 digits)."""
+    return tuple(
+        (f.name, np.asarray(v).tobytes() if isinstance(v, np.ndarray) else repr(v))
+        for f in fields(config)
+        for v in (getattr(config, f.name),)
+    )
 
 
 def _same_shape(members: list) -> list[list]:
