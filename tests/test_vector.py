@@ -4,6 +4,7 @@ batch), resets each sub-environment's shield with it, and trains SB3's PPO behin
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from dataclasses import replace
@@ -30,6 +31,7 @@ from shield.vector import SafetyStateLink, ShieldVectorWrapper, make_shielded_ve
 
 BOX = "barrier_shield/IntegratorObstacles-v0"
 DISCRETE = "barrier_shield/IntegratorObstaclesDiscrete-v0"
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_ppo_vec_shielded.py"
 EPISODE = 16  # steps, so that every sub-environment ends and restarts within a test
 VECTORS = {"sync": SyncVectorEnv, "async": AsyncVectorEnv}
 MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
@@ -269,25 +271,18 @@ def test_the_link_carries_the_state_and_hands_each_decision_to_the_pedal():
         assert adapter.handed == mine  # every decision, none for the reset's step
 
 
+def example():
+    """The PPO example's module (its callback counts the shield's infos)."""
+    spec = importlib.util.spec_from_file_location("train_ppo_vec_shielded", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch():
     sb3 = pytest.importorskip("stable_baselines3")
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
-
-    class Watch(BaseCallback):
-        """Every training step's infos: collisions and the shield's decisions."""
-
-        def __init__(self) -> None:
-            super().__init__()
-            self.collisions = self.interventions = self.steps = 0
-
-        def _on_step(self) -> bool:
-            for info in self.locals["infos"]:
-                self.collisions += bool(info.get("collision"))
-                self.interventions += info["shield"].intervened
-                self.steps += 1
-            return True
 
     penalty = {"intervention_penalty": 0.1}
     vec = make_vec_env(BOX, n_envs=2, seed=0, env_kwargs={"max_steps": 100},
@@ -295,7 +290,7 @@ def test_ppo_trains_behind_the_shield_in_make_vec_env_and_deploys_on_the_batch()
     model = sb3.PPO("MlpPolicy", vec, n_steps=256, batch_size=128, n_epochs=2, seed=0,
                     device="cpu")  # fmt: skip
     before = [p.detach().clone() for p in model.policy.parameters()]
-    watch = Watch()
+    watch = example().ShieldCounts()  # the example's counter of the shield's infos
     model.learn(total_timesteps=3072, callback=watch)
     assert watch.steps >= 3072 and watch.collisions == 0 and watch.interventions > 0
     after = list(model.policy.parameters())
@@ -355,7 +350,7 @@ def test_the_safety_gymnasium_cost_of_a_step():
 
 def test_the_training_example_runs(tmp_path):
     pytest.importorskip("stable_baselines3")
-    script = Path(__file__).resolve().parents[1] / "examples" / "train_ppo_vec_shielded.py"
+    script = EXAMPLE
     run = subprocess.run(
         [sys.executable, str(script), "--env", BOX, "--steps", "256", "--eval-episodes", "2",
          "--out", str(tmp_path / "ppo.zip")],
