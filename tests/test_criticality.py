@@ -65,6 +65,8 @@ def test_no_vehicle_ahead_a_standing_ego_and_touching_boxes():
     assert alone["required_deceleration"] is None and alone["rss_dangerous"] is False
     standing = criticality(scene(0.0, (40.0, 0.0, 0.0)))
     assert standing["headway"] is None and standing["gap_ahead"] == pytest.approx(35.0)
+    contact = criticality(scene(10.0, (5.05, 0.0, 0.0)))  # 5 cm apart: in contact
+    assert contact["gap_ahead"] == pytest.approx(0.05) and contact["required_deceleration"] is None
     touching = criticality(scene(10.0, (4.0, 0.5, 0.0)))
     assert touching["gap_ahead"] == pytest.approx(-1.0) and touching["ttc"] == 0.0
     assert touching["required_deceleration"] is None and touching["rss_dangerous"] is True

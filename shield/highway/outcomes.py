@@ -24,6 +24,7 @@ from .scene_reader import read_scene
 from .situation import SAFETY_BRAKE, rss_danger
 
 LATERAL_MOTION = 0.3  # m/s: the ego is changing lanes above this lateral speed
+CONTACT_GAP = 0.1  # m: boxes closer than this along the lane are in contact (no DRAC)
 
 
 def vehicle_ahead(scene: Scene) -> tuple[float, float] | None:
@@ -62,7 +63,9 @@ def criticality(scene: Scene) -> dict[str, Any]:
       ego stands still);
     - ``required_deceleration``: the deceleration that stops the ego closing in before the
       gap is gone, the other keeping its speed, ``closing² / (2 gap)`` (m/s², 0 when not
-      closing in; DRAC; None without a vehicle ahead or with the boxes already touching);
+      closing in; DRAC; None without a vehicle ahead or with the boxes within
+      :data:`CONTACT_GAP` of each other: in contact, where it has no finite value and the
+      collision is what the report counts);
     - ``rss_dangerous``: whether the ego is in an RSS-dangerous situation with some vehicle
       (:func:`~shield.highway.situation.rss_danger`, the ego braking at
       :data:`~shield.highway.situation.SAFETY_BRAKE`).
@@ -77,7 +80,7 @@ def criticality(scene: Scene) -> dict[str, Any]:
         "required_deceleration": None,
         "rss_dangerous": rss_danger(scene, SAFETY_BRAKE)[0],
     }
-    if gap is not None and gap > 0:
+    if gap is not None and gap > CONTACT_GAP:
         values["required_deceleration"] = closing * closing / (2 * gap) if closing > 0 else 0.0
     return values
 
