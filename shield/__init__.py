@@ -5,9 +5,10 @@ meta-controller, the decision record, the wrapper and ``ShieldedPolicy``), :mod:
 (reference environments), :mod:`shield.presets` (ready-made shields by name),
 :mod:`shield.highway` (highway-env: the adapter, the RSS monitors, its presets),
 :mod:`shield.evaluation` (evaluation runs and their logs), :mod:`shield.reports` (metrics, the
-safety-violation report, plots), :mod:`shield.testing` (hypothesis strategies, assertions, the
-pytest plugin) and :mod:`shield.cli` (the ``shield`` command); :mod:`shield.files` writes final
-files atomically for all of them.
+safety-violation report, plots, JUnit XML), :mod:`shield.testing` (hypothesis strategies,
+assertions, the pytest plugin), :mod:`shield.campaigns` (grids of runs on a process pool or Ray)
+and :mod:`shield.cli` (the ``shield`` command); :mod:`shield.vector` gathers the shield of vector
+environments, and :mod:`shield.files` writes final files atomically for all of them.
 
 This package's own names are the step's front door (``from shield import Shield,
 ShieldWrapper``). May import: :mod:`controllers`, :mod:`verifiers`; neither imports
