@@ -92,3 +92,26 @@ def test_a_raw_run_needs_no_preset_and_report_needs_a_log(tmp_path, capsys):
     assert json.loads((out / "report.json").read_text())["summary"]["raw"]["episodes"] == 2
     assert main(["report", str(tmp_path / "empty")]) == 2
     assert "holds no finished episode" in capsys.readouterr().err
+
+
+def test_an_intersection_episode_before_does_not_change_a_highway_episode():
+    """intersection-v0 changes IDMVehicle's class parameters for the whole process when it
+    resets; an evaluation's highway episode must not depend on that having happened."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    from shield.evaluation.environments import make_env
+    from shield.evaluation.runner import EpisodeRunner
+
+    config = EvalConfig("highway-fast-v0", "random", 1, seed=3, max_steps=6)
+
+    def record() -> str:
+        episode = EpisodeRunner(config, shielded=True).run("shielded", 0)
+        episode["columns"].pop("latency_s")
+        return json.dumps(episode, sort_keys=True)
+
+    before = record()
+    defaults = IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX
+    make_env("intersection-v0").reset(seed=0)
+    assert defaults != (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX)
+    assert record() == before
+    assert defaults == (IDMVehicle.DISTANCE_WANTED, IDMVehicle.COMFORT_ACC_MAX)

@@ -2,7 +2,10 @@
 
 Episode ``i`` of a run uses the seed ``seed + i`` for the environment's reset and the policy's
 randomness, and builds nothing from earlier episodes, so its record is the same whichever
-worker runs it and however many workers there are (only the measured latencies differ). Each
+worker runs it and however many workers there are (only the measured latencies differ); what
+highway-env's environments change process-wide (intersection-v0 its IDM vehicles' class
+parameters) is put back before each highway-env episode
+(:mod:`shield.highway.behavior_defaults`). Each
 finished episode is appended to ``DIR/<run>.jsonl`` (flushed and fsynced) as it arrives; the
 configuration goes to ``DIR/config.json`` (:mod:`~shield.evaluation.folder`: a folder holding a
 previous run is refused, resumed or overwritten). Runs: ``shielded`` (the shield decides) and
@@ -29,6 +32,7 @@ import numpy as np
 
 from controllers.policies import PolicyAdapter, action_mismatch, load_policy
 from shield.files import atomic_write
+from shield.highway.behavior_defaults import restore_behavior_defaults
 from shield.presets.registry import has_preset, make_preset, preset_for
 from shield.runtime.decision import collided
 from shield.runtime.deployment import policy_preferences
@@ -114,6 +118,7 @@ class EpisodeRunner:
         else:
             self.shield = self.adapter = None  # a raw run of an env no preset knows
         self.policy: PolicyAdapter = load_policy(config.policy, self.env.action_space, config.seed)
+        self.highway = type(self.env.unwrapped).__module__.startswith("highway_env.")
 
     def preset_name(self) -> str | None:
         """The preset the shield was built from (the configuration's, or the one chosen for
@@ -138,6 +143,8 @@ class EpisodeRunner:
         seed = self.config.seed + index
         env, shield = self.env, self.shield
         self.policy.seed(seed)
+        if self.highway:  # what another environment of this process changed is put back
+            restore_behavior_defaults()
         observation, info = env.reset(seed=seed)
         if shield is not None:
             shield.reset()

@@ -1,6 +1,8 @@
 """Driving safety on highway-env: the one adapter module family for this environment.
 
 :mod:`~shield.highway.scene_reader` (the true scene from the simulator),
+:mod:`~shield.highway.behavior_defaults` (highway-env's vehicle behaviours put back before each
+episode: intersection-v0 changes them for the whole process),
 :mod:`~shield.highway.adapter` (the state adapter), :mod:`~shield.highway.actuator` (the safety
 controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor of the
 meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
