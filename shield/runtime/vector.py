@@ -290,9 +290,13 @@ class ShieldVectorWrapper(VectorWrapper):
         an episode that ended is under ``final_info`` (the top level is the new episode's)."""
         if ended and self.autoreset_mode is AutoresetMode.SAME_STEP and "final_info" in info:
             info = info["final_info"]
-        return {key: value[i] for key, value in info.items()
-                if not key.startswith("_") and isinstance(value, np.ndarray)
-                and info.get(f"_{key}", np.ones(self.num_envs, dtype=bool))[i]}  # fmt: skip
+        row = {}
+        for key, value in info.items():
+            if not key.startswith("_") and isinstance(value, np.ndarray):
+                mask = info.get(f"_{key}")
+                if mask is None or mask[i]:
+                    row[key] = value[i]
+        return row
 
     def _before_step(self, decisions: list[Decision | None]) -> None:
         """The adapters' ``before_step`` (the safety controller's pedal) for this step."""
@@ -311,11 +315,12 @@ class ShieldVectorWrapper(VectorWrapper):
         configuration; None where a shield assesses on its own (another action kind or style,
         a state, proposal or row its own step will find at fault)."""
         found: list[Assessment | None] = [None] * self.num_envs
+        batched = [i for i in np.flatnonzero(deciding) if self._batch[i] is not None]
+        if len(batched) < BATCH_MIN:  # too few to batch: each shield's own step assesses
+            return found
         groups: dict[int, tuple[BatchCBFQPFilter, list]] = {}
-        for i in np.flatnonzero(deciding):
+        for i in batched:
             batch = self._batch[i]
-            if batch is None:
-                continue
             shield = self.shields[i]
             try:
                 action = shield.validate_action(actions[i])
