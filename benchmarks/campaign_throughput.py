@@ -23,7 +23,7 @@ import ray
 from rich.console import Console
 from rich.table import Table
 
-from shield.campaigns.backends import LocalBackend, RayBackend
+from shield.campaigns.backends import LocalBackend, RayBackend, plan_tasks
 from shield.campaigns.plan import campaign_from_dict
 from shield.campaigns.rows import MEASURED
 
@@ -31,8 +31,8 @@ from shield.campaigns.rows import MEASURED
 def run(backend, campaign) -> tuple[float, list[dict]]:
     """The wall-clock seconds of running every episode of the campaign, and the rows."""
     rows: list[dict] = []
-    tasks = backend.tasks(campaign.cells, campaign.episodes, campaign.max_steps,
-                          lambda cell: list(range(campaign.episodes)))  # fmt: skip
+    tasks = plan_tasks(backend, campaign.cells, campaign.episodes, campaign.max_steps,
+                       lambda cell: list(range(campaign.episodes)))  # fmt: skip
     start = time.perf_counter()
     backend.run(tasks, rows.extend)
     return time.perf_counter() - start, sorted(rows, key=lambda r: r["episode"])

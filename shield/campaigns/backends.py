@@ -38,29 +38,27 @@ RAY_INSTALL = (
 
 
 class Backend(Protocol):
-    """Runs a campaign's tasks (see the module docstring)."""
+    """Runs a campaign's tasks (see the module docstring); ``chunk``: episodes per task."""
 
     name: str
-
-    def tasks(self, cells: Sequence[Cell], episodes: int, max_steps: int,
-              todo: Callable[[Cell], list[int]]) -> list[Task]:  # fmt: skip
-        """The tasks of the episodes ``todo(cell)`` of each cell, in grid order."""
-        ...
+    chunk: int
 
     def run(self, tasks: Sequence[Task], collect: Collect) -> None:
         """Run every task; ``collect(rows)`` as each finishes."""
         ...
 
 
-def _chunked(
-    cells: Sequence[Cell], episodes: int, max_steps: int, todo: Callable[[Cell], list[int]],
-    size: int,
+def plan_tasks(
+    backend: Backend, cells: Sequence[Cell], episodes: int, max_steps: int,
+    todo: Callable[[Cell], list[int]],
 ) -> list[Task]:  # fmt: skip
+    """The tasks of the episodes ``todo(cell)`` of each cell, in grid order, ``backend.chunk``
+    episodes of one cell each."""
     tasks = []
     for cell in cells:
         indices = todo(cell)
-        for start in range(0, len(indices), size):
-            tasks.append((cell, episodes, max_steps, indices[start : start + size]))
+        for start in range(0, len(indices), backend.chunk):
+            tasks.append((cell, episodes, max_steps, indices[start : start + backend.chunk]))
     return tasks
 
 
@@ -68,15 +66,11 @@ class LocalBackend:
     """This machine's process pool of ``workers`` processes (see the module docstring)."""
 
     name = "local"
+    chunk = 1  # episode per task
 
     def __init__(self, workers: int = 1) -> None:
         check_workers(workers)
         self.workers = workers
-
-    def tasks(self, cells: Sequence[Cell], episodes: int, max_steps: int,
-              todo: Callable[[Cell], list[int]]) -> list[Task]:  # fmt: skip
-        """One task per episode (see :class:`Backend`)."""
-        return _chunked(cells, episodes, max_steps, todo, 1)
 
     def run(self, tasks: Sequence[Task], collect: Collect) -> None:
         """Run the tasks in the pool, or in this process with one worker."""
@@ -96,6 +90,7 @@ class RayBackend:
     """
 
     name = "ray"
+    chunk = RAY_CHUNK
 
     def __init__(self, workers: int = 1, address: str | None = None) -> None:
         try:
@@ -105,11 +100,6 @@ class RayBackend:
         if address is None:
             check_workers(workers)
         self.workers, self.address = workers, address
-
-    def tasks(self, cells: Sequence[Cell], episodes: int, max_steps: int,
-              todo: Callable[[Cell], list[int]]) -> list[Task]:  # fmt: skip
-        """Tasks of :data:`RAY_CHUNK` episodes of one cell (see :class:`Backend`)."""
-        return _chunked(cells, episodes, max_steps, todo, RAY_CHUNK)
 
     def run(self, tasks: Sequence[Task], collect: Collect) -> None:
         """Run the tasks as Ray tasks, :data:`RAY_IN_FLIGHT_PER_CPU` per CPU queued at a time;

@@ -20,7 +20,7 @@ from shield.evaluation.runner import check_policy_fits
 from shield.files import atomic_write
 from shield.presets.registry import chosen_preset
 
-from .backends import Backend
+from .backends import Backend, plan_tasks
 from .plan import AUTOMATIC, NO_SHIELD, Campaign
 from .report import render_campaign_html, render_campaign_markdown
 from .results import (
@@ -96,8 +96,8 @@ def run_campaign(
     )
     atomic_write(out / PLAN, json.dumps({**written, "backend": backend.name}, indent=1))
     finished = {(row["cell"], row["episode"]) for row in done}
-    tasks = backend.tasks(
-        campaign.cells, campaign.episodes, campaign.max_steps,
+    tasks = plan_tasks(
+        backend, campaign.cells, campaign.episodes, campaign.max_steps,
         lambda cell: [i for i in range(campaign.episodes) if (cell.index, i) not in finished],
     )  # fmt: skip
     if on_start is not None:
