@@ -13,7 +13,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 
 from controllers.highway.scene import Scene
 from shield.highway.actuator import command_acceleration
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from shield.highway.monitor import BRAKE_CANDIDATE, PEDAL_CANDIDATES, HighwayRSSMonitor
 from shield.highway.scene_reader import read_scene
 from shield.presets.registry import make_preset
 from shield.runtime.meta_controller import Mode
@@ -104,8 +104,9 @@ def test_the_predicted_outcome_of_every_meta_action_is_the_simulators(seed):
         probe.step(int(np.random.default_rng(seed).integers(5)))
     monitor = HighwayRSSMonitor(probe.unwrapped.action_type.actions)
     state = read_scene(probe)
-    candidates = np.array([*range(5), BRAKE_CANDIDATE])  # the meta-actions, the SC's braking
-    predicted = monitor.rollout(Scene.from_state(state), candidates)[-1]  # (4, 6)
+    # the meta-actions, the SC's braking and its pedal at every level
+    candidates = np.array([*range(5), BRAKE_CANDIDATE, *PEDAL_CANDIDATES])
+    predicted = monitor.rollout(Scene.from_state(state), candidates)[-1]  # (4, N)
     for column, action in enumerate(candidates.tolist()):
         env = gym.make("highway-fast-v0")
         env.reset(seed=seed)
@@ -114,10 +115,10 @@ def test_the_predicted_outcome_of_every_meta_action_is_the_simulators(seed):
         ego = env.unwrapped.vehicle
         lane = env.unwrapped.road.network.get_lane(ego.lane_index)
         s0 = lane.local_coordinates(ego.position)[0]
-        if action == BRAKE_CANDIDATE:  # SLOWER with the override, as the SC drives
-            command_acceleration(ego, -monitor.safety_brake, 1 / 5)
-            action = SLOWER
-        env.step(action)
+        # the override installed, as the adapter does: it caps the acceleration, and while the
+        # SC drives it holds the SC's pedal (SLOWER the meta-action)
+        command_acceleration(ego, monitor.pedal(action), 1 / 5)
+        env.step(SLOWER if action < 0 else action)
         s1, d1 = lane.local_coordinates(ego.position)
         actual = [s1 - s0, d1, ego.speed, ego.heading - lane.heading_at(s1)]
         np.testing.assert_allclose(predicted[:, column], actual, atol=1e-6)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from controllers.highway.scene import HEADER, ROW
 from shield.highway import kernel_call
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from shield.highway.monitor import BRAKE_CANDIDATE, PEDAL_CANDIDATES, HighwayRSSMonitor
 
 pytestmark = pytest.mark.skipif(
     kernel_call.compiled_margins is None,
@@ -26,7 +26,7 @@ pytestmark = pytest.mark.skipif(
 def test_the_kernel_gives_the_numpy_margins_on_generated_scenes(state, safety_brake):
     compiled = HighwayRSSMonitor(NAMES, safety_brake)
     reference = HighwayRSSMonitor(NAMES, safety_brake, compiled=False)
-    candidates = np.array([*range(5), BRAKE_CANDIDATE])
+    candidates = np.array([*range(5), BRAKE_CANDIDATE, *PEDAL_CANDIDATES])
     np.testing.assert_allclose(
         compiled.candidate_margins(state, candidates),
         reference.candidate_margins(state, candidates),

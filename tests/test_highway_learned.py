@@ -20,8 +20,13 @@ from controllers.highway.geometry import half_extents
 from controllers.highway.rule_based import aggressive_driver
 from controllers.highway.scene import HEADER, ROW, Scene
 from shield.highway.kernel_call import KernelCall
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor, highway_rss_parameters
-from shield.highway.pair_barrier import HighwayPairBarrierMonitor
+from shield.highway.monitor import (
+    BRAKE_CANDIDATE,
+    PEDAL_CANDIDATES,
+    HighwayRSSMonitor,
+    highway_rss_parameters,
+)
+from shield.highway.pair_barrier import OUTSIDE, HighwayPairBarrierMonitor
 from shield.presets.registry import make_preset, preset_for
 from shield.runtime.wrapper import ShieldWrapper
 from verifiers.certify.problems.following import (
@@ -34,7 +39,7 @@ from verifiers.certify.problems.following import (
     least_gap,
 )
 
-CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
+CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE, *PEDAL_CANDIDATES])
 RSS = HighwayRSSMonitor(NAMES, EGO_BRAKE)
 
 
@@ -213,7 +218,8 @@ def test_a_close_slow_vehicle_ahead_makes_speeding_up_unsafe(pair):
     margins = pair.candidate_margins(state, CANDIDATES)[:, 0]
     assert margins[3] < 0  # FASTER
     far = pair.candidate_margins(follow_scene(150.0, 30.0, 10.0), CANDIDATES)[:, 0]
-    assert (far >= 0).all()
+    # all safe, but the pedal at +3 m/s^2: it ends above V_MAX, outside the certificate
+    assert (far[:-1] >= 0).all() and far[-1] == OUTSIDE
 
 
 def test_the_preset_builds_with_the_certificate_and_drives_an_aggressive_policy_safely():

@@ -18,7 +18,7 @@ from controllers.highway.rule_based import aggressive_driver
 from shield.highway import kernel_call
 from shield.highway.adapter import HighwayAdapter
 from shield.highway.learned_monitor import HighwayLearnedMonitor
-from shield.highway.monitor import BRAKE_CANDIDATE, HighwayRSSMonitor
+from shield.highway.monitor import BRAKE_CANDIDATE, PEDAL_CANDIDATES, HighwayRSSMonitor
 from shield.presets.registry import PRESETS, make_preset
 from shield.runtime.meta_controller import Mode
 from shield.runtime.wrapper import ShieldWrapper
@@ -27,7 +27,7 @@ compiled_only = pytest.mark.skipif(
     kernel_call.compiled_margins is None,
     reason="the compiled kernel was not built (no C compiler at install)",
 )
-CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
+CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE, *PEDAL_CANDIDATES])
 
 
 @pytest.fixture(scope="module")

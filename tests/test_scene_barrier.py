@@ -23,7 +23,12 @@ from controllers.highway.scene import Scene
 from shield.cli.main import main
 from shield.highway import presets
 from shield.highway.dataset import load_transitions, scene_of
-from shield.highway.monitor import BRAKE_CANDIDATE, CandidateMonitor, HighwayRSSMonitor
+from shield.highway.monitor import (
+    BRAKE_CANDIDATE,
+    PEDAL_CANDIDATES,
+    CandidateMonitor,
+    HighwayRSSMonitor,
+)
 from shield.highway.scene_barrier import (
     MODEL,
     PAIR_FEATURES,
@@ -54,7 +59,7 @@ from shield.presets.registry import make_preset
 from verifiers.certify.sampling import violation_bound
 
 SAMPLE = Path(__file__).parent / "data" / "highway_transitions_sample.npz"
-CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE])
+CANDIDATES = np.array([*range(5), BRAKE_CANDIDATE, *PEDAL_CANDIDATES])
 RSS = HighwayRSSMonitor(NAMES, 6.0)
 MONITOR = HighwaySceneBarrierMonitor(RSS)
 

@@ -1,19 +1,20 @@
 """Safety controllers for highway-env's ego vehicle, usable alone as baselines or as a shield's SC.
 
 They read the flat scene of :mod:`controllers.highway.scene`. For the DiscreteMetaAction space,
-:class:`RSSBrake` and :class:`IDMFollower` give two things: a meta-action, and a commanded
-longitudinal acceleration (m/s^2, signed) that the highway adapter applies to the ego's
-actuators while the safety controller drives. The override is needed because the meta-actions
-cannot brake below the lowest target speed (20 m/s by default): SLOWER there has no authority.
-Both keep the ego's target lane (they never change lanes; the ego's own steering controller
-keeps it in lane). For ContinuousAction, :class:`LaneKeepingBrake` gives the normalised action
-itself (the NMPC of :mod:`controllers.highway.nmpc` is the optimising alternative). Each also drives
-alone, as a baseline: :func:`shield.highway.actuator.controller_action`.
+:class:`RSSBrake`, :class:`RSSFollower` and :class:`IDMFollower` give two things: a meta-action,
+and a commanded longitudinal acceleration (m/s^2, signed) that the highway adapter applies to
+the ego's actuators while the safety controller drives. The override is needed because the
+meta-actions cannot brake below the lowest target speed (20 m/s by default): SLOWER there has no
+authority. All three keep the ego's target lane (they never change lanes; the ego's own steering
+controller keeps it in lane). For ContinuousAction, :class:`LaneKeepingBrake` gives the
+normalised action itself (the NMPC of :mod:`controllers.highway.nmpc` is the optimising
+alternative). Each also drives alone, as a baseline:
+:func:`shield.highway.actuator.controller_action`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -61,6 +62,64 @@ class RSSBrake:
         """``-deceleration`` while moving, 0 at a stop."""
         speed = Scene.from_state(state).ego[2]
         return -self.deceleration if speed > 0 else 0.0
+
+
+class RSSFollower(RSSBrake):
+    """The RSS proper response that brakes no harder than the scene requires: each period, the
+    largest of ``pedals`` (m/s^2, held for the period) whose margins all hold, and braking at
+    ``deceleration`` only when none does.
+
+    Braking at a fixed rate until some meta-action is safe again over-brakes: highway-env's
+    speed controller commands 10-20 m/s^2 from well below its target speeds, so no meta-action
+    passes while the ego is slow, and the ego was braked to a crawl behind a lead that was
+    pulling away. The follower keeps the ego as fast as the vehicle ahead and those that can
+    cut in allow.
+
+    Args:
+        action_names, deceleration: as :class:`RSSBrake`.
+        braking_margins: ``state -> margins`` of the braking (the monitors' ``braking_margins``).
+        pedals: the accelerations the pedal may hold (m/s^2, any order).
+        pedal_margins: ``state -> (len(pedals), k)``, each pedal's margins in ``pedals`` order
+            (the monitors' ``pedal_margins``), ``>= 0`` safe.
+    """
+
+    def __init__(
+        self,
+        action_names: Mapping[int, str],
+        deceleration: float,
+        braking_margins: Callable[[np.ndarray], np.ndarray],
+        pedals: Sequence[float],
+        pedal_margins: Callable[[np.ndarray], np.ndarray],
+    ) -> None:
+        super().__init__(action_names, deceleration)
+        self.pedals = np.asarray(pedals, dtype=float).reshape(-1)
+        if self.pedals.size == 0 or not np.isfinite(self.pedals).all():
+            raise ValueError(f"pedals must be finite accelerations (m/s^2), got {pedals}")
+        self._braking, self._pedal_margins = braking_margins, pedal_margins
+        self._last: tuple[bytes, float, np.ndarray] | None = None
+
+    def _choice(self, state: np.ndarray) -> tuple[float, np.ndarray]:
+        """``(acceleration, its margins)`` at ``state``, computed once per state."""
+        state = np.asarray(state, dtype=float)
+        key = state.tobytes()
+        if self._last is None or self._last[0] != key:
+            margins = np.asarray(self._pedal_margins(state), dtype=float)
+            safe = np.flatnonzero((margins >= 0).all(axis=1))
+            if safe.size:
+                best = int(safe[np.argmax(self.pedals[safe])])
+                self._last = (key, float(self.pedals[best]), margins[best])
+            else:
+                braking = np.asarray(self._braking(state), dtype=float)
+                self._last = (key, RSSBrake.acceleration(self, state), braking)
+        return self._last[1], self._last[2]
+
+    def acceleration(self, state: np.ndarray) -> float:
+        """The largest safe pedal, else ``-deceleration`` while moving (0 at a stop)."""
+        return self._choice(state)[0]
+
+    def maneuver_margins(self, state: np.ndarray) -> np.ndarray:
+        """The margins of what :meth:`acceleration` commands."""
+        return self._choice(state)[1]
 
 
 class IDMFollower:

@@ -49,7 +49,7 @@ enum {
     P_EGO_LAT_ACCEL, P_EGO_LAT_BRAKE, P_EGO_AS_FRONT_BRAKE_MAX,
     P_OTHER_RESPONSE, P_OTHER_ACCEL, P_OTHER_SPEED_CAP, P_OTHER_BRAKE_MIN, P_OTHER_BRAKE_MAX,
     P_OTHER_LAT_ACCEL, P_OTHER_LAT_BRAKE,
-    P_MU, P_RANGE, P_CROSSING_HEADING, P_SAFETY_BRAKE,
+    P_MU, P_RANGE, P_CROSSING_HEADING, P_SAFETY_BRAKE, P_ACCELERATION_CAP,
     P_COUNT
 };
 
@@ -88,25 +88,30 @@ static void half_extents(const double *row, double *along, double *across) {
     *across = 0.5 * (row[6] * c + row[5] * s);
 }
 
-/* One candidate's path: s, d, speed, heading at steps 0..steps. With `braking`, the safety
- * controller's override replaces the speed controller: -P_SAFETY_BRAKE, to a stop. */
+/* One candidate's path: s, d, speed, heading at steps 0..steps. With a `pedal` (m/s^2, not
+ * NaN), the safety controller's override replaces the speed controller: that acceleration,
+ * braking to a stop and not into reverse. Either way the acceleration is capped at
+ * P_ACCELERATION_CAP (the shielded ego's actuator limit, shield/highway/actuator.py). */
 static void rollout(const double *p, const double *ego, double target_speed, double target_d,
-                    int braking, int steps, double dt, double *s, double *d, double *speed,
+                    double pedal, int steps, double dt, double *s, double *d, double *speed,
                     double *heading) {
     double half = 0.5 * ego[5];
+    const int overridden = !isnan(pedal);
+    const double cap = p[P_ACCELERATION_CAP];
     s[0] = 0.0;
     d[0] = ego[1];
     speed[0] = ego[2] * cos(ego[4]) + ego[3] * sin(ego[4]);
     heading[0] = ego[4];
     for (int k = 0; k < steps; ++k) {
         double v = speed[k], h = heading[k];
-        if (d[k] == target_d && h == 0.0 && v <= p[P_MAX_SPEED] && !braking) {
+        if (d[k] == target_d && h == 0.0 && v <= p[P_MAX_SPEED] && !overridden) {
             /* centred in the target lane along it: the steering cascade gives zero (as
              * HighwayRSSMonitor._rollout_one's shortcut, the same operations) */
+            double accel = p[P_KP_A] * (target_speed - v);
             s[k + 1] = s[k] + v * dt;
             d[k + 1] = d[k];
             heading[k + 1] = h;
-            speed[k + 1] = v + p[P_KP_A] * (target_speed - v) * dt;
+            speed[k + 1] = v + (accel < cap ? accel : cap) * dt;
             continue;
         }
         double safe = fabs(v) > 1e-2 ? v : (v >= 0.0 ? 1e-2 : -1e-2);
@@ -118,11 +123,12 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
         double slip = asin(clip(half / safe * rate, -1.0, 1.0));
         double steering = clip(atan(2 * tan(slip)), -p[P_MAX_STEERING], p[P_MAX_STEERING]);
         double accel = p[P_KP_A] * (target_speed - v);
-        if (v > p[P_MAX_SPEED] && accel > p[P_MAX_SPEED] - v) accel = p[P_MAX_SPEED] - v;
-        if (braking) {
+        if (overridden) {
             double stop = -(v > 0.0 ? v : 0.0) / dt; /* brake to a stop, not into reverse */
-            accel = -p[P_SAFETY_BRAKE] > stop ? -p[P_SAFETY_BRAKE] : stop;
+            accel = pedal < 0.0 && pedal < stop ? stop : pedal;
         }
+        if (accel > cap) accel = cap;
+        if (v > p[P_MAX_SPEED] && accel > p[P_MAX_SPEED] - v) accel = p[P_MAX_SPEED] - v;
         double beta = atan(0.5 * tan(steering));
         s[k + 1] = s[k] + v * cos(h + beta) * dt;
         d[k + 1] = d[k] + v * sin(h + beta) * dt;
@@ -131,8 +137,18 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
     }
 }
 
-/* Meta-action kinds, as monitor.py's ACTION_KINDS numbers them. */
+/* Meta-action kinds, as monitor.py's ACTION_KINDS numbers them; a kind of at least
+ * PEDAL_KINDS is the safety controller's pedal at the acceleration kind - PEDAL_ZERO (m/s^2),
+ * as monitor.py's pedal_kind makes it. */
 enum { KIND_IDLE, KIND_FASTER, KIND_SLOWER, KIND_LANE_LEFT, KIND_LANE_RIGHT, KIND_BRAKE };
+#define PEDAL_KINDS 50.0
+#define PEDAL_ZERO 100.0
+
+/* The override's acceleration of a candidate (m/s^2), or NaN: the speed controller drives. */
+static double pedal_of(const double *p, double kind) {
+    if (kind >= PEDAL_KINDS) return kind - PEDAL_ZERO;
+    return (int)kind == KIND_BRAKE ? -p[P_SAFETY_BRAKE] : NAN;
+}
 
 /* highway-env's speed_to_index / index_to_speed on the header's uniform grid. */
 static double grid_speed(const double *header, int index) {
@@ -536,7 +552,7 @@ static void judge_stored(Store *store, Pairs *pairs, const double *q, const doub
 
 /* The margins `columns` asks for (C_ order -> output column, or -1), `width` per candidate:
  * one rollout per distinct candidate (candidates with the same target speed, target lane and
- * braking share one path, so their margins are copied), then its RSS margins and (with q and
+ * pedal share one path, so their margins are copied), then its RSS margins and (with q and
  * net) its pair barrier margin. */
 static void highway_margins(const double *state, int m, const double *kinds, int n,
                             const double *p, const double *q, const double *table,
@@ -562,14 +578,16 @@ static void highway_margins(const double *state, int m, const double *kinds, int
     store.count = 0;
     for (int i = 0; i < n; ++i) store.least[i] = -1;
     for (int i = 0; i < n; ++i) {
-        int braking = (int)kinds[i] == KIND_BRAKE;
+        double pedal = pedal_of(p, kinds[i]);
         same[i] = i;
-        for (int j = 0; j < i && same[i] == i; ++j)
+        for (int j = 0; j < i && same[i] == i; ++j) {
+            double other = pedal_of(p, kinds[j]);
             if (target_speed[j] == target_speed[i] && target_d[j] == target_d[i] &&
-                ((int)kinds[j] == KIND_BRAKE) == braking)
+                (isnan(other) ? isnan(pedal) : other == pedal))
                 same[i] = j;
+        }
         if (same[i] != i) continue;
-        rollout(p, ego, target_speed[i], target_d[i], braking, path.steps, dt, path.s, path.d,
+        rollout(p, ego, target_speed[i], target_d[i], pedal, path.steps, dt, path.s, path.d,
                 path.speed, path.heading);
         for (int k = 0; k <= path.steps; ++k) {
             double row[ROW] = {0.0, 0.0, 0.0, 0.0, path.heading[k], ego[5], ego[6], 0.0};
@@ -709,8 +727,8 @@ static void scene_states(const double *state, int m, const double *kinds, int n,
     for (int i = 0; i < n; ++i) {
         double *rows = out + i * STATE_VEHICLES * STATE_FEATURES;
         for (int k = 0; k < STATE_VEHICLES * STATE_FEATURES; ++k) rows[k] = 0.0;
-        rollout(p, ego, target_speed[i], target_d[i], (int)kinds[i] == KIND_BRAKE, steps, dt, s,
-                d, speed, heading);
+        rollout(p, ego, target_speed[i], target_d[i], pedal_of(p, kinds[i]), steps, dt, s, d,
+                speed, heading);
         double vx = speed[steps] * cos(heading[steps]), vy = speed[steps] * sin(heading[steps]);
         rows[0] = 1.0;
         rows[3] = vx;

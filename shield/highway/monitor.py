@@ -42,11 +42,18 @@ from controllers.highway.geometry import CROSSING_HEADING, half_extents
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
+from .actuator import ACCELERATION_CAP
 from .kernel_call import KernelCall, compiled_margins
 from .kernel_call import kernel_fits as kernel_fits  # the monitors' test of the kernel's reach
 
 ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT": 4, "BRAKE": 5}
 BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
+PEDALS = (-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
+"""m/s^2, the accelerations the safety controller's pedal may hold for a period, besides its
+braking (:class:`~controllers.highway.rule_based.RSSBrake` takes the largest that is safe)."""
+PEDAL_CANDIDATES = np.arange(-2, -2 - len(PEDALS), -1)
+"""The candidate numbers of the pedal at :data:`PEDALS`, in that order."""
+PEDAL_ZERO = 100.0  # a pedal's kernel kind is PEDAL_ZERO + its acceleration (_rss_margins.c)
 
 
 def steering_command(
@@ -88,6 +95,11 @@ class CandidateMonitor:
         """The margins of the safety controller's braking override (to a stop, in the target
         lane), which is what drives while the SC acts."""
         return self.candidate_margins(state, np.array([BRAKE_CANDIDATE]))[0]
+
+    def pedal_margins(self, state: np.ndarray) -> np.ndarray:
+        """``(len(PEDALS), k)``: the margins of the safety controller's pedal held at each of
+        :data:`PEDALS` for the period (in the target lane), in that order."""
+        return self.candidate_margins(state, PEDAL_CANDIDATES)
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """The margins of one meta-action."""
@@ -181,25 +193,44 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         safety_brake: m/s^2, the deceleration the safety controller applies.
         compiled: use the compiled kernel (``_rss_margins``, built at install where a C
             compiler exists; the same computation as the numpy path, which serves otherwise).
+        acceleration_cap: m/s^2, the most the ego's actuators accelerate
+            (:data:`~shield.highway.actuator.ACCELERATION_CAP`, which the adapter enforces).
     """
 
     names = ("rss_ahead", "rss_behind", "road")
 
     def __init__(
-        self, action_names: Mapping[int, str], safety_brake: float = 6.0, compiled: bool = True
+        self,
+        action_names: Mapping[int, str],
+        safety_brake: float = 6.0,
+        compiled: bool = True,
+        acceleration_cap: float = ACCELERATION_CAP,
     ) -> None:
         from highway_env.vehicle.controller import ControlledVehicle
 
         self.action_names = dict(action_names)
         self.safety_brake = float(safety_brake)
+        self.acceleration_cap = float(acceleration_cap)
         self._law = ControlledVehicle  # gains and limits of highway-env's controller
         self._parameters: dict[float, tuple] = {}
         self._kind_cache: dict[bytes, np.ndarray] = {}
         super().__init__(self._kinds, (lambda sim_dt: self._rss(sim_dt)[3]) if compiled else None)
 
     def _name(self, action: int) -> str:
-        """The meta-action's name; ``BRAKE`` for :data:`BRAKE_CANDIDATE`; unknown ones idle."""
-        return "BRAKE" if action == BRAKE_CANDIDATE else self.action_names.get(action, "IDLE")
+        """The meta-action's name; ``BRAKE`` for :data:`BRAKE_CANDIDATE`, ``PEDAL`` for the
+        :data:`PEDAL_CANDIDATES`; unknown ones idle."""
+        if action < 0:
+            return "BRAKE" if action == BRAKE_CANDIDATE else "PEDAL"
+        return self.action_names.get(action, "IDLE")
+
+    def pedal(self, action: int) -> float | None:
+        """The override's acceleration (m/s^2) of a candidate, or None: its meta-action's speed
+        controller drives."""
+        if action == BRAKE_CANDIDATE:
+            return -self.safety_brake
+        if action < 0:
+            return PEDALS[-2 - action]
+        return None
 
     def targets(self, scene: Scene, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each candidate's target speed (m/s) and target lane offset (lanes, > 0 right)."""
@@ -243,15 +274,14 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
             float(ego[4]),
         )
         out = np.empty((steps + 1, 4, len(actions)))
-        done: dict[tuple[float, float, bool], np.ndarray] = {}
-        braking = [self._name(a) == "BRAKE" for a in np.asarray(actions).tolist()]
+        done: dict[tuple[float, float, float | None], np.ndarray] = {}
+        pedals = [self.pedal(a) for a in np.asarray(actions).tolist()]
         for i, key in enumerate(
-            zip(target_speed.tolist(), (lane * scene.lane_width).tolist(), braking, strict=True)
+            zip(target_speed.tolist(), (lane * scene.lane_width).tolist(), pedals, strict=True)
         ):
             if key not in done:
-                brake = self.safety_brake if key[2] else None
                 done[key] = self._rollout_one(
-                    start, key[0], key[1], steps, scene.sim_dt, 0.5 * float(ego[5]), brake
+                    start, key[0], key[1], steps, scene.sim_dt, 0.5 * float(ego[5]), key[2]
                 )
             out[:, :, i] = done[key]
         return out
@@ -264,31 +294,34 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         steps: int,
         dt: float,
         half: float,
-        brake: float | None = None,
+        pedal: float | None = None,
     ) -> np.ndarray:
         """One candidate's ``(steps + 1, 4)`` path (highway-env's MDPVehicle law, Euler steps);
-        with ``brake`` (m/s^2), the safety controller's override brakes to a stop instead of
-        the speed controller."""
+        with a ``pedal`` (m/s^2), the safety controller's override holds that acceleration
+        instead of the speed controller (braking to a stop, not into reverse). Either way the
+        acceleration is capped at :attr:`acceleration_cap`."""
         law = self._law
         kp_lat, kp_heading, kp_a = law.KP_LATERAL, law.KP_HEADING, law.KP_A
         max_steer, max_speed = law.MAX_STEERING_ANGLE, law.MAX_SPEED
+        cap = self.acceleration_cap
         s, d, speed, heading = start
         path = [start]
         for _ in range(steps):
-            if d == target_d and heading == 0.0 and speed <= max_speed and brake is None:
+            if d == target_d and heading == 0.0 and speed <= max_speed and pedal is None:
                 # centred in the target lane along it: the steering cascade gives zero
                 s += speed * dt
-                speed += kp_a * (target_speed - speed) * dt
+                speed += min(kp_a * (target_speed - speed), cap) * dt
                 path.append((s, d, speed, heading))
                 continue
             steering = steering_command(
                 d - target_d, heading, speed, half, kp_lat, kp_heading, max_steer
             )
             accel = kp_a * (target_speed - speed)
+            if pedal is not None:  # the override, braking to a stop and not into reverse
+                accel = max(pedal, -max(speed, 0.0) / dt) if pedal < 0 else pedal
+            accel = min(accel, cap)
             if speed > max_speed:
                 accel = min(accel, max_speed - speed)
-            if brake is not None:  # the override, to a stop and not into reverse
-                accel = max(-brake, -max(speed, 0.0) / dt)
             beta = math.atan(0.5 * math.tan(steering))
             s += speed * math.cos(heading + beta) * dt
             d += speed * math.sin(heading + beta) * dt
@@ -310,7 +343,7 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
                 others.brake_min, others.brake_max, others.lateral_accel_max,
                 others.lateral_brake_min,
                 0.5 * (ego.lateral_fluctuation_margin + others.lateral_fluctuation_margin),
-                RANGE, CROSSING_HEADING, self.safety_brake,
+                RANGE, CROSSING_HEADING, self.safety_brake, self.acceleration_cap,
             ], dtype=float)  # fmt: skip
             self._parameters[sim_dt] = (ego, front, others, vector)
         return self._parameters[sim_dt]
@@ -319,8 +352,12 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         """The candidates' :data:`ACTION_KINDS` numbers, as the compiled kernel takes them."""
         key = candidates.tobytes()
         if key not in self._kind_cache:
-            names = [self._name(a) for a in candidates.tolist()]
-            self._kind_cache[key] = np.array([ACTION_KINDS.get(n, 0) for n in names], float)
+            kinds = [
+                PEDAL_ZERO + self.pedal(a) if self._name(a) == "PEDAL"
+                else ACTION_KINDS.get(self._name(a), 0)
+                for a in candidates.tolist()
+            ]  # fmt: skip
+            self._kind_cache[key] = np.array(kinds, float)
         return self._kind_cache[key]
 
     def _numpy_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:

@@ -4,7 +4,8 @@
 (highway-v0, highway-fast-v0, merge-v0, roundabout-v0, ...): a
 :class:`~shield.runtime.discrete.DiscreteShield` over
 :class:`~shield.highway.monitor.HighwayRSSMonitor`, the
-:class:`~controllers.highway.rule_based.RSSBrake` safety controller (6 m/s^2, in lane) and the
+:class:`~controllers.highway.rule_based.RSSFollower` safety controller (the largest pedal whose
+margins hold, else braking at 6 m/s^2, in lane) and the
 :class:`~shield.highway.adapter.HighwayAdapter` that gives it the pedal. Switching: the SC takes
 over when no meta-action is safe, and hands back after two calm policy steps with every margin at
 least 0.5 m.
@@ -36,7 +37,7 @@ import gymnasium as gym
 import numpy as np
 
 from controllers.highway.nmpc import HighwayNMPC
-from controllers.highway.rule_based import LaneKeepingBrake, RSSBrake
+from controllers.highway.rule_based import LaneKeepingBrake, RSSFollower
 from shield.runtime.core import InterventionStyle, Shield
 from shield.runtime.discrete import DiscreteShield
 from shield.runtime.meta_controller import MetaController, SwitchingConfig
@@ -45,7 +46,7 @@ from shield.runtime.multi_agent import MultiAgentShield
 from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
 from .learned_monitor import HighwayLearnedMonitor, Mode
-from .monitor import HighwayRSSMonitor
+from .monitor import PEDALS, HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
 from .pair_barrier import HighwayPairBarrierMonitor
 from .scene_monitor import HighwaySceneBarrierMonitor
@@ -100,7 +101,7 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     if hasattr(action_type, "agents_action_types"):
         return _build_multi_agent(env, style, name)
     monitors = vehicle_monitors(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), name)
-    controller = RSSBrake(action_type.actions, SAFETY_BRAKE, _braking_margins(monitors))
+    controller = _follower(action_type.actions, monitors)
     shield = _discrete_shield(monitors, controller, env.action_space, style)
     if name in LEARNED:
         shield.evidence = [m.evidence for m in monitors]
@@ -120,11 +121,15 @@ def vehicle_monitors(rss: HighwayRSSMonitor, name: str) -> list:
     return monitors
 
 
-def _braking_margins(monitors: list):
-    """``scene -> margins``: the safety controller's braking judged by the same monitors."""
+def _follower(action_names, monitors: list) -> RSSFollower:
+    """The safety controller of a vehicle's meta-actions: the RSS follower, its braking and its
+    pedal judged by the same monitors as the meta-actions."""
     if len(monitors) == 1:
-        return monitors[0].braking_margins
-    return lambda state: np.concatenate([m.braking_margins(state) for m in monitors])
+        braking, pedal = monitors[0].braking_margins, monitors[0].pedal_margins
+    else:
+        braking = lambda state: np.concatenate([m.braking_margins(state) for m in monitors])  # noqa: E731
+        pedal = lambda state: np.concatenate([m.pedal_margins(state) for m in monitors], axis=1)  # noqa: E731
+    return RSSFollower(action_names, SAFETY_BRAKE, braking, PEDALS, pedal)
 
 
 def _discrete_shield(monitors, controller, space: gym.Space, style: InterventionStyle):
@@ -148,8 +153,7 @@ def _build_multi_agent(env: gym.Env, style: InterventionStyle, name: str):
     controllers, shields = [], []
     for i, (action_type, space) in enumerate(zip(types, env.action_space.spaces, strict=True)):
         monitors = vehicle_monitors(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), name)
-        brake = RSSBrake(action_type.actions, SAFETY_BRAKE, _braking_margins(monitors))
-        controller = AgentController(brake, i)
+        controller = AgentController(_follower(action_type.actions, monitors), i)
         controllers.append(controller)
         agent_monitors = [AgentMonitor(m, i) for m in monitors]
         shields.append(_discrete_shield(agent_monitors, controller, space, style))
