@@ -56,9 +56,11 @@ def test_no_rollout_accelerates_past_the_cap(state, target):
 def test_a_car_already_following_at_a_safe_gap_is_not_braked():
     # the lead 60 m ahead at the ego's 20 m/s: holding speed is safe, so the SC does not brake
     state = np.array(
-        [1 / 15, 1.0, 4.0, 0, 1, 20.0, 0, 20.0, 30.0, 3, 0]
-        + [0.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0]
-        + [60.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0]
+        [
+            *[1 / 15, 1.0, 4.0, 0, 1, 20.0, 0, 20.0, 30.0, 3, 0],
+            *[0.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0],
+            *[60.0, 0.0, 20.0, 0.0, 0.0, 5.0, 2.0, 0.0],
+        ]
     )
     assert follower(HighwayRSSMonitor(NAMES)).acceleration(state) >= 0.0
 

@@ -11,6 +11,19 @@ from .scene import Scene
 CROSSING_HEADING = np.pi / 6  # rad: a vehicle heading further off the ego's lane is crossing it
 
 
+def oncoming(heading: np.ndarray) -> np.ndarray:
+    """Whether vehicles heading ``heading`` (rad, off the ego's lane, in ``[-pi, pi)``) come the
+    other way: within :data:`CROSSING_HEADING` of the opposite heading (two-way roads)."""
+    return np.abs(heading) > np.pi - CROSSING_HEADING
+
+
+def crossing(heading: np.ndarray) -> np.ndarray:
+    """Whether vehicles heading ``heading`` (rad) cross the ego's lane: further than
+    :data:`CROSSING_HEADING` off it either way (intersections, roundabouts)."""
+    off = np.abs(heading)
+    return (off > CROSSING_HEADING) & (off <= np.pi - CROSSING_HEADING)
+
+
 def half_extents(length: np.ndarray, width: np.ndarray, heading: np.ndarray) -> tuple:
     """``(along, across)``: half the span (m) of boxes of ``length`` x ``width`` turned by
     ``heading`` (rad) off the lane, along and across it."""

@@ -50,6 +50,7 @@ enum {
     P_OTHER_RESPONSE, P_OTHER_ACCEL, P_OTHER_SPEED_CAP, P_OTHER_BRAKE_MIN, P_OTHER_BRAKE_MAX,
     P_OTHER_LAT_ACCEL, P_OTHER_LAT_BRAKE,
     P_MU, P_RANGE, P_CROSSING_HEADING, P_SAFETY_BRAKE, P_ACCELERATION_CAP,
+    P_OTHER_BRAKE_MIN_CORRECT,
     P_COUNT
 };
 
@@ -241,13 +242,22 @@ static void lateral_bounds(const double *o, int far, double beyond, double t, do
     }
 }
 
+/* Whether a row heads further than the crossing angle off the ego's lane, in either direction. */
+static int oncoming(const double *p, const double *o) {
+    return fabs(o[4]) > M_PI - p[P_CROSSING_HEADING];
+}
+
+static int crossing(const double *p, const double *o) {
+    return fabs(o[4]) > p[P_CROSSING_HEADING] && !oncoming(p, o);
+}
+
 /* RSS's lateral situation margin (m, >= 0 laterally safe) between the ego at its path's end and
  * other vehicle j (row o, half span across o_across), as rss_row's: the lateral gap between the
  * boxes less the lateral safe distance of RSS's response times and lateral accelerations and the
  * fluctuation margin; -range for crossing traffic (in lateral conflict, as ad-rss-lib assumes). */
 static double end_lateral(const double *state, const double *p, const Path *path, double target_d,
                           int j, const double *o, double o_across) {
-    if (fabs(o[4]) > p[P_CROSSING_HEADING]) return -p[P_RANGE];
+    if (crossing(p, o)) return -p[P_RANGE];
     const int steps = path->steps;
     const double horizon = steps * state[0], d = path->d[steps];
     const double e_vd = path->speed[steps] * sin(path->heading[steps]);
@@ -301,12 +311,15 @@ static void rss_row(const double *state, int m, const double *p, double target_d
         if (!ahead_now && !changes_lane) continue;
         double o_along, o_across;
         spans_of(spans, j, o, &o_along, &o_across);
+        const int coming = oncoming(p, o); /* ahead, it comes on, speeding up */
         double stop = o[2] / b, overlap = INFINITY, pos = o[0], beyond;
         int far = merges(state, j, target_d, &beyond); /* it may merge into the target lane */
         double lon_gap = 0.0;
         for (int k = 0; k <= steps; ++k) {
             double t = k * dt, low, high;
-            if (ahead_now)
+            if (ahead_now && coming)
+                pos = o[0] + o[2] * t - 0.5 * a * t * t;
+            else if (ahead_now)
                 pos = o[0] + (t < stop ? o[2] * t - 0.5 * b * t * t : 0.5 * o[2] * stop);
             else
                 pos = o[0] + o[2] * t + 0.5 * a * t * t;
@@ -317,10 +330,18 @@ static void rss_row(const double *state, int m, const double *p, double target_d
             double apart = lon_gap > lat_gap ? lon_gap : lat_gap;
             if (apart < overlap) overlap = apart;
         }
-        double o_speed = ahead_now ? (o[2] - b * horizon > 0.0 ? o[2] - b * horizon : 0.0)
-                                   : o[2] + a * horizon;
+        double slowed = coming ? a * horizon - o[2] : o[2] - b * horizon;
+        double o_speed = ahead_now ? (slowed > 0.0 ? slowed : 0.0) : o[2] + a * horizon;
         double safe_lon;
-        if (pos > s[steps])
+        if (coming) /* RSS's opposite-direction distance while it is still ahead (_margins_python) */
+            safe_lon = ahead_now && pos > s[steps]
+                           ? stated_braking(e_vs, p[P_EGO_RESPONSE], p[P_EGO_ACCEL],
+                                            p[P_EGO_SPEED_CAP], p[P_EGO_BRAKE_MIN]) +
+                                 stated_braking(o_speed, p[P_OTHER_RESPONSE], p[P_OTHER_ACCEL],
+                                                p[P_OTHER_SPEED_CAP],
+                                                p[P_OTHER_BRAKE_MIN_CORRECT])
+                           : 0.0;
+        else if (pos > s[steps])
             safe_lon = stated_braking(e_vs, p[P_EGO_RESPONSE], p[P_EGO_ACCEL],
                                       p[P_EGO_SPEED_CAP], p[P_EGO_BRAKE_MIN]) -
                        o_speed * o_speed / (2 * b);

@@ -27,7 +27,12 @@ Constraints (metres, > 0 safe, capped at :data:`~controllers.highway.scene.RANGE
 
 A vehicle heading more than 30 degrees off the ego's lane (crossing traffic at intersections
 and roundabouts) is taken to be in lateral conflict with the ego, conservatively, as
-ad-rss-lib does at intersections: only the longitudinal distance can make that pair safe.
+ad-rss-lib does at intersections: only the longitudinal distance can make that pair safe. A
+vehicle within 30 degrees of the opposite heading is oncoming traffic (two-way roads): it keeps
+its lateral margin, comes on over the period speeding up at ``others.accel_max`` while ahead,
+and at the period's end needs RSS's opposite-direction distance (the ego braking at its
+``brake_min``, the other, in its correct lane, at ``others.brake_min_correct``); once behind it
+draws away and needs none.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from controllers.highway.geometry import CROSSING_HEADING, half_extents
+from controllers.highway.geometry import CROSSING_HEADING, crossing, half_extents, oncoming
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import RSSParameters, lateral_reach, situation_margin, stated_braking_distance
 
@@ -344,6 +349,7 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
                 others.lateral_brake_min,
                 0.5 * (ego.lateral_fluctuation_margin + others.lateral_fluctuation_margin),
                 RANGE, CROSSING_HEADING, self.safety_brake, self.acceleration_cap,
+                others.brake_min_correct,
             ], dtype=float)  # fmt: skip
             self._parameters[sim_dt] = (ego, front, others, vector)
         return self._parameters[sim_dt]
@@ -387,11 +393,15 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         o_s, o_vs = others[:, 0], others[:, 2]
         ahead_now = o_s > 0
         # the others' worst case over the period, (K+1, M): those ahead brake, those behind speed up
+        # (oncoming vehicles ahead come on, speeding up; o_speed is then their closing speed)
         b, a = others_p.brake_max, others_p.accel_max
+        coming = oncoming(others[:, 4])
         stop = o_vs / b
         braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
+        braking = np.where(coming, o_s + o_vs * t - 0.5 * a * t**2, braking)
         o_pos = np.where(ahead_now, braking, o_s + o_vs * t + 0.5 * a * t**2)
-        o_speed = np.where(ahead_now, np.maximum(o_vs - b * t[-1], 0.0), o_vs + a * t[-1])
+        slowed = np.where(coming, np.maximum(a * t[-1] - o_vs, 0.0), o_vs - b * t[-1])
+        o_speed = np.where(ahead_now, np.maximum(slowed, 0.0), o_vs + a * t[-1])
         o_lat_low, o_lat_high = self._lateral_bounds(scene, targets, t)  # (K+1, N, M)
         # overlap of the boxes at any step, (N, M): > 0 never; each box's spans along and
         # across the lane are taken with its heading (the ego's at every step)
@@ -410,7 +420,18 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         safe_behind = stated_braking_distance(o_speed, others_p, others_p.brake_min) - e_vs**2 / (
             2 * ego_front_p.brake_max
         )
-        lon = lon_gaps[-1] - np.maximum(np.where(ahead, safe_ahead, safe_behind), 0.0)
+        # an oncoming vehicle still ahead: RSS's opposite-direction distance, the ego (in the
+        # lane of the other's direction, overtaking) braking at its brake_min, the other, in its
+        # correct lane, at brake_min_correct; one behind draws away and needs none
+        safe_oncoming = np.where(
+            ahead,
+            stated_braking_distance(e_vs, ego_p, ego_p.brake_min)
+            + stated_braking_distance(o_speed, others_p, others_p.brake_min_correct),
+            0.0,
+        )
+        safe_lon = np.where(ahead, safe_ahead, safe_behind)
+        safe_lon = np.where(coming & ahead_now, safe_oncoming, np.where(coming, 0.0, safe_lon))
+        lon = lon_gaps[-1] - np.maximum(safe_lon, 0.0)
         lat = self._lateral_margins(scene, path, o_lat_low[-1], o_lat_high[-1])
         pair = np.minimum(np.minimum(situation_margin(lon, lat), overlap), RANGE)
         # constraints by where the vehicles are now: one ahead cannot be passed in its lane
@@ -490,5 +511,6 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         )
         lat = gap - np.maximum(lat_safe + mu, 0.0)
         # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as
-        # ad-rss-lib does, so only the longitudinal distance can make the pair safe
-        return np.where(np.abs(others[:, 4]) > CROSSING_HEADING, -RANGE, lat)
+        # ad-rss-lib does, so only the longitudinal distance can make the pair safe; oncoming
+        # traffic (within the crossing angle of the opposite heading) keeps its lane's margin
+        return np.where(crossing(others[:, 4]), -RANGE, lat)

@@ -6,20 +6,22 @@ These are the rules the meta-action monitor (:mod:`~shield.highway.monitor`) app
 of its predicted period, applied to the scene now, with no prediction and no action: the same
 RSS dynamics (:func:`~shield.highway.monitor.highway_rss_parameters`: the ego responds at the
 next simulation step and then brakes at ``safety_brake``; the others are highway-env's IDM
-vehicles), the same box spans (:func:`~controllers.highway.geometry.half_extents`), and crossing
-traffic taken to be in lateral conflict. Distances are bumper to bumper along the ego's lane and
-side to side across it (the scene's lane coordinates, ``d > 0`` to the right); longitudinal
-speeds below zero count as zero, as RSS's same-direction formulas take them.
+vehicles), the same box spans (:func:`~controllers.highway.geometry.half_extents`), crossing
+traffic taken to be in lateral conflict, and oncoming traffic judged by RSS's opposite-direction
+rule. Distances are bumper to bumper along the ego's lane and side to side across it (the
+scene's lane coordinates, ``d > 0`` to the right); longitudinal speeds below zero count as zero,
+as RSS's same-direction formulas take them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers.highway.geometry import CROSSING_HEADING, half_extents
+from controllers.highway.geometry import crossing, half_extents, oncoming
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import (
     dangerous,
+    safe_distance_opposite_direction,
     safe_distance_same_direction,
     safe_lateral_distance,
     situation_margin,
@@ -38,8 +40,11 @@ def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np
     the braking (the ego, at ``safety_brake`` m/s^2, behind a vehicle ahead of it; the other,
     at 4 m/s^2 after 0.5 s, behind the ego, which may brake at 8 m/s^2). Lateral: the gap minus
     RSS's lateral safe distance (both vehicles moving towards each other for their response
-    times, plus the fluctuation margin); ``-RANGE`` for a vehicle heading more than
-    :data:`~controllers.highway.geometry.CROSSING_HEADING` off the ego's lane."""
+    times, plus the fluctuation margin); ``-RANGE`` for crossing traffic
+    (:func:`~controllers.highway.geometry.crossing`). Oncoming traffic
+    (:func:`~controllers.highway.geometry.oncoming`) ahead needs RSS's opposite-direction
+    distance (the ego braking at ``safety_brake``, the other in its correct lane at its
+    ``brake_min_correct``), none once behind."""
     ego_p, ego_as_front, others_p = highway_rss_parameters(scene.sim_dt, safety_brake)
     ego, others = scene.ego, scene.others
     ego_along, ego_across = half_extents(ego[5], ego[6], ego[4])
@@ -47,18 +52,23 @@ def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np
     lon_gap = np.abs(others[:, 0] - ego[0]) - (ego_along + along)
     lat_gap = np.abs(others[:, 1] - ego[1]) - (ego_across + across)
     ego_speed, speeds = max(float(ego[2]), 0.0), np.maximum(others[:, 2], 0.0)
+    ahead = others[:, 0] > ego[0]
     lon_safe = np.where(
-        others[:, 0] > ego[0],
+        ahead,
         safe_distance_same_direction(speeds, ego_speed, others_p, ego_p),
         safe_distance_same_direction(ego_speed, speeds, ego_as_front, others_p),
     )
+    # oncoming traffic: RSS's opposite-direction distance while it is ahead, none once behind
+    coming = oncoming(others[:, 4])
+    closing = np.maximum(-others[:, 2], 0.0)
+    opposite = safe_distance_opposite_direction(closing, ego_speed, others_p, ego_p)
+    lon_safe = np.where(coming, np.where(ahead, opposite, 0.0), lon_safe)
     lat_safe = np.where(
         others[:, 1] < ego[1],  # the other is on the ego's left
         safe_lateral_distance(others[:, 3], ego[3], others_p, ego_p),
         safe_lateral_distance(ego[3], others[:, 3], ego_p, others_p),
     )
-    crossing = np.abs(others[:, 4]) > CROSSING_HEADING
-    return lon_gap - lon_safe, np.where(crossing, -RANGE, lat_gap - lat_safe)
+    return lon_gap - lon_safe, np.where(crossing(others[:, 4]), -RANGE, lat_gap - lat_safe)
 
 
 def rss_danger(scene: Scene, safety_brake: float) -> tuple[bool, float]:
