@@ -3,7 +3,8 @@ of :mod:`controllers.highway.scene`.
 
 The observation hides vehicles behind the ego and saturates at long range, so the scene is read
 from the simulator itself: every vehicle within :data:`~controllers.highway.scene.RANGE` m, in
-the ego's current lane's coordinates.
+the ego's current lane's coordinates, and every solid road object there (an obstacle is a
+row at rest).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
     speed = float(vehicle.speed)
     return [
         float(s) - ego_s, float(d), speed * np.cos(heading), speed * np.sin(heading), heading,
-        float(vehicle.LENGTH), float(vehicle.WIDTH), float(vehicle.crashed),
+        float(vehicle.LENGTH), float(vehicle.WIDTH), float(getattr(vehicle, "crashed", False)),
     ]  # fmt: skip
 
 
@@ -59,7 +60,10 @@ def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> 
     rows = [_vehicle_row(lane, ego, ego_s)]
     placed = [v for v in first if v is not ego]
     rows.extend(_vehicle_row(lane, v, ego_s) for v in placed)
-    for other in road.vehicles:
+    # the vehicles, then the solid objects one can collide with (merge-v0's obstacle at the end of
+    # the ramp's lane, stopped: a row at speed 0)
+    solid = [o for o in road.objects if o.collidable and o.solid]
+    for other in [*road.vehicles, *solid]:
         if other is ego or any(other is v for v in placed):
             continue
         row = _vehicle_row(lane, other, ego_s)
