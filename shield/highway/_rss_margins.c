@@ -140,7 +140,7 @@ static void rollout(const double *p, const double *ego, double target_speed, dou
 
 /* Meta-action kinds, as monitor.py's ACTION_KINDS numbers them; a kind of at least
  * PEDAL_KINDS is the safety controller's pedal at the acceleration kind - PEDAL_ZERO (m/s^2),
- * as monitor.py's pedal_kind makes it. */
+ * as monitor.py's HighwayRSSMonitor._kinds makes it. */
 enum { KIND_IDLE, KIND_FASTER, KIND_SLOWER, KIND_LANE_LEFT, KIND_LANE_RIGHT, KIND_BRAKE };
 #define PEDAL_KINDS 50.0
 #define PEDAL_ZERO 100.0
@@ -242,7 +242,9 @@ static void lateral_bounds(const double *o, int far, double beyond, double t, do
     }
 }
 
-/* Whether a row heads further than the crossing angle off the ego's lane, in either direction. */
+/* Whether a row comes the other way (within the crossing angle of the opposite heading: two-way
+ * roads), and whether it crosses the ego's lane (further off it than the crossing angle, and not
+ * oncoming), as controllers.highway.geometry's oncoming and crossing. */
 static int oncoming(const double *p, const double *o) {
     return fabs(o[4]) > M_PI - p[P_CROSSING_HEADING];
 }

@@ -55,7 +55,7 @@ ACTION_KINDS = {"IDLE": 0, "FASTER": 1, "SLOWER": 2, "LANE_LEFT": 3, "LANE_RIGHT
 BRAKE_CANDIDATE = -1  # the candidate number of the safety controller's braking override
 PEDALS = (-5.0, -4.0, -3.0, -2.0, -1.0, 0.0, 1.0, 2.0, 3.0)
 """m/s^2, the accelerations the safety controller's pedal may hold for a period, besides its
-braking (:class:`~controllers.highway.rule_based.RSSBrake` takes the largest that is safe)."""
+braking (:class:`~controllers.highway.rule_based.RSSFollower` takes the largest that is safe)."""
 PEDAL_CANDIDATES = np.arange(-2, -2 - len(PEDALS), -1)
 """The candidate numbers of the pedal at :data:`PEDALS`, in that order."""
 PEDAL_ZERO = 100.0  # a pedal's kernel kind is PEDAL_ZERO + its acceleration (_rss_margins.c)

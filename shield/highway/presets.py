@@ -127,8 +127,13 @@ def _follower(action_names, monitors: list) -> RSSFollower:
     if len(monitors) == 1:
         braking, pedal = monitors[0].braking_margins, monitors[0].pedal_margins
     else:
-        braking = lambda state: np.concatenate([m.braking_margins(state) for m in monitors])  # noqa: E731
-        pedal = lambda state: np.concatenate([m.pedal_margins(state) for m in monitors], axis=1)  # noqa: E731
+
+        def braking(state: np.ndarray) -> np.ndarray:
+            return np.concatenate([m.braking_margins(state) for m in monitors])
+
+        def pedal(state: np.ndarray) -> np.ndarray:
+            return np.concatenate([m.pedal_margins(state) for m in monitors], axis=1)
+
     return RSSFollower(action_names, SAFETY_BRAKE, braking, PEDALS, pedal)
 
 
