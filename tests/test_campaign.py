@@ -26,7 +26,7 @@ from test_cli_misuse import refused
 from shield.campaigns.backends import LocalBackend
 from shield.campaigns.plan import campaign_from_dict, read_campaign
 from shield.campaigns.rows import COLUMNS, MEASURED
-from shield.campaigns.run import run_campaign
+from shield.campaigns.run import check_cells, run_campaign
 from shield.campaigns.summary import mean_interval, summarize_cells
 from shield.cli.main import main
 from shield.reports.metrics import EPISODE_METRICS
@@ -246,6 +246,14 @@ def test_resuming_another_campaign_is_refused(tmp_path, capsys):
 def test_the_shipped_campaign_file_reads():
     campaign = read_campaign(SWEEP)
     assert len(campaign.cells) == 2 * 3 * 3 and campaign.episodes == 20
+
+
+@pytest.mark.parametrize(("name", "cells"), [("scenarios", 5 * 4 * 2), ("intersection", 2 * 2)])
+def test_the_shipped_scenario_campaigns_check(name, cells):
+    # every cell's env made and reset, its preset fitting and its policy loading and fitting
+    campaign = read_campaign(SWEEP.parent / f"{name}.yaml")
+    assert len(campaign.cells) == cells
+    check_cells(campaign)
 
 
 def test_ray_missing_says_what_to_install(tmp_path):
