@@ -66,8 +66,9 @@ class RSSBrake:
 
 class RSSFollower(RSSBrake):
     """The RSS proper response that brakes no harder than the scene requires: each period, the
-    largest of ``pedals`` (m/s^2, held for the period) whose margins all hold, and braking at
-    ``deceleration`` only when none does.
+    largest of ``pedals`` (m/s^2, held for the period) whose margins all hold; when none does,
+    of the pedals and braking at ``deceleration`` the one whose smallest margin is largest
+    (braking, on a highway; inside a junction, clearing it rather than stopping in the way).
 
     Braking at a fixed rate until some meta-action is safe again over-brakes: highway-env's
     speed controller commands 10-20 m/s^2 from well below its target speeds, so no meta-action
@@ -108,13 +109,17 @@ class RSSFollower(RSSBrake):
             if safe.size:
                 best = int(safe[np.argmax(self.pedals[safe])])
                 self._last = (key, float(self.pedals[best]), margins[best])
-            else:
+            else:  # the least unsafe: the largest smallest margin, the braking first on ties
                 braking = np.asarray(self._braking(state), dtype=float)
-                self._last = (key, RSSBrake.acceleration(self, state), braking)
+                options = np.vstack([braking, margins])
+                best = int(np.argmax(np.nan_to_num(options.min(axis=1), nan=-np.inf)))
+                acceleration = -self.deceleration if best == 0 else float(self.pedals[best - 1])
+                self._last = (key, acceleration, options[best])
         return self._last[1], self._last[2]
 
     def acceleration(self, state: np.ndarray) -> float:
-        """The largest safe pedal, else ``-deceleration`` while moving (0 at a stop)."""
+        """The largest safe pedal; when none is safe, of the pedals and the braking the one
+        whose smallest margin is largest (m/s^2; the actuator stops braking at standstill)."""
         return self._choice(state)[0]
 
     def maneuver_margins(self, state: np.ndarray) -> np.ndarray:

@@ -205,20 +205,36 @@ def _step_values(reward: float, info: dict) -> dict:
     }
     for key, source in (
         ("speed", "speed"),
-        ("success", "success"),
-        ("success", "is_success"),
         ("route_completion", "route_completion"),
         ("lane", "lane_index"),
     ):
-        if source in info and key not in values:
+        if source in info:
             values[key] = info[source]
+    success = _success(info)
+    if success is not None:
+        values["success"] = success
     return values
+
+
+def _success(info: dict) -> bool | None:
+    """Whether the episode's goal is reached, where the env says: ``success`` or
+    ``is_success`` (exit-v0), or highway-env's arrival reward term (intersection-v0, whose info
+    says it nowhere else); None where it has no goal."""
+    for key in ("success", "is_success"):
+        if key in info:
+            return bool(info[key])
+    rewards = info.get("rewards")
+    if isinstance(rewards, dict):
+        for key in ("arrived_reward", "arrived"):  # highway-env 1.10+ and before
+            if key in rewards:
+                return bool(rewards[key])
+    return None
 
 
 def _outcome(info: dict, terminated: bool) -> str:
     if collided(info):
         return "collision"
-    if info.get("success", info.get("is_success")):
+    if _success(info):
         return "success"
     if info.get("left_domain"):
         return "left domain"  # out of the region a certificate covers

@@ -50,7 +50,7 @@ enum {
     P_OTHER_RESPONSE, P_OTHER_ACCEL, P_OTHER_SPEED_CAP, P_OTHER_BRAKE_MIN, P_OTHER_BRAKE_MAX,
     P_OTHER_LAT_ACCEL, P_OTHER_LAT_BRAKE,
     P_MU, P_RANGE, P_CROSSING_HEADING, P_SAFETY_BRAKE, P_ACCELERATION_CAP,
-    P_OTHER_BRAKE_MIN_CORRECT,
+    P_OTHER_BRAKE_MIN_CORRECT, P_CROSSING_MARGIN,
     P_COUNT
 };
 
@@ -244,22 +244,24 @@ static void lateral_bounds(const double *o, int far, double beyond, double t, do
 
 /* Whether a row comes the other way (within the crossing angle of the opposite heading: two-way
  * roads), and whether it crosses the ego's lane (further off it than the crossing angle, and not
- * oncoming), as controllers.highway.geometry's oncoming and crossing. */
+ * oncoming, as controllers.highway.geometry's oncoming and crossing; oncoming too where crossing
+ * traffic is left to conflict zones, P_CROSSING_MARGIN > 0). */
 static int oncoming(const double *p, const double *o) {
     return fabs(o[4]) > M_PI - p[P_CROSSING_HEADING];
 }
 
 static int crossing(const double *p, const double *o) {
-    return fabs(o[4]) > p[P_CROSSING_HEADING] && !oncoming(p, o);
+    return fabs(o[4]) > p[P_CROSSING_HEADING] && (!oncoming(p, o) || p[P_CROSSING_MARGIN] > 0.0);
 }
 
 /* RSS's lateral situation margin (m, >= 0 laterally safe) between the ego at its path's end and
  * other vehicle j (row o, half span across o_across), as rss_row's: the lateral gap between the
  * boxes less the lateral safe distance of RSS's response times and lateral accelerations and the
- * fluctuation margin; -range for crossing traffic (in lateral conflict, as ad-rss-lib assumes). */
+ * fluctuation margin; for crossing traffic P_CROSSING_MARGIN: -range (in lateral conflict, as
+ * ad-rss-lib assumes) or +range (judged by conflict zones elsewhere). */
 static double end_lateral(const double *state, const double *p, const Path *path, double target_d,
                           int j, const double *o, double o_across) {
-    if (crossing(p, o)) return -p[P_RANGE];
+    if (crossing(p, o)) return p[P_CROSSING_MARGIN];
     const int steps = path->steps;
     const double horizon = steps * state[0], d = path->d[steps];
     const double e_vd = path->speed[steps] * sin(path->heading[steps]);

@@ -200,6 +200,10 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
             compiler exists; the same computation as the numpy path, which serves otherwise).
         acceleration_cap: m/s^2, the most the ego's actuators accelerate
             (:data:`~shield.highway.actuator.ACCELERATION_CAP`, which the adapter enforces).
+        crossing_by_zones: crossing and oncoming traffic (every vehicle heading more than the
+            crossing angle off the ego's lane) is judged by conflict zones elsewhere
+            (:mod:`~shield.highway.junction`), so here only by the boxes' overlap over the
+            period (its lateral margin ``+RANGE``), not taken to be in lateral conflict.
     """
 
     names = ("rss_ahead", "rss_behind", "road")
@@ -210,12 +214,14 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         safety_brake: float = 6.0,
         compiled: bool = True,
         acceleration_cap: float = ACCELERATION_CAP,
+        crossing_by_zones: bool = False,
     ) -> None:
         from highway_env.vehicle.controller import ControlledVehicle
 
         self.action_names = dict(action_names)
         self.safety_brake = float(safety_brake)
         self.acceleration_cap = float(acceleration_cap)
+        self.crossing_margin = RANGE if crossing_by_zones else -RANGE  # their lateral margin
         self._law = ControlledVehicle  # gains and limits of highway-env's controller
         self._parameters: dict[float, tuple] = {}
         self._kind_cache: dict[bytes, np.ndarray] = {}
@@ -349,7 +355,7 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
                 others.lateral_brake_min,
                 0.5 * (ego.lateral_fluctuation_margin + others.lateral_fluctuation_margin),
                 RANGE, CROSSING_HEADING, self.safety_brake, self.acceleration_cap,
-                others.brake_min_correct,
+                others.brake_min_correct, self.crossing_margin,
             ], dtype=float)  # fmt: skip
             self._parameters[sim_dt] = (ego, front, others, vector)
         return self._parameters[sim_dt]
@@ -451,7 +457,8 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         gap between the boxes at the period's end (the other anywhere its lateral worst case
         takes it, its lateral speed away from the ego uncredited) less RSS's lateral safe
         distance (both respond, after their response times, by braking their lateral speeds)
-        and the fluctuation margin; ``-RANGE`` for crossing traffic."""
+        and the fluctuation margin; for crossing traffic ``-RANGE`` (in lateral conflict), or
+        ``+RANGE`` with ``crossing_by_zones``."""
         t = np.arange(path.shape[0])[-1:, None] * scene.sim_dt  # the period's end, (1, 1)
         low, high = self._lateral_bounds(scene, targets, t)
         return self._lateral_margins(scene, path, low[0], high[0])
@@ -512,5 +519,8 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         lat = gap - np.maximum(lat_safe + mu, 0.0)
         # crossing traffic (intersections, roundabouts): a lateral conflict is assumed, as
         # ad-rss-lib does, so only the longitudinal distance can make the pair safe; oncoming
-        # traffic (within the crossing angle of the opposite heading) keeps its lane's margin
-        return np.where(crossing(others[:, 4]), -RANGE, lat)
+        # traffic (within the crossing angle of the opposite heading) keeps its lane's margin;
+        # with crossing_by_zones both are the conflict zones' to judge
+        heading = others[:, 4]
+        by_zones = crossing(heading) | (oncoming(heading) & (self.crossing_margin > 0))
+        return np.where(by_zones, self.crossing_margin, lat)

@@ -25,7 +25,7 @@ from controllers.highway.scene import HEADER, ROW, Scene
 
 from .actuator import command_acceleration
 from .adapter import HighwayAdapter
-from .monitor import HighwayRSSMonitor, highway_rss_parameters
+from .monitor import CandidateMonitor, HighwayRSSMonitor, highway_rss_parameters
 from .scene_reader import read_scene
 
 
@@ -49,24 +49,17 @@ def agent_scene(joint: np.ndarray, agent: int) -> np.ndarray:
     return joint[start : start + lengths[agent]]
 
 
-class AgentMonitor:
-    """One AV's view of the joint state: ``monitor`` on AV ``agent``'s scene."""
+class AgentMonitor(CandidateMonitor):
+    """One AV's view of the joint state: ``monitor`` on AV ``agent``'s scene (its braking and
+    pedal margins too, as :class:`~shield.highway.monitor.CandidateMonitor` derives them)."""
 
-    def __init__(self, monitor: HighwayRSSMonitor, agent: int) -> None:
+    def __init__(self, monitor: CandidateMonitor, agent: int) -> None:
         self.monitor, self.agent = monitor, agent
         self.names = monitor.names
 
     def candidate_margins(self, state: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """The AV's candidates' margins (see :class:`HighwayRSSMonitor`)."""
         return self.monitor.candidate_margins(agent_scene(state, self.agent), candidates)
-
-    def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """One candidate's margins."""
-        return self.monitor.margins(agent_scene(state, self.agent), action)
-
-    def rows(self, state: np.ndarray) -> None:
-        """Discrete monitors give no rows."""
-        return None
 
 
 class AgentController:

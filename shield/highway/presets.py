@@ -10,6 +10,10 @@ margins hold, else braking at 6 m/s^2, in lane) and the
 over when no meta-action is safe, and hands back after two calm policy steps with every margin at
 least 0.5 m.
 
+``highway-junction`` fits the DiscreteMetaAction environments whose road has conflict zones
+(intersection-v0, roundabout-v0: crossing or merging lanes), and is chosen for them: the same
+shield with the conflict-zone yield rule beside RSS (:mod:`~shield.highway.junction`).
+
 ``highway-learned`` (DiscreteMetaAction; with several controlled vehicles each AV has its own,
 on its own scene, as under ``highway-discrete``) adds the certified pair barrier
 (:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a
@@ -45,6 +49,7 @@ from shield.runtime.multi_agent import MultiAgentShield
 
 from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
+from .junction import ConflictZoneMonitor, JunctionAdapter, has_conflicts
 from .learned_monitor import HighwayLearnedMonitor, Mode
 from .monitor import PEDALS, HighwayRSSMonitor
 from .multi_agent import AgentController, AgentMonitor, MultiAgentHighwayAdapter, commit_rollout
@@ -79,6 +84,8 @@ def fits(env: gym.Env, name: str) -> bool:
     )
 
     action_type = _action_type(env)
+    if name == "highway-junction":
+        return type(action_type) is DiscreteMetaAction and has_conflicts(env)
     if name in LEARNED or name == "highway-discrete":
         if isinstance(action_type, MultiAgentAction):
             return all(isinstance(t, DiscreteMetaAction) for t in action_type.agents_action_types)
@@ -98,6 +105,8 @@ def build_highway(env: gym.Env, name: str, style: InterventionStyle):
     if name == "highway-continuous":
         return _build_continuous(env, style)
     action_type = env.unwrapped.action_type
+    if name == "highway-junction":
+        return _build_junction(env, style)
     if hasattr(action_type, "agents_action_types"):
         return _build_multi_agent(env, style, name)
     monitors = vehicle_monitors(HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE), name)
@@ -167,6 +176,18 @@ def _build_multi_agent(env: gym.Env, style: InterventionStyle, name: str):
     if name in LEARNED:
         shield.evidence = [m.evidence for m in monitors]
     return shield, MultiAgentHighwayAdapter(controllers)
+
+
+def _build_junction(env: gym.Env, style: InterventionStyle):
+    """``highway-junction``: the RSS monitor on the scene and the conflict-zone yield rule
+    (:mod:`~shield.highway.junction`), the follower judged by both."""
+    action_type = env.unwrapped.action_type
+    rss = HighwayRSSMonitor(action_type.actions, SAFETY_BRAKE, crossing_by_zones=True)
+    monitors = [AgentMonitor(rss, 0), ConflictZoneMonitor(rss)]
+    controller = _follower(action_type.actions, monitors)
+    return _discrete_shield(monitors, controller, env.action_space, style), JunctionAdapter(
+        controller
+    )
 
 
 def _build_continuous(env: gym.Env, style: InterventionStyle):

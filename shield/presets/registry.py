@@ -94,6 +94,7 @@ PRESETS: dict[str, Preset] = {
     "unicycle-learned-barrier": Preset(
         "UnicycleObstacle", _is(UnicycleObstacle), _observation_state(unicycle_learned_barrier)
     ),
+    "highway-junction": _highway("highway-junction"),  # before highway-discrete: junctions
     "highway-discrete": _highway("highway-discrete"),
     "highway-continuous": _highway("highway-continuous"),
     "highway-learned": _highway("highway-learned"),  # after highway-discrete: never the default
