@@ -36,11 +36,14 @@ def test_the_follower_takes_the_largest_pedal_the_oracle_finds_safe_else_brakes(
         np.testing.assert_allclose(
             controller.maneuver_margins(state), margins[PEDALS.index(chosen)], atol=1e-9
         )
-    else:  # the RSS proper response: brake (0 at a stop), judged by the braking's margins
-        assert chosen == (-6.0 if Scene.from_state(state).ego[2] > 0 else 0.0)
-        np.testing.assert_allclose(
-            controller.maneuver_margins(state), oracle.braking_margins(state), atol=1e-9
-        )
+    else:  # the RSS proper response, braking, unless a pedal keeps more margins
+        braking = oracle.braking_margins(state)
+        kept = (margins >= 0).sum(axis=1)
+        if kept.max() <= (braking >= 0).sum():
+            assert chosen == -6.0
+            np.testing.assert_allclose(controller.maneuver_margins(state), braking, atol=1e-9)
+        else:
+            assert (margins[PEDALS.index(chosen)] >= 0).sum() == kept.max()
 
 
 @given(scenes(), st.floats(0.0, 40.0))

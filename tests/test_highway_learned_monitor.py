@@ -99,9 +99,13 @@ def test_an_action_the_instead_monitors_reject_is_never_executed(instead, state,
         margins = instead.monitors[0].margins(state, decision.executed)
         assert (margins >= 0).all()
         assert decision.executed_margins == dict(zip(instead.names, margins.tolist(), strict=True))
-    else:  # the safety controller's braking, judged by the same margins
+    else:  # the safety controller's pedal or braking, judged by the same margins
+        executed = np.array(list(decision.executed_margins.values()))
         braking = instead.monitors[0].braking_margins(state)
-        assert decision.executed_margins == dict(zip(instead.names, braking.tolist(), strict=True))
+        if (instead.monitors[0].pedal_margins(state) >= 0).all(axis=1).any():
+            assert (executed >= 0).all()  # a pedal that keeps every margin drives
+        elif not np.array_equal(executed, braking):  # else braking, or a pedal keeping more
+            assert (executed >= 0).sum() > (braking >= 0).sum()
 
 
 def test_the_preset_drives_an_aggressive_policy_on_highway_fast(instead):

@@ -67,8 +67,9 @@ class RSSBrake:
 class RSSFollower(RSSBrake):
     """The RSS proper response that brakes no harder than the scene requires: each period, the
     largest of ``pedals`` (m/s^2, held for the period) whose margins all hold; when none does,
-    of the pedals and braking at ``deceleration`` the one whose smallest margin is largest
-    (braking, on a highway; inside a junction, clearing it rather than stopping in the way).
+    braking at ``deceleration``, unless a pedal keeps more of the margins (inside a junction,
+    clearing it keeps the conflict zones' margin where stopping in the way would not): then of
+    those the one whose smallest margin is largest.
 
     Braking at a fixed rate until some meta-action is safe again over-brakes: highway-env's
     speed controller commands 10-20 m/s^2 from well below its target speeds, so no meta-action
@@ -109,17 +110,20 @@ class RSSFollower(RSSBrake):
             if safe.size:
                 best = int(safe[np.argmax(self.pedals[safe])])
                 self._last = (key, float(self.pedals[best]), margins[best])
-            else:  # the least unsafe: the largest smallest margin, the braking first on ties
+            else:  # the one that keeps the most margins, the braking first among them
                 braking = np.asarray(self._braking(state), dtype=float)
                 options = np.vstack([braking, margins])
-                best = int(np.argmax(np.nan_to_num(options.min(axis=1), nan=-np.inf)))
+                kept = (options >= 0).sum(axis=1)
+                tied = np.flatnonzero(kept == kept.max())
+                least = np.nan_to_num(options[tied].min(axis=1), nan=-np.inf)
+                best = 0 if tied[0] == 0 else int(tied[np.argmax(least)])
                 acceleration = -self.deceleration if best == 0 else float(self.pedals[best - 1])
                 self._last = (key, acceleration, options[best])
         return self._last[1], self._last[2]
 
     def acceleration(self, state: np.ndarray) -> float:
-        """The largest safe pedal; when none is safe, of the pedals and the braking the one
-        whose smallest margin is largest (m/s^2; the actuator stops braking at standstill)."""
+        """The largest safe pedal; when none is safe, the braking or a pedal that keeps more
+        margins (class docstring), m/s^2 (the actuator stops braking at standstill)."""
         return self._choice(state)[0]
 
     def maneuver_margins(self, state: np.ndarray) -> np.ndarray:
