@@ -3,7 +3,9 @@
 :mod:`~shield.highway.scene_reader` (the true scene from the simulator),
 :mod:`~shield.highway.behavior_defaults` (highway-env's vehicle behaviours put back before each
 episode: intersection-v0 changes them for the whole process),
-:mod:`~shield.highway.adapter` (the state adapter), :mod:`~shield.highway.actuator` (the safety
+:mod:`~shield.highway.adapter` (the state adapter), :mod:`~shield.highway.conflicts` (the road
+network's conflict zones and the ones the ego's route meets) and :mod:`~shield.highway.junction`
+(the yield rule over them, the monitor and adapter of ``highway-junction``), :mod:`~shield.highway.actuator` (the safety
 controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor of the
 meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
 ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicles),
