@@ -5,8 +5,8 @@
 episode: intersection-v0 changes them for the whole process),
 :mod:`~shield.highway.adapter` (the state adapter), :mod:`~shield.highway.conflicts` (the road
 network's conflict zones and the ones the ego's route meets) and :mod:`~shield.highway.junction`
-(the yield rule over them, the monitor and adapter of ``highway-junction``), :mod:`~shield.highway.actuator` (the safety
-controller's braking override), :mod:`~shield.highway.monitor` (the RSS monitor of the
+(the yield rule over them, the monitor and adapter of ``highway-junction``),
+:mod:`~shield.highway.actuator` (the safety controller's pedal override and the acceleration cap), :mod:`~shield.highway.monitor` (the RSS monitor of the
 meta-actions, with its compiled kernel), :mod:`~shield.highway.continuous` (the RSS monitor of
 ContinuousAction), :mod:`~shield.highway.multi_agent` (several controlled vehicles),
 :mod:`~shield.highway.outcomes` (lane, time to collision and fault for the report),
