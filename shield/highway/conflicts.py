@@ -41,17 +41,36 @@ DEPTH = 3  # lanes ahead (the current one included) that a route is followed for
 ROW = 7
 LaneIndex = tuple[str, str, int]
 
-_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_TABLES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # by network object
+_BY_GEOMETRY: dict[tuple, dict] = {}  # by the lanes' geometry, the 16 latest
 
 
 def lane_conflicts(network: Any) -> dict[tuple[LaneIndex, LaneIndex], list[tuple]]:
     """``{(A, B): [(a_in, a_out, b_in, b_out), ...]}``: each zone of lane A with lane B, as
     the stretch of A (m along it) and the stretch of B it meets (see the module docstring);
-    computed once per network."""
+    computed once per network, and once per geometry (highway-env builds the same road anew at
+    every reset)."""
     table = _TABLES.get(network)
     if table is None:
-        table = _TABLES[network] = _compute(network)
+        key = _geometry(network)
+        table = _BY_GEOMETRY.get(key)
+        if table is None:
+            table = _BY_GEOMETRY[key] = _compute(network)
+            while len(_BY_GEOMETRY) > 16:
+                _BY_GEOMETRY.pop(next(iter(_BY_GEOMETRY)))
+        _TABLES[network] = table
     return table
+
+
+def _geometry(network: Any) -> tuple:
+    """What the zones depend on: every lane's index, kind, length, width, ends and middle."""
+    signature = []
+    for index, lane in network.lanes_dict().items():
+        points = [lane.position(s, 0.0) for s in (0.0, 0.5 * lane.length, lane.length)]
+        signature.append((index, type(lane).__name__, round(lane.length, 6),
+                          round(float(lane.width_at(0.0)), 6),
+                          *(round(float(v), 6) for p in points for v in p)))  # fmt: skip
+    return tuple(signature)
 
 
 def _compute(network: Any) -> dict[tuple[LaneIndex, LaneIndex], list[tuple]]:
