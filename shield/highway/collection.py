@@ -25,6 +25,7 @@ from controllers.highway.rule_based import IDMFollower, aggressive_driver
 from controllers.policies import CallablePolicy, PolicyAdapter, RandomPolicy, load_policy
 
 from .actuator import controller_action
+from .behavior_defaults import restore_behavior_defaults
 from .dataset import transition_arrays
 from .presets import SAFETY_BRAKE
 from .scene_reader import read_scene
@@ -73,6 +74,7 @@ def drive_episode(
     with ``step`` and ``seed``), at most ``max_steps`` of them; an episode cut by
     ``max_steps`` has its last record ``truncated``."""
     policy.seed(seed)
+    restore_behavior_defaults()  # another env in this process may have changed them
     observation, _ = env.reset(seed=seed)
     scene = read_scene(env)
     records = []

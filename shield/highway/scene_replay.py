@@ -27,6 +27,7 @@ import numpy as np
 from controllers.highway.scene import RANGE
 
 from .actuator import command_acceleration
+from .behavior_defaults import restore_behavior_defaults
 from .collection import make_policy, traffic_env
 from .dataset import scene_of
 from .scene_reader import read_scene
@@ -78,6 +79,7 @@ def rebuild(replay: Replay) -> Any:
     env = traffic_env(replay.density)
     policy = make_policy(replay.policy, env)
     policy.seed(replay.seed)
+    restore_behavior_defaults()  # another env in this process may have changed them
     observation, _ = env.reset(seed=replay.seed)
     for step, recorded in enumerate(replay.actions[:-1]):
         action = int(policy(observation))

@@ -1,0 +1,115 @@
+"""Train Stable-Baselines3's SAC or TD3 on highway-fast-v0 with ContinuousAction, behind the
+``highway-continuous`` shield or alone, and export the policy.
+
+Behind the shield (the default) the agent explores only the actions the shield lets through: the
+CBF-QP's correction is executed, and each step the shield changed the action costs ``--penalty``
+of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose what the shield
+lets through; ``--no-shield`` trains it alone. The deterministic actor (SAC's mean action, TD3's
+actor, squashed to ``[-1, 1]``) is saved as a ``torch.export`` program (graph and weights, loaded
+without unpickling Python objects), input the Kinematics observation ``(5, 5)`` float32, output
+the two normalised actions (acceleration, steering). Evaluate it raw and shielded with
+``shield campaign`` (``examples/campaigns/continuous.yaml``) or ``shield eval --policy
+torch:PATH --env highway-fast-v0 --env-config '{"action": {"type": "ContinuousAction"}}'``.
+Loops decide by steps; the training's wall time is printed, not used.
+
+    python examples/train_sac_continuous.py [--algo SAC|TD3] [--steps 20000] [--seed 0]
+        [--penalty 0.1] [--no-shield] [--out sac_shielded.pt2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import highway_env  # noqa: F401 - registers the environments
+import numpy as np
+import torch
+from stable_baselines3 import SAC, TD3
+
+CONFIG = {"action": {"type": "ContinuousAction"}}
+"""highway-fast-v0's configuration: acceleration and steering, each in ``[-1, 1]``."""
+
+
+class Actor(torch.nn.Module):
+    """The deterministic action of an SB3 SAC or TD3 actor on one unbatched observation: SAC's
+    mean through its latent layers and ``tanh``, TD3's actor network (which ends in ``tanh``)."""
+
+    def __init__(self, model: SAC | TD3, size: int) -> None:
+        super().__init__()
+        self.size = size
+        if isinstance(model, SAC):
+            self.net = torch.nn.Sequential(model.actor.latent_pi, model.actor.mu, torch.nn.Tanh())
+        else:
+            self.net = model.actor.mu
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        """The normalised action, shape ``(2,)``."""
+        return self.net(observation.reshape(1, self.size)).reshape(-1)
+
+
+def export(model: SAC | TD3, path: Path) -> Path:
+    """Save the deterministic actor as a ``torch.export`` program, atomically."""
+    shape = model.observation_space.shape
+    module = Actor(model, int(np.prod(shape))).eval()
+    program = torch.export.export(module, (torch.zeros(shape, dtype=torch.float32),))
+    # the program acts as the model does, on observations of the env
+    for observation in np.random.default_rng(0).uniform(-1, 1, (8, *shape)).astype(np.float32):
+        expected = model.predict(observation, deterministic=True)[0]
+        with torch.no_grad():
+            actual = program.module()(torch.as_tensor(observation)).numpy()
+        if not np.allclose(actual, expected, atol=1e-5):
+            raise RuntimeError(f"the exported actor gives {actual}, the model {expected}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.pt2")
+    torch.export.save(program, tmp)
+    tmp.replace(path)
+    return path
+
+
+def main() -> None:
+    """Train, export."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algo", choices=["SAC", "TD3"], default="SAC")
+    parser.add_argument("--steps", type=int, default=20_000, help="training steps (20000)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--penalty", type=float, default=0.1, help="per intervention (0.1)")
+    parser.add_argument("--no-shield", action="store_true", help="train without the shield")
+    parser.add_argument("--out", type=Path, default=Path("sac_shielded.pt2"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    env = gym.make("highway-fast-v0", config=CONFIG)
+    if not args.no_shield:
+        from shield.presets.registry import make_preset
+        from shield.runtime.wrapper import ShieldWrapper
+
+        shield, adapter = make_preset(env)
+        env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.penalty)
+    algorithm = {"SAC": SAC, "TD3": TD3}[args.algo]
+    model = algorithm(
+        "MlpPolicy",
+        env,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        learning_rate=3e-4,
+        buffer_size=50_000,
+        learning_starts=500,
+        batch_size=128,
+        gamma=0.9,
+        train_freq=1,
+        gradient_steps=1,
+        seed=args.seed,
+        device="cpu",
+        verbose=0,
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=args.steps, progress_bar=True)
+    trained = time.perf_counter() - start
+    path = export(model, args.out)
+    print(f"{args.algo} trained {args.steps} steps in {trained:.0f} s "
+          f"({'alone' if args.no_shield else 'behind the shield'}); "
+          f"saved {path} ({path.stat().st_size} B)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
