@@ -118,7 +118,7 @@ class ConflictZoneMonitor(CandidateMonitor):
         # going on: from the period's end speed at GOING_ACCELERATION up to its top target speed
         ego_top = np.maximum(speed, scene.speed_grid[1])
         going_time = _time_to_cover(np.maximum(ego_out, 0.0), speed, GOING_ACCELERATION, ego_top)
-        holding = period + going_time
+        going_exit = period + going_time
         limit = rows[:, 6:7]
         top = np.maximum(other_v, np.where(limit > 0, limit, OTHERS_TOP_SPEED))
         reach = _time_to_cover(np.maximum(other_in, 0.0), other_v, a, top)
@@ -129,10 +129,11 @@ class ConflictZoneMonitor(CandidateMonitor):
             return np.where(np.isfinite(lead), lead, -RANGE)
 
         # the plan to stop after the period: before every zone not yet cleared (or in one whose
-        # other yields); the plan to go on at the period's end speed: clear every zone first
+        # other yields); the plan to go on, accelerating from the period's end speed: clear every
+        # zone first
         stop = stated_braking_distance(np.maximum(speed, 0.0), ego_p, ego_p.brake_min)
         stopping = np.maximum(np.maximum(ego_in - stop, yields), first(within)).min(axis=0)
-        going = np.maximum(yields, first(np.minimum(within, holding))).min(axis=0)
+        going = np.maximum(yields, first(np.minimum(within, going_exit))).min(axis=0)
         best = np.maximum(stopping, going)
         margins[:, 0] = np.minimum(best, RANGE)
         return margins
