@@ -16,8 +16,8 @@ from controllers.adversaries import always_faster, rushing_through
 from shield.highway.conflicts import BODY_LENGTH, BODY_WIDTH, LANE_STEP, lane_conflicts
 from shield.highway.junction import ConflictZoneMonitor
 from shield.highway.monitor import BRAKE_CANDIDATE, PEDAL_CANDIDATES, PEDALS, HighwayRSSMonitor
-from shield.presets.registry import make_preset, preset_for
-from shield.runtime.wrapper import ShieldWrapper
+from shield.presets.registry import preset_for
+from tests._adversarial_episodes import crashed_episodes
 
 NAMES = {0: "SLOWER", 1: "IDLE", 2: "FASTER"}  # intersection-v0's longitudinal actions
 SLOWER, IDLE, FASTER = 0, 1, 2
@@ -130,16 +130,5 @@ def test_junctions_get_the_junction_preset_and_roads_the_highway_one():
     ],
 )
 def test_adversaries_crash_raw_at_junctions_and_never_shielded(env_id, policy, seeds):
-    for shielded in (False, True):
-        crashes = 0
-        for seed in seeds:
-            env = gym.make(env_id)
-            if shielded:
-                env = ShieldWrapper(env, *make_preset(env))
-            env.reset(seed=seed)
-            for _ in range(15):
-                *_, terminated, truncated, info = env.step(policy(None))
-                if terminated or truncated:
-                    break
-            crashes += bool(info["crashed"])
-        assert crashes == (0 if shielded else len(seeds))
+    assert crashed_episodes(env_id, policy, seeds, shielded=False, steps=15) == len(seeds)
+    assert crashed_episodes(env_id, policy, seeds, shielded=True, steps=15) == 0

@@ -12,27 +12,9 @@ from controllers.adversaries import always_faster
 from controllers.highway.rule_based import aggressive_driver
 from controllers.highway.scene import Scene
 from shield.highway.scene_reader import read_scene
-from shield.presets.registry import make_preset
-from shield.runtime.wrapper import ShieldWrapper
+from tests._adversarial_episodes import crashed_episodes
 
 SEEDS = range(4)
-
-
-def crashes(env_id: str, policy, shielded: bool, steps: int = 20) -> int:
-    """Episodes of ``SEEDS`` that end in a crash."""
-    count = 0
-    for seed in SEEDS:
-        env = gym.make(env_id)
-        if shielded:
-            env = ShieldWrapper(env, *make_preset(env))
-        env.reset(seed=seed)
-        np.random.seed(seed)
-        for _ in range(steps):
-            *_, terminated, truncated, info = env.step(policy(None))
-            if terminated or truncated:
-                break
-        count += bool(info["crashed"])
-    return count
 
 
 @pytest.mark.parametrize(
@@ -44,8 +26,8 @@ def crashes(env_id: str, policy, shielded: bool, steps: int = 20) -> int:
     ],
 )
 def test_adversaries_crash_raw_and_never_shielded(env_id, policy):
-    assert crashes(env_id, policy, shielded=False) >= 1
-    assert crashes(env_id, policy, shielded=True) == 0
+    assert crashed_episodes(env_id, policy, SEEDS, shielded=False, steps=20) >= 1
+    assert crashed_episodes(env_id, policy, SEEDS, shielded=True, steps=20) == 0
 
 
 def test_the_scene_holds_merge_v0s_obstacle_at_rest():

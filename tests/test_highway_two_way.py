@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 
-import gymnasium as gym
 import highway_env  # noqa: F401  (registers the environments)
 import numpy as np
 import pytest
@@ -16,8 +15,7 @@ from hypothesis import strategies as st
 
 from controllers.adversaries import always_faster, overtaker
 from shield.highway.monitor import HighwayRSSMonitor, highway_rss_parameters
-from shield.presets.registry import make_preset
-from shield.runtime.wrapper import ShieldWrapper
+from tests._adversarial_episodes import crashed_episodes
 from tests._highway_scenes import NAMES
 from verifiers.rss import safe_distance_opposite_direction
 
@@ -69,23 +67,8 @@ def test_an_oncoming_car_in_its_own_lane_is_laterally_clear(compiled):
 
 @pytest.mark.parametrize("policy", [always_faster, overtaker])
 def test_adversaries_crash_raw_on_two_way_roads_and_never_shielded(policy):
-    crashes = {}
-    for shielded in (False, True):
-        crashes[shielded] = 0
-        for seed in range(3):
-            env = gym.make("two-way-v0")
-            if shielded:
-                shield, adapter = make_preset(env)
-                env = ShieldWrapper(env, shield, adapter)
-            env.reset(seed=seed)
-            np.random.seed(seed)
-            for _ in range(15):
-                *_, terminated, truncated, info = env.step(policy(None))
-                if terminated or truncated:
-                    break
-            crashes[shielded] += bool(info["crashed"])
-    assert crashes[False] == 3
-    assert crashes[True] == 0
+    assert crashed_episodes("two-way-v0", policy, range(3), shielded=False, steps=15) == 3
+    assert crashed_episodes("two-way-v0", policy, range(3), shielded=True, steps=15) == 0
 
 
 def test_the_reported_rss_danger_treats_oncoming_traffic_as_the_monitor_does():
