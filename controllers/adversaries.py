@@ -27,3 +27,27 @@ def overtaker(observation: object) -> int:
 def rushing_through(observation: object) -> int:
     """FASTER at every step, for a longitudinal-only action set (intersection-v0)."""
     return 2
+
+
+TRACK_OBSERVATION = {
+    "type": "Kinematics",
+    "features": ["presence", "lat_off", "ang_off"],
+    "vehicles_count": 1,
+    "normalize": False,
+}
+"""The observation :func:`track_follower` reads (a highway-env observation config): the ego's
+offset across its lane (m, > 0 to the right) and its heading relative to the lane (rad)."""
+
+
+def track_follower(observation: np.ndarray) -> np.ndarray:
+    """Steering-only ContinuousAction (racetrack-v0 with :data:`TRACK_OBSERVATION`): keep to the
+    lane's centre, blind to traffic, so it runs into slower vehicles ahead. The wheel angle
+    (rad, > 0 right) ``-0.15 lat - 0.8 heading``, normalised by the default range of pi/4."""
+    _, lateral, heading = np.asarray(observation, dtype=float).reshape(-1, 3)[0]
+    steering = -0.15 * lateral - 0.8 * heading
+    return np.array([np.clip(steering / (np.pi / 4), -1.0, 1.0)])
+
+
+def swerving(observation: object) -> np.ndarray:
+    """Steering-only ContinuousAction: a hard right at every step (off the road, raw)."""
+    return np.array([0.6])

@@ -1,7 +1,9 @@
 """A nonlinear MPC safety controller for highway-env's ContinuousAction (casadi + IPOPT).
 
 Over ``periods`` policy periods (the action is held for each, as the env holds it), the ego's
-kinematic bicycle is integrated with highway-env's own Euler steps. The controller brings the
+kinematic bicycle is integrated with highway-env's own Euler steps, in the lane's curvilinear
+coordinates where the state is a road state (:mod:`~controllers.highway.road_ahead`: the
+curvature taken at the ego's progress at its current speed). The controller brings the
 ego back to its lane's centre, parallel to it, at a speed no higher than the leader's, subject
 to: the acceleration and steering ranges; no reversing; at every step, the ego's box inside its
 lane (it changes no lanes) and clear of the vehicles beside it, and behind every vehicle ahead
@@ -24,6 +26,7 @@ import math
 import numpy as np
 
 from .geometry import half_extents, in_lateral_conflict, worst_case_ahead
+from .road_ahead import split_road
 from .rule_based import LaneKeepingBrake
 from .scene import Scene
 
@@ -81,6 +84,7 @@ class HighwayNMPC:
         U = opti.variable(2, H)
         X = opti.variable(4, N + 1)  # s, d, heading, speed
         x0 = opti.parameter(4)
+        kappa = opti.parameter(N)  # the lane's curvature under the ego per step (1/m)
         limit = opti.parameter(N + 1)  # the largest ego s per step (behind the leader)
         lead_end = opti.parameter()  # the leader's speed at the horizon
         edges = opti.parameter(2, N + 1)  # the free corridor per step: left, right (d, m)
@@ -93,10 +97,11 @@ class HighwayNMPC:
             steer = s_low + (u[1] + 1) * (s_high - s_low) / 2
             beta = ca.atan(0.5 * ca.tan(steer))
             s, d, psi, v = X[0, k], X[1, k], X[2, k], X[3, k]
+            progress = v * ca.cos(psi + beta) / ca.fmax(1 - kappa[k] * d, 0.1) * dt
             opti.subject_to(X[:, k + 1] == ca.vertcat(
-                s + v * ca.cos(psi + beta) * dt,
+                s + progress,
                 d + v * ca.sin(psi + beta) * dt,
-                psi + v * ca.sin(beta) / (length / 2) * dt,
+                psi + v * ca.sin(beta) / (length / 2) * dt - kappa[k] * progress,
                 v + accel * dt,
             ))  # fmt: skip
             cost += X[1, k + 1] ** 2 + 20 * X[2, k + 1] ** 2 + 0.05 * (X[3, k + 1] - v_ref) ** 2
@@ -123,7 +128,7 @@ class HighwayNMPC:
             {"print_time": False, "error_on_fail": False},
             {"print_level": 0, "sb": "yes", "max_iter": 100, "tol": 1e-6},
         )
-        problem = (opti, U, X, x0, limit, lead_end, edges, v_ref, slack)
+        problem = (opti, U, X, x0, kappa, limit, lead_end, edges, v_ref, slack)
         self._problems[key] = problem
         return problem
 
@@ -161,11 +166,12 @@ class HighwayNMPC:
     def __call__(self, state: np.ndarray) -> np.ndarray:
         """The normalised action ``(u_a, u_s)`` of the first period; the fallback's if the
         solver fails."""
-        scene = Scene.from_state(state)
+        scene_state, road = split_road(state)
+        scene = Scene.from_state(scene_state)
         steps = max(1, round(scene.policy_dt / scene.sim_dt))
         dt = scene.sim_dt
         ego = scene.ego
-        opti, U, X, x0, limit, lead_end, edges, v_ref, slack = self._problem(
+        opti, U, X, x0, kappa, limit, lead_end, edges, v_ref, slack = self._problem(
             steps, dt, float(ego[5]), float(ego[6])
         )
         N = self.periods * steps
@@ -184,6 +190,7 @@ class HighwayNMPC:
                 j = int(np.argmin(behind[-1]))
                 bound, leader_speed = behind.min(axis=1), float(speeds[-1, j])
         opti.set_value(x0, [0.0, float(ego[1]), float(ego[4]), speed])
+        opti.set_value(kappa, road.at(speed * times[:-1]))
         opti.set_value(limit, bound)
         opti.set_value(lead_end, leader_speed)
         opti.set_value(edges, self._corridor(scene, times, speed))

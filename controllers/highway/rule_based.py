@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from .road_ahead import split_road
 from .scene import Scene
 
 
@@ -221,8 +222,10 @@ class LaneKeepingBrake:
         ])  # fmt: skip
 
     def physical(self, state: np.ndarray) -> tuple[float, float]:
-        """``(acceleration m/s^2, steering rad)`` of the action."""
-        scene = Scene.from_state(state)
+        """``(acceleration m/s^2, steering rad)`` of the action; on a curved road (a road state,
+        :mod:`~controllers.highway.road_ahead`) the yaw rate also follows the lane's curvature."""
+        scene_state, road = split_road(state)
+        scene = Scene.from_state(scene_state)
         ego = scene.ego
         speed = float(np.hypot(ego[2], ego[3]))
         period = max(1, round(scene.policy_dt / scene.sim_dt)) * scene.sim_dt
@@ -232,7 +235,9 @@ class LaneKeepingBrake:
         reference = float(np.clip(np.arctan(-ego[1] / (2 * period * speed)), -0.2, 0.2))
         half_length = 0.5 * ego[5]
         mean_speed = max(speed + 0.5 * acceleration * period, 0.1)
-        slip = np.arcsin(np.clip((reference - ego[4]) * half_length / (mean_speed * period), -1, 1))
+        curvature = float(road.at(0.5 * mean_speed * period))
+        turn = (reference - ego[4]) / period + curvature * mean_speed  # the yaw rate (rad/s)
+        slip = np.arcsin(np.clip(turn * half_length / mean_speed, -1, 1))
         steering = float(np.arctan(2 * np.tan(slip)))
         return acceleration, float(np.clip(steering, *self.steering_range))
 

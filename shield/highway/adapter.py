@@ -3,6 +3,7 @@ safety controller's pedal."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -19,11 +20,16 @@ class HighwayAdapter:
     With a safety ``controller`` that has ``acceleration(state)`` (see
     :mod:`controllers.highway.rule_based`), :meth:`before_step` commands that acceleration to the
     ego's actuators on the steps where the safety controller drives
-    (:func:`~shield.highway.actuator.command_acceleration`), and releases them otherwise.
+    (:func:`~shield.highway.actuator.command_acceleration`); on the others it commands
+    ``pedal(state)`` (m/s^2) where one is given (a cruise control, for a policy without a
+    pedal), or releases them.
     """
 
-    def __init__(self, controller: Any = None) -> None:
+    def __init__(
+        self, controller: Any = None, pedal: Callable[[np.ndarray], float] | None = None
+    ) -> None:
         self.controller = controller
+        self.pedal = pedal
         self._state: np.ndarray | None = None
         self._before: dict[int, np.ndarray] | None = None
 
@@ -43,10 +49,14 @@ class HighwayAdapter:
         return step_record(env, bool(info.get("crashed", False)), self._before)
 
     def before_step(self, env: gym.Env, decision: Any) -> None:
-        """Hand the pedal to the safety controller when it drives this step, else release."""
+        """Hand the pedal to the safety controller when it drives this step, else to the
+        cruise control ``pedal`` or release."""
         base = env.unwrapped
         sim_dt = 1.0 / base.config["simulation_frequency"]
         commanded = None
-        if self.controller is not None and decision.mode.value == "SC" and self._state is not None:
-            commanded = self.controller.acceleration(self._state)
+        if self._state is not None:
+            if self.controller is not None and decision.mode.value == "SC":
+                commanded = self.controller.acceleration(self._state)
+            elif self.pedal is not None:
+                commanded = self.pedal(self._state)
         command_acceleration(base.vehicle, commanded, sim_dt)

@@ -30,6 +30,22 @@ grid of steering values (cubically spaced: fine near zero, where speed makes sma
 matter) at both ends of the allowed acceleration range; each side's bound is the last grid
 value, moving towards that side, at which every hazard on it keeps the barrier >= 0.
 
+**Curved roads.** The state may be a road state (:mod:`controllers.highway.road_ahead`): the
+scene in the route's curvilinear coordinates and the lane's curvature ahead. The rollout then
+integrates the bicycle in those coordinates (the lane turning under the ego turns its relative
+heading back by ``kappa ds``), and the box's span across the lane grows by how far its corners
+bulge out of the curve (``(L/2)^2 |kappa| / 2``). Arc lengths along the ego's lane are longer
+than the ego's own path where it runs inside the curve: the RSS rows scale the others'
+positions by ``1 - kappa d`` there (:func:`inner_squeeze`). A plain scene is a straight road.
+
+**Steering only** (``longitudinal=False``, highway-env's ContinuousAction with
+``longitudinal: False``, as racetrack-v0): the policy steers, and the pedal is the shield's
+cruise control (:meth:`HighwayContinuousMonitor.pedal`), commanded to the ego's actuators every
+step: towards the road state's cruise speed (at most :data:`CRUISE_ACCELERATION`), never above
+the RSS bound. The steering is rolled out at that pedal; the two acceleration rows become its
+constant margins, so when even the hardest braking breaks the RSS bound no steering is safe and
+the safety controller acts.
+
 Rows ``A u <= b`` (margins ``b - A u``), in this order:
 
 - ``rss_longitudinal``: acceleration <= the RSS bound (m/s^2);
@@ -48,6 +64,7 @@ from controllers.highway.geometry import (
     in_lateral_conflict,
     worst_case_ahead,
 )
+from controllers.highway.road_ahead import RoadAhead, split_road
 from controllers.highway.scene import RANGE, Scene
 from verifiers.rss import stated_braking_distance
 
@@ -55,6 +72,16 @@ from .monitor import highway_rss_parameters
 
 GRID = 81  # steering values rolled out per acceleration
 MAX_SPEED = 40.0  # m/s, highway-env's Vehicle.MAX_SPEED: no acceleration above it
+CRUISE_ACCELERATION = 2.0  # m/s^2, the most the cruise control accelerates by towards cruise
+
+
+def inner_squeeze(road: RoadAhead, gap: float, lateral: float) -> float:
+    """The factor (<= 1) that turns an arc length ``gap`` (m, along the ego's lane) into the
+    distance along the ego's own path at ``lateral`` (m) from its lane's centre: ``1 - kappa d``
+    at its largest over the gap where the ego runs inside the curve, 1 elsewhere. Positions
+    along the lane are scaled by it before RSS judges them; speeds are physical already."""
+    ahead = np.linspace(0.0, max(gap, 0.0), 8)
+    return float(min(1.0, max(np.min(1.0 - road.at(ahead) * lateral), 0.5)))
 
 
 def affine_map(low: float, high: float) -> tuple[float, float]:
@@ -86,6 +113,7 @@ class HighwayContinuousMonitor:
         acceleration_range: tuple[float, float] = (-5.0, 5.0),
         steering_range: tuple[float, float] = (-math.pi / 4, math.pi / 4),
         safety_brake: float = 5.0,
+        longitudinal: bool = True,
     ) -> None:
         a_low, a_high = (float(v) for v in acceleration_range)
         s_low, s_high = (float(v) for v in steering_range)
@@ -101,6 +129,7 @@ class HighwayContinuousMonitor:
             )
         self.acceleration_range, self.steering_range = (a_low, a_high), (s_low, s_high)
         self.safety_brake = float(safety_brake)
+        self.longitudinal = bool(longitudinal)
         self._accel_map = affine_map(a_low, a_high)
         self._steer_map = affine_map(s_low, s_high)
         cubic = np.linspace(-1.0, 1.0, GRID) ** 3
@@ -113,7 +142,19 @@ class HighwayContinuousMonitor:
     def bounds(self, state: np.ndarray) -> tuple[float, float, float, float]:
         """``(accel_high, accel_low, steer_low, steer_high)``: the physical bounds of the rows
         (m/s^2, rad); a high below a low means no action is safe on that axis."""
-        scene = Scene.from_state(state)
+        return self._plan(state)[:4]
+
+    def pedal(self, state: np.ndarray) -> float:
+        """The cruise control's acceleration (m/s^2) where the policy has no pedal
+        (``longitudinal=False``): towards the cruise speed (at most :data:`CRUISE_ACCELERATION`),
+        never above the RSS bound, never below the standstill bound."""
+        return self._plan(state)[4]
+
+    def _plan(self, state: np.ndarray) -> tuple[float, float, float, float, float]:
+        """The bounds of :meth:`bounds` and the cruise pedal (NaN with a pedal of the
+        policy's)."""
+        scene_state, road = split_road(state)
+        scene = Scene.from_state(scene_state)
         ego_p, _, others_p = self._rss(scene.sim_dt)
         steps = max(1, round(scene.policy_dt / scene.sim_dt))
         T = steps * scene.sim_dt
@@ -128,9 +169,15 @@ class HighwayContinuousMonitor:
             conflict = in_lateral_conflict(scene, T, ego_p.lateral_fluctuation_margin)
             ahead = others[:, 0] > 0
             for j in np.flatnonzero(conflict & ahead).tolist():
-                bounds[j] = self._longitudinal_bound(scene, j, T, ego_p, others_p)
+                bounds[j] = self._longitudinal_bound(scene, road, j, T, ego_p, others_p)
                 accel_high = min(accel_high, bounds[j])
         top = min(self.acceleration_range[1], accel_high)
+        pedal = math.nan
+        accels = [standstill] if top <= standstill else [standstill, top]
+        if not self.longitudinal:  # the cruise control's pedal, and only it, is rolled out
+            towards = min((road.cruise - speed) / T, CRUISE_ACCELERATION)
+            pedal = max(min(towards, top), standstill)
+            accels = [pedal]
         if len(others):
             # apart across the lane now, and alongside over the period or not safe along it
             # whatever the acceleration: a lateral hazard (steering must keep it apart)
@@ -142,12 +189,11 @@ class HighwayContinuousMonitor:
             alongside = np.abs(others[:, 0]) < reach
             for j in np.flatnonzero(apart).tolist():
                 if alongside[j] or not self._longitudinally_safe(
-                    scene, j, T, standstill, top, bounds
+                    scene, road, j, T, min(accels), max(accels), bounds
                 ):
                     lateral.append(j)
-        accels = [standstill] if top <= standstill else [standstill, top]
-        steer_low, steer_high = self._steering_bounds(scene, steps, accels, lateral, others_p)
-        return accel_high, standstill, steer_low, steer_high
+        steer_low, steer_high = self._steering_bounds(scene, road, steps, accels, lateral)
+        return accel_high, standstill, steer_low, steer_high, pedal
 
     @staticmethod
     def _along(scene: Scene, j: int) -> float:
@@ -157,13 +203,16 @@ class HighwayContinuousMonitor:
             half_extents(other[5], other[6], other[4])[0] + half_extents(ego[5], ego[6], ego[4])[0]
         )
 
-    def _longitudinal_bound(self, scene: Scene, j: int, T: float, ego_p, others_p) -> float:
+    def _longitudinal_bound(
+        self, scene: Scene, road: RoadAhead, j: int, T: float, ego_p, others_p
+    ) -> float:
         """The largest acceleration (m/s^2) that keeps the RSS distance to vehicle ``j`` ahead
         at the period's end; ``-RANGE`` when even stopping within the period does not."""
         ego = scene.ego
         v = max(math.hypot(ego[2], ego[3]), 0.0)
+        squeeze = inner_squeeze(road, float(scene.others[j, 0]), float(ego[1]))
         position, speed = worst_case_ahead(
-            scene.others[j : j + 1, 0], np.maximum(scene.others[j : j + 1, 2], 0.0),
+            scene.others[j : j + 1, 0] * squeeze, np.maximum(scene.others[j : j + 1, 2], 0.0),
             others_p.brake_max, [T],
         )  # fmt: skip
         o_s, o_v = float(position[0, 0]), float(speed[0, 0])
@@ -195,7 +244,14 @@ class HighwayContinuousMonitor:
         return max(min(by_gap, by_rss, RANGE), lowest)
 
     def _longitudinally_safe(
-        self, scene: Scene, j: int, T: float, a_low: float, a_high: float, known: dict[int, float]
+        self,
+        scene: Scene,
+        road: RoadAhead,
+        j: int,
+        T: float,
+        a_low: float,
+        a_high: float,
+        known: dict[int, float],
     ) -> bool:
         """Whether vehicle ``j`` stays RSS-safe longitudinally at the period's end for every
         allowed acceleration (the worst is ``a_high`` for one ahead, ``a_low`` behind);
@@ -206,10 +262,11 @@ class HighwayContinuousMonitor:
         half_len = self._along(scene, j)
         if other[0] > 0:
             if j not in known:
-                known[j] = self._longitudinal_bound(scene, j, T, ego_p, others_p)
+                known[j] = self._longitudinal_bound(scene, road, j, T, ego_p, others_p)
             return known[j] >= a_high
+        squeeze = inner_squeeze(road, float(other[0]), float(ego[1]))
         o_v = max(float(other[2]), 0.0)
-        o_end = other[0] + o_v * T + 0.5 * others_p.accel_max * T**2
+        o_end = other[0] * squeeze + o_v * T + 0.5 * others_p.accel_max * T**2
         e_v = max(v + a_low * T, 0.0)
         e_end = v * T + 0.5 * a_low * T**2 if v + a_low * T >= 0 else 0.5 * v * v / -a_low
         gap = e_end - o_end - half_len
@@ -219,10 +276,11 @@ class HighwayContinuousMonitor:
         return gap > max(safe, 0.0)
 
     def _steering_bounds(
-        self, scene: Scene, steps: int, accels: list[float], lateral: list[int], others_p
+        self, scene: Scene, road: RoadAhead, steps: int, accels: list[float], lateral: list[int]
     ) -> tuple[float, float]:
         """The steering interval (rad) that keeps every lateral barrier >= 0 (see the module
-        docstring); ``(low, high)`` with ``high < low`` when there is none."""
+        docstring), rolled out in the lane's curvilinear coordinates; ``(low, high)`` with
+        ``high < low`` when there is none."""
         ego = scene.ego
         dt = scene.sim_dt
         half_len, half_width = 0.5 * ego[5], 0.5 * ego[6]
@@ -233,6 +291,7 @@ class HighwayContinuousMonitor:
         accel = np.asarray(accels, dtype=float)[:, None]
         d = np.full_like(v, ego[1])
         heading = np.full_like(v, ego[4])
+        travel = np.zeros_like(v)  # arc length along the lane (m)
         left_edge, right_edge = scene.road_edges
         mu = self._rss(scene.sim_dt)[0].lateral_fluctuation_margin
         others = scene.others[lateral] if lateral else np.empty((0, 8))
@@ -242,10 +301,16 @@ class HighwayContinuousMonitor:
         left_slack = np.full_like(v, np.inf)
         for k in range(1, steps + 1):
             a = np.where(v > MAX_SPEED, np.minimum(accel, MAX_SPEED - v), accel)
+            kappa = road.at(travel)
+            progress = v * np.cos(heading + beta) / np.maximum(1.0 - kappa * d, 0.1) * dt
             d = d + v * np.sin(heading + beta) * dt
-            heading = heading + v * np.sin(beta) / half_len * dt
+            heading = heading + v * np.sin(beta) / half_len * dt - kappa * progress
+            travel = travel + progress
             v = np.maximum(v + a * dt, 0.0)
+            # the box's span across the lane, and how far its corners bulge out of the curve
+            bulge = 0.5 * half_len**2 * np.abs(road.at(travel))
             extent = half_width * np.abs(np.cos(heading)) + half_len * np.abs(np.sin(heading))
+            extent = extent + bulge
             turn_right = turn_left = 0.0
             if k == steps:  # the distance to turn the heading back, at the period's end
                 turn_right = turn_back(v, np.maximum(heading, 0.0), period)
@@ -279,9 +344,14 @@ class HighwayContinuousMonitor:
 
     def rows(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(A (4, 2), b (4,))`` in the action's normalised coordinates (see the module
-        docstring); margins in m/s^2 and rad."""
-        accel_high, accel_low, steer_low, steer_high = self.bounds(state)
+        docstring); margins in m/s^2 and rad. Steering only (``longitudinal=False``): ``A`` is
+        ``(4, 1)``, and the two acceleration rows are the cruise pedal's constant margins."""
+        accel_high, accel_low, steer_low, steer_high, pedal = self._plan(state)
         (ca, ka), (cs, ks) = self._accel_map, self._steer_map
+        if not self.longitudinal:
+            A = np.array([[0.0], [0.0], [-ks], [ks]])
+            b = np.array([accel_high - pedal, pedal - accel_low, cs - steer_low, steer_high - cs])
+            return A, np.clip(b, -RANGE, RANGE)
         A = np.array([[ka, 0.0], [-ka, 0.0], [0.0, -ks], [0.0, ks]])
         b = np.array([accel_high - ca, ca - accel_low, cs - steer_low, steer_high - cs])
         return A, np.clip(b, -RANGE, RANGE)
@@ -289,4 +359,4 @@ class HighwayContinuousMonitor:
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:
         """``b - A u`` for the action u."""
         A, b = self.rows(state)
-        return b - A @ np.asarray(action, dtype=float).reshape(2)
+        return b - A @ np.asarray(action, dtype=float).reshape(A.shape[1])

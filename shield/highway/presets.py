@@ -42,6 +42,7 @@ import numpy as np
 
 from controllers.highway.nmpc import HighwayNMPC
 from controllers.highway.rule_based import LaneKeepingBrake, RSSFollower
+from controllers.highway.steering_only import SteeringOnly
 from shield.runtime.core import InterventionStyle, Shield
 from shield.runtime.discrete import DiscreteShield
 from shield.runtime.meta_controller import MetaController, SwitchingConfig
@@ -49,6 +50,7 @@ from shield.runtime.multi_agent import MultiAgentShield
 
 from .adapter import HighwayAdapter
 from .continuous import HighwayContinuousMonitor
+from .curved_road import RoadStateAdapter
 from .junction import ConflictZoneMonitor, JunctionAdapter, has_conflicts
 from .learned_monitor import HighwayLearnedMonitor, Mode
 from .monitor import PEDALS, HighwayRSSMonitor
@@ -94,7 +96,6 @@ def fits(env: gym.Env, name: str) -> bool:
         return (
             type(action_type) is ContinuousAction
             and action_type.lateral
-            and action_type.longitudinal
             and not action_type.dynamical
         )
     return False
@@ -191,19 +192,29 @@ def _build_junction(env: gym.Env, style: InterventionStyle):
 
 
 def _build_continuous(env: gym.Env, style: InterventionStyle):
-    """``highway-continuous``: the CBF-QP over the continuous RSS monitor, the NMPC SC."""
+    """``highway-continuous``: the CBF-QP over the continuous RSS monitor on the road state
+    (curved roads included), the NMPC SC; where the policy only steers, the SC's acceleration
+    and the monitor's cruise control drive the pedal."""
     action_type = env.unwrapped.action_type
     accel, steer = tuple(action_type.acceleration_range), tuple(action_type.steering_range)
     brake = min(CONTINUOUS_BRAKE, -accel[0])
+    longitudinal = bool(action_type.longitudinal)
+    monitor = HighwayContinuousMonitor(accel, steer, brake, longitudinal)
     fallback = LaneKeepingBrake(accel, steer, brake)
-    controller = HighwayNMPC(accel, steer, brake, fallback=fallback)
+    nmpc = HighwayNMPC(accel, steer, brake, fallback=fallback)
+    controller, emergency, adapter = nmpc, fallback.emergency_action, RoadStateAdapter()
+    if not longitudinal:
+        controller = SteeringOnly(nmpc, accel, brake)
+        emergency = fallback.emergency_action[1:]
+        adapter = RoadStateAdapter(controller, monitor.pedal)
+    size = len(emergency)
     shield = Shield(
-        [HighwayContinuousMonitor(accel, steer, brake)],
+        [monitor],
         controller,
-        -np.ones(2),
-        np.ones(2),
+        -np.ones(size),
+        np.ones(size),
         style=style,
         switching=MetaController(SwitchingConfig(0.0, 0.0, 2)),
-        emergency_action=fallback.emergency_action,
+        emergency_action=emergency,
     )
-    return shield, HighwayAdapter()
+    return shield, adapter

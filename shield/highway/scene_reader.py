@@ -9,7 +9,7 @@ row at rest).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -17,27 +17,45 @@ import numpy as np
 
 from controllers.highway.scene import RANGE
 
+Frame = Callable[[Any], tuple[float, float, float]]
+"""``vehicle -> (s, d, lane heading)``: a vehicle's place in the ego's coordinates (m, m, rad)."""
 
-def _vehicle_row(lane: Any, vehicle: Any, ego_s: float) -> list[float]:
-    s, d = lane.local_coordinates(vehicle.position)
-    heading = float((vehicle.heading - lane.heading_at(s) + np.pi) % (2 * np.pi) - np.pi)
+
+def lane_frame(lane: Any, ego_s: float) -> Frame:
+    """The frame of the ego's current ``lane``, the ego at ``s = ego_s`` on it (m)."""
+
+    def place(vehicle: Any) -> tuple[float, float, float]:
+        s, d = lane.local_coordinates(vehicle.position)
+        return float(s) - ego_s, float(d), float(lane.heading_at(s))
+
+    return place
+
+
+def _vehicle_row(frame: Frame, vehicle: Any) -> list[float]:
+    s, d, lane_heading = frame(vehicle)
+    heading = float((vehicle.heading - lane_heading + np.pi) % (2 * np.pi) - np.pi)
     speed = float(vehicle.speed)
     return [
-        float(s) - ego_s, float(d), speed * np.cos(heading), speed * np.sin(heading), heading,
+        s, d, speed * np.cos(heading), speed * np.sin(heading), heading,
         float(vehicle.LENGTH), float(vehicle.WIDTH), float(getattr(vehicle, "crashed", False)),
     ]  # fmt: skip
 
 
-def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> np.ndarray:
+def read_scene(
+    env: gym.Env, vehicle: Any = None, first: Sequence[Any] = (), frame: Frame | None = None
+) -> np.ndarray:
     """The flat scene around ``vehicle`` (default: the env's first controlled vehicle).
 
     The vehicles in ``first`` (other than ``vehicle``) take the rows right after the ego's, in
-    their order, whatever their distance; the rest follow within :data:`RANGE`."""
+    their order, whatever their distance; the rest follow within :data:`RANGE`. ``frame``
+    places them (default: the ego's current lane's coordinates, :func:`lane_frame`; a curved
+    road's route frame is :func:`shield.highway.curved_road.route_frame`)."""
     base = env.unwrapped
     ego = vehicle if vehicle is not None else base.vehicle
     road = base.road
     lane = road.network.get_lane(ego.lane_index)
     ego_s = float(lane.local_coordinates(ego.position)[0])
+    frame = frame or lane_frame(lane, ego_s)
     side = road.network.all_side_lanes(ego.lane_index)
     lane_id = int(ego.lane_index[2])
     target = getattr(ego, "target_lane_index", ego.lane_index)
@@ -57,16 +75,16 @@ def read_scene(env: gym.Env, vehicle: Any = None, first: Sequence[Any] = ()) -> 
         len(grid),
         0,
     ]
-    rows = [_vehicle_row(lane, ego, ego_s)]
+    rows = [_vehicle_row(frame, ego)]
     placed = [v for v in first if v is not ego]
-    rows.extend(_vehicle_row(lane, v, ego_s) for v in placed)
+    rows.extend(_vehicle_row(frame, v) for v in placed)
     # the vehicles, then the solid objects one can collide with (merge-v0's obstacle at the end of
     # the ramp's lane, stopped: a row at speed 0)
     solid = [o for o in road.objects if o.collidable and o.solid]
     for other in [*road.vehicles, *solid]:
         if other is ego or any(other is v for v in placed):
             continue
-        row = _vehicle_row(lane, other, ego_s)
+        row = _vehicle_row(frame, other)
         if abs(row[0]) <= RANGE:
             rows.append(row)
     return np.array(header + [value for row in rows for value in row], dtype=float)

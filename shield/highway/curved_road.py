@@ -1,0 +1,147 @@
+"""Curved roads (racetrack-v0): the ego's route frame and the road state of
+:mod:`controllers.highway.road_ahead`.
+
+highway-env's roads are chains of lane segments (straight, circular, sinusoidal), and a lane's
+coordinates stop at its segment's ends: a vehicle one segment ahead, read in the ego's lane's
+coordinates, lands off the true road (a straight lane's frame runs on past the curve). The
+**route frame** chains the ego's lane through the lane graph, forwards and backwards, keeping its
+lane number on each segment: a vehicle on a segment of the chain is placed by that segment's lane
+(``s`` the arc length from the ego along the chain, ``d`` across that lane), elsewhere by the
+ego's current lane. Where the graph branches the chain follows the ego's route, or stops.
+
+The curvature profile samples the chain's lanes ``CURVE_STEP`` m apart over ``CURVE_SAMPLES``
+samples; each is the lane's heading change over half a metre either side (exact on circular
+lanes, whose curvature is constant).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from controllers.highway.road_ahead import RoadAhead, road_state
+from controllers.highway.scene import RANGE
+
+from .adapter import HighwayAdapter
+from .scene_reader import Frame, read_scene
+
+CURVE_STEP = 1.0  # m between curvature samples
+CURVE_SAMPLES = 120  # samples ahead of the ego: 119 m of road
+_CHAIN_LIMIT = 40  # segments walked either way at most (a loop is cut where it repeats)
+
+
+def _lane_on(network: Any, start: str, end: str, lane_id: int) -> tuple[tuple, Any]:
+    """The lane numbered ``lane_id`` (or the nearest there is) of the segment ``start -> end``."""
+    lanes = network.graph[start][end]
+    index = (start, end, min(int(lane_id), len(lanes) - 1))
+    return index, lanes[index[2]]
+
+
+def _successor(network: Any, index: tuple, route: list) -> tuple | None:
+    """The segment after ``index``'s on the ego's ``route``, else its only one; None at a
+    branch the route does not settle, or at a dead end."""
+    _, end, _ = index
+    ends = list(network.graph.get(end, {}))
+    planned = [r[1] for r in route or [] if r[0] == end and r[1] in ends]
+    if planned:
+        return end, planned[0]
+    return (end, ends[0]) if len(ends) == 1 else None
+
+
+def _predecessor(network: Any, index: tuple) -> tuple | None:
+    """The only segment leading into ``index``'s, or None."""
+    starts = [start for start, ends in network.graph.items() if index[0] in ends]
+    return (starts[0], index[0]) if len(starts) == 1 else None
+
+
+def route_chain(env: gym.Env, vehicle: Any = None) -> list[tuple[tuple, Any, float]]:
+    """The ego's route chain: ``(lane index, lane, offset)`` per segment, ``offset`` (m) the
+    arc length from the ego to the lane's start (negative behind), over ``RANGE`` m either way."""
+    base = env.unwrapped
+    ego = vehicle if vehicle is not None else base.vehicle
+    network = base.road.network
+    lane = network.get_lane(ego.lane_index)
+    offset = -float(lane.local_coordinates(ego.position)[0])
+    chain = [(tuple(ego.lane_index), lane, offset)]
+    seen = {tuple(ego.lane_index[:2])}
+    route = getattr(ego, "route", None) or []
+    index, ahead = tuple(ego.lane_index), offset + lane.length
+    while ahead < RANGE and len(chain) < _CHAIN_LIMIT:
+        segment = _successor(network, index, route)
+        if segment is None or segment in seen:
+            break
+        index, next_lane = _lane_on(network, *segment, ego.lane_index[2])
+        chain.append((index, next_lane, ahead))
+        seen.add(segment)
+        ahead += next_lane.length
+    index, behind = tuple(ego.lane_index), offset
+    while behind > -RANGE and len(chain) < 2 * _CHAIN_LIMIT:
+        segment = _predecessor(network, index)
+        if segment is None or segment in seen:
+            break
+        index, previous = _lane_on(network, *segment, ego.lane_index[2])
+        behind -= previous.length
+        chain.append((index, previous, behind))
+        seen.add(segment)
+    return chain
+
+
+def route_frame(chain: list[tuple[tuple, Any, float]]) -> Frame:
+    """The route frame of a chain (module docstring)."""
+    by_segment = {index[:2]: (lane, offset) for index, lane, offset in chain}
+    ego_lane, ego_offset = chain[0][1], chain[0][2]
+
+    def place(vehicle: Any) -> tuple[float, float, float]:
+        lane, offset = by_segment.get(tuple(vehicle.lane_index[:2]), (ego_lane, ego_offset))
+        s, d = lane.local_coordinates(vehicle.position)
+        return float(s) + offset, float(d), float(lane.heading_at(s))
+
+    return place
+
+
+def _curvature(lane: Any, s: float) -> float:
+    """The lane's heading change per metre at ``s`` (1/m, > 0 turning towards +d)."""
+    change = lane.heading_at(s + 0.5) - lane.heading_at(s - 0.5)
+    return float((change + np.pi) % (2 * np.pi) - np.pi)
+
+
+def curvature_profile(chain: list[tuple[tuple, Any, float]]) -> np.ndarray:
+    """``(CURVE_SAMPLES,)``: the chain's curvature every ``CURVE_STEP`` m ahead of the ego
+    (1/m), the last segment's beyond the chain's end."""
+    ahead = sorted((offset, lane) for _, lane, offset in chain if offset + lane.length > 0)
+    profile = np.empty(CURVE_SAMPLES)
+    k = 0
+    for distance in np.arange(CURVE_SAMPLES) * CURVE_STEP:
+        while k + 1 < len(ahead) and distance >= ahead[k][0] + ahead[k][1].length:
+            k += 1
+        offset, lane = ahead[k]
+        profile[round(distance / CURVE_STEP)] = _curvature(lane, distance - offset)
+    return profile
+
+
+def cruise_speed(env: gym.Env) -> float:
+    """m/s, what the shield's cruise control holds for the ego: its lane's speed limit, or its
+    speed where the lane has none."""
+    ego = env.unwrapped.vehicle
+    limit = getattr(ego.lane, "speed_limit", None)
+    return float(limit) if limit else float(ego.speed)
+
+
+def curved_road_state(env: gym.Env) -> np.ndarray:
+    """The road state (:mod:`controllers.highway.road_ahead`) of the env's ego: its scene in the
+    route frame, its cruise speed and the curvature ahead."""
+    chain = route_chain(env)
+    scene = read_scene(env, frame=route_frame(chain))
+    road = RoadAhead(cruise_speed(env), CURVE_STEP, curvature_profile(chain))
+    return road_state(scene, road)
+
+
+class RoadStateAdapter(HighwayAdapter):
+    """The state adapter of ``highway-continuous``: the road state (:func:`curved_road_state`),
+    the safety controller's pedal and the cruise control's (:class:`HighwayAdapter`)."""
+
+    def _read(self, env: gym.Env) -> np.ndarray:
+        """The scene in the route frame, the cruise speed and the curvature ahead."""
+        return curved_road_state(env)
