@@ -1,12 +1,15 @@
 """Every highway-env scenario, raw and behind the automatic preset, on the same seeds: the
 scenario table of issue 14.
 
-Per scenario (intersection-v0, roundabout-v0, merge-v0, exit-v0, two-way-v0 and highway-fast-v0
-for reference; racetrack-v0 has no preset yet) and policy (random; the scenario's adversaries of
+Per scenario (intersection-v0, roundabout-v0, merge-v0, exit-v0, two-way-v0, racetrack-v0 and
+highway-fast-v0 for reference) and policy (random; the scenario's adversaries of
 ``controllers/adversaries.py`` and the aggressive driver; the shipped DQN where its observation
 fits the scenario's), N episodes raw and N shielded, run as one ``shield campaign`` per scenario
 on the process pool (``--out`` keeps each campaign's folder; a run that stops resumes there).
-Printed per scenario and policy, raw -> shielded: collision and ego-at-fault rates, the success
+racetrack-v0 runs 40 s episodes (its default is 300 s) with 3 other vehicles and the
+observation :func:`~controllers.adversaries.track_follower` reads.
+Printed per scenario and policy, raw -> shielded: collision, ego-at-fault and off-road rates, the
+success
 rate where the env has a goal (intersection-v0's arrival, exit-v0's exit lane), mean speed and
 the shielded/raw ratio, the arrival ratio, the share of steps the shield changed the action and
 the decision latency (the median of the episodes' medians, the p99 of their p99s). The
@@ -27,6 +30,7 @@ import pyarrow.parquet as pq
 from rich.console import Console
 from rich.table import Table
 
+from controllers.adversaries import TRACK_OBSERVATION
 from shield.campaigns.backends import LocalBackend
 from shield.campaigns.plan import campaign_from_dict
 from shield.campaigns.run import run_campaign
@@ -42,9 +46,18 @@ SCENARIOS = {
     "merge-v0": ["random", *ADVERSARIES, "highway-dqn"],
     "exit-v0": ["random", *ADVERSARIES],
     "two-way-v0": ["random", *ADVERSARIES],
+    "racetrack-v0": [
+        "random",
+        "controllers.adversaries:track_follower",
+        "controllers.adversaries:swerving",
+    ],
     "highway-fast-v0": ["random", *ADVERSARIES, "highway-dqn"],
 }
 """The policies run in each scenario (the shipped DQN where its 5 x 5 observation fits)."""
+CONFIGS = {
+    "racetrack-v0": {"duration": 40, "other_vehicles": 3, "observation": TRACK_OBSERVATION},
+}
+"""The scenarios' configurations beyond highway-env's defaults."""
 
 
 def _missing(value: float | None) -> bool:
@@ -55,6 +68,12 @@ def _missing(value: float | None) -> bool:
 def _rate(value: float | None) -> str:
     """A rate or ratio to two decimals, ``–`` where there is none."""
     return "–" if _missing(value) else f"{value:.2f}"
+
+
+def _off_road(episodes: list[dict], policy: str, shield: str) -> str:
+    """The share of a cell's episodes that ended off the road."""
+    outcomes = [e["outcome"] for e in episodes if e["policy"] == policy and e["shield"] == shield]
+    return _rate(np.mean([o == "off road" for o in outcomes]) if outcomes else None)
 
 
 def _latency(episodes: list[dict], policy: str) -> str:
@@ -78,14 +97,15 @@ def main() -> None:
     args = parser.parse_args()
     console = Console(width=200)
     table = Table(title=f"highway-env scenarios, raw -> shielded, {args.episodes} episodes a cell")
-    for column in ("scenario", "policy", "preset", "collisions", "ego at fault", "success",
-                   "speed m/s", "speed ratio", "success ratio", "interventions",
+    for column in ("scenario", "policy", "preset", "collisions", "ego at fault", "off road",
+                   "success", "speed m/s", "speed ratio", "success ratio", "interventions",
                    "latency µs (median / p99)"):  # fmt: skip
         table.add_column(column)
     misses = []
     for env_id in args.scenarios:
+        env = {"id": env_id, "config": CONFIGS[env_id]} if env_id in CONFIGS else env_id
         campaign = campaign_from_dict({
-            "name": f"scenario table: {env_id}", "episodes": args.episodes, "envs": [env_id],
+            "name": f"scenario table: {env_id}", "episodes": args.episodes, "envs": [env],
             "policies": SCENARIOS[env_id], "shields": ["none", "auto"],
         })  # fmt: skip
         console.print(f"{env_id}: {len(campaign.cells)} cells x {args.episodes} episodes")
@@ -108,6 +128,7 @@ def main() -> None:
                 env_id, policy.split(":")[-1], shielded["preset"],
                 f"{_rate(raw['collision_rate'])} -> {_rate(shielded['collision_rate'])}",
                 f"{_rate(raw['ego_at_fault_rate'])} -> {_rate(shielded['ego_at_fault_rate'])}",
+                f"{_off_road(episodes, policy, 'none')} -> {_off_road(episodes, policy, 'auto')}",
                 f"{_rate(raw['success_rate'])} -> {_rate(shielded['success_rate'])}",
                 f"{raw['mean_speed']:.1f} -> {shielded['mean_speed']:.1f}",
                 _rate(speed_ratio), _rate(success_ratio),

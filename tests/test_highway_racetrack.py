@@ -11,7 +11,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401 - registers the environments
 import numpy as np
 import pytest
-from highway_env.road.lane import CircularLane
+from highway_env.road.lane import CircularLane, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 from hypothesis import given
@@ -27,6 +27,7 @@ from shield.highway.curved_road import (
     CURVE_STEP,
     curvature_profile,
     curved_road_state,
+    lane_cracks,
     route_chain,
     route_frame,
 )
@@ -197,3 +198,48 @@ def test_racetrack_adversaries_fail_raw_and_never_shielded(policy, raw):
     seeds = (1, 2, 5)  # the track follower reaches a slower vehicle within 75 steps on these
     assert [outcome(policy, False, seed, 80) for seed in seeds] == [raw] * 3
     assert [outcome(policy, True, seed, 80) for seed in seeds] == ["ok"] * 3
+
+
+def test_the_cracks_between_lanes_are_read_where_lanes_are_further_apart_than_wide():
+    """racetrack-v0's slanted straight (f -> g): lanes 5 m wide, 5.087 m apart."""
+    env = racetrack(other_vehicles=1)
+    env.reset(seed=1)
+    vehicle = env.unwrapped.vehicle
+    lane = env.unwrapped.road.network.get_lane(("f", "g", 0))
+    vehicle.position, vehicle.heading = lane.position(10.0, 0.0), lane.heading_at(10.0)
+    vehicle.lane_index, vehicle.lane = ("f", "g", 0), lane
+    np.testing.assert_allclose(lane_cracks(env), [[2.5, 2.587]], atol=1e-3)
+    vehicle.lane_index = ("a", "b", 0)
+    vehicle.lane = env.unwrapped.road.network.get_lane(vehicle.lane_index)
+    assert lane_cracks(env).shape == (0, 2)  # the first straight's lanes touch
+
+
+@given(st.floats(0.5, 2.4), st.floats(-0.05, 0.2), st.floats(5.0, 15.0))
+def test_no_steering_inside_the_bounds_ends_the_period_in_a_crack(d, heading, v):
+    """Two 5 m lanes 5.09 m apart on a straight road: the ego's centre never ends a policy
+    period in the 0.09 m between them, where highway-env counts it off the road (every one of
+    201 steerings across the bounds, rolled out by highway-env's own vehicle)."""
+    header = [SIM_DT, POLICY_DT, 5.0, 0, 1, v, 0, v, v, 1, 0]
+    ego = [0.0, d, v * math.cos(heading), v * math.sin(heading), heading, 5.0, 2.0, 0.0]
+    crack = (2.5, 2.59)
+    road = RoadAhead(v, 1.0, np.zeros(10), np.array([crack]))
+    state = road_state(np.array(header + ego), road)
+    monitor = HighwayContinuousMonitor(longitudinal=False)
+    _, _, low, high = monitor.bounds(state)
+    for steer in np.linspace(low, high, 201) if low <= high else []:
+        end = vehicle_path_straight(d, heading, v, steer)[-1]
+        assert not crack[0] < end < crack[1], (low, high, steer, end)
+
+
+def vehicle_path_straight(d: float, heading: float, v: float, steer: float) -> list[float]:
+    """highway-env's own Vehicle on a straight road, steering held for one policy period: its
+    lateral position after each simulation step."""
+    network = RoadNetwork()
+    network.add_lane("a", "b", StraightLane([0, 0], [10000, 0], width=5.0))
+    vehicle = Vehicle(Road(network), [100.0, d], heading, v)
+    vehicle.act({"acceleration": 0.0, "steering": steer})
+    path = []
+    for _ in range(3):
+        vehicle.step(SIM_DT)
+        path.append(float(vehicle.position[1]))
+    return path

@@ -14,15 +14,18 @@ as::
     dpsi/dt = v sin(beta) / (L / 2) - kappa ds/dt
 
 The road state is the scene followed by this profile, in the one-vehicle joint layout of the
-highway presets: ``[1, len(scene), scene..., cruise, step, kappa_0, ..., kappa_{K-1}]``, where
-``kappa_k`` is the curvature ``k * step`` m ahead of the ego along its route and ``cruise`` is the
-speed (m/s) the shield's cruise control holds where the policy has no pedal (steering-only
-ContinuousAction). A plain scene reads as a straight road with no cruise speed.
+highway presets: ``[1, len(scene), scene..., cruise, step, K, kappa_0, ..., kappa_{K-1},
+crack_low_0, crack_high_0, ...]``, where ``kappa_k`` is the curvature ``k * step`` m ahead of the
+ego along its route, ``cruise`` is the speed (m/s) the shield's cruise control holds where the
+policy has no pedal (steering-only ContinuousAction), and the **cracks** are the bands of ``d``
+(m) between two neighbouring lanes of the ego's road that neither lane covers: highway-env counts
+a vehicle whose centre is there as off the road (racetrack-v0's lanes are 5 m wide but up to
+5.09 m apart). A plain scene reads as a straight road with no cruise speed and no cracks.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,11 +40,13 @@ class RoadAhead:
         cruise: m/s, the speed the shield's cruise control holds (0: none given).
         step: m, the spacing of the curvature samples.
         curvature: 1/m, ``(K,)`` samples from the ego's position forwards (> 0: turning right).
+        cracks: m, ``(C, 2)``: the ``(low, high)`` bands of ``d`` off every lane.
     """
 
     cruise: float
     step: float
     curvature: np.ndarray
+    cracks: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def at(self, distance: np.ndarray | float) -> np.ndarray:
         """The curvature (1/m) ``distance`` m ahead along the route, held beyond the last
@@ -58,8 +63,10 @@ STRAIGHT = RoadAhead(0.0, 1.0, np.zeros(0))
 
 def road_state(scene: np.ndarray, road: RoadAhead) -> np.ndarray:
     """The road state of ``scene`` (module docstring)."""
-    tail = [road.cruise, road.step, *np.asarray(road.curvature, dtype=float)]
-    return np.concatenate([[1.0, float(len(scene))], scene, tail])
+    curvature = np.asarray(road.curvature, dtype=float).reshape(-1)
+    tail = [road.cruise, road.step, len(curvature), *curvature]
+    cracks = np.asarray(road.cracks, dtype=float).reshape(-1)
+    return np.concatenate([[1.0, float(len(scene))], scene, tail, cracks])
 
 
 def split_road(state: np.ndarray) -> tuple[np.ndarray, RoadAhead]:
@@ -72,14 +79,23 @@ def split_road(state: np.ndarray) -> tuple[np.ndarray, RoadAhead]:
     if state.size < 2 or state[0] != 1.0 or state[1] < HEADER + ROW:
         return state, STRAIGHT
     length = int(state[1])
-    if length != state[1] or (length - HEADER) % ROW or state.size < 4 + length:
+    if length != state[1] or (length - HEADER) % ROW or state.size < 5 + length:
         raise ValueError(
-            f"a road state is [1, L, scene (L values), cruise, step, curvature...]; got "
-            f"{state.size} values with L = {state[1]}"
+            f"a road state is [1, L, scene (L values), cruise, step, K, curvature (K values), "
+            f"cracks (pairs)]; got {state.size} values with L = {state[1]}"
         )
     scene, tail = state[2 : 2 + length], state[2 + length :]
-    if not (np.isfinite(tail).all() and tail[1] > 0):
+    count = int(tail[2]) if np.isfinite(tail[2]) else -1
+    if not (
+        np.isfinite(tail).all() and tail[1] > 0 and count == tail[2] and 0 <= count <= tail.size - 3
+    ):
         raise ValueError(
-            "the road state's cruise speed, step and curvature must be finite, and step > 0"
+            "the road state's cruise speed, step, count and curvature must be finite, with "
+            "step > 0 and a whole count"
         )
-    return scene, RoadAhead(float(tail[0]), float(tail[1]), tail[2:])
+    cracks = tail[3 + count :]
+    if cracks.size % 2:
+        raise ValueError("the road state's cracks are (low, high) pairs")
+    return scene, RoadAhead(
+        float(tail[0]), float(tail[1]), tail[3 : 3 + count], cracks.reshape(-1, 2)
+    )

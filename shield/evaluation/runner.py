@@ -238,7 +238,16 @@ def _outcome(info: dict, terminated: bool) -> str:
         return "success"
     if info.get("left_domain"):
         return "left domain"  # out of the region a certificate covers
+    if terminated and _off_road(info):
+        return "off road"
     return "terminated" if terminated else "time limit"
+
+
+def _off_road(info: dict) -> bool:
+    """Whether highway-env says the ego has left the road (its ``on_road`` reward term is 0:
+    racetrack-v0 ends the episode there)."""
+    rewards = info.get("rewards")
+    return isinstance(rewards, dict) and rewards.get("on_road_reward", 1) == 0
 
 
 def check_policy_fits(config: EvalConfig, env: gym.Env, policy: PolicyAdapter) -> None:

@@ -299,6 +299,7 @@ class HighwayContinuousMonitor:
         o_half = half_extents(others[:, 5], others[:, 6], others[:, 4])[1]
         right_slack = np.full_like(v, np.inf)
         left_slack = np.full_like(v, np.inf)
+        cracked, cut = np.zeros(GRID, dtype=bool), np.zeros(GRID - 1, dtype=bool)
         for k in range(1, steps + 1):
             a = np.where(v > MAX_SPEED, np.minimum(accel, MAX_SPEED - v), accel)
             kappa = road.at(travel)
@@ -315,6 +316,12 @@ class HighwayContinuousMonitor:
             if k == steps:  # the distance to turn the heading back, at the period's end
                 turn_right = turn_back(v, np.maximum(heading, 0.0), period)
                 turn_left = turn_back(v, -np.minimum(heading, 0.0), period)
+                # the centre ending off every lane, at a grid steering or between two
+                ends_low = np.minimum(d[:, :-1], d[:, 1:])
+                ends_high = np.maximum(d[:, :-1], d[:, 1:])
+                for low, high in road.cracks.tolist():
+                    cracked |= ((d > low) & (d < high)).any(axis=0)
+                    cut |= ((ends_low < high) & (ends_high > low)).any(axis=0)
             right = right_edge - (d + extent) - turn_right
             left = (d - extent) - left_edge - turn_left
             t = k * dt
@@ -329,7 +336,43 @@ class HighwayContinuousMonitor:
             left_slack = np.minimum(left_slack, left)
         right_ok = (right_slack >= 0).all(axis=0)  # (G,), over both accelerations
         left_ok = (left_slack >= 0).all(axis=0)
-        return self._side_bound(grid, left_ok, -1), self._side_bound(grid, right_ok, +1)
+        low, high = self._side_bound(grid, left_ok, -1), self._side_bound(grid, right_ok, +1)
+        if not cut.any():
+            return low, high
+        beta = math.asin(min(max(float(road.at(0.0)) * half_len, -1.0), 1.0))
+        holding = math.atan(2 * math.tan(beta))  # the steering that holds the relative heading
+        return self._skip_cracks(low, high, cracked, cut, holding, float(ego[4]))
+
+    def _skip_cracks(
+        self,
+        low: float,
+        high: float,
+        cracked: np.ndarray,
+        cut: np.ndarray,
+        holding: float,
+        heading: float,
+    ) -> tuple[float, float]:
+        """The part of ``[low, high]`` (rad) between the steerings that end the period in a
+        crack (``cracked``, per grid value; ``cut``, between neighbouring grid values): the
+        part holding ``holding`` (the steering that keeps the heading relative to the lane);
+        when that one ends in a crack, the next part the way the ego is heading (``heading``
+        rad, > 0 right), so that a lane change crosses the crack within a period. ``(low,
+        high)`` with ``high < low`` when no part is left."""
+        grid = self._grid
+        good = (grid >= low) & (grid <= high) & ~cracked
+        if not good.any():
+            return high, low
+        start = int(np.argmin(np.abs(grid - holding)))
+        if not good[start]:
+            order = np.arange(start, GRID) if heading >= 0 else np.arange(start, -1, -1)
+            ahead = order[good[order]]
+            start = int(ahead[0]) if len(ahead) else int(np.flatnonzero(good)[0])
+        first, last = start, start
+        while first > 0 and good[first - 1] and not cut[first - 1]:
+            first -= 1
+        while last < GRID - 1 and good[last + 1] and not cut[last]:
+            last += 1
+        return float(grid[first]), float(grid[last])
 
     def _side_bound(self, grid: np.ndarray, ok: np.ndarray, side: int) -> float:
         """The furthest grid steering towards ``side`` reached through safe values from the

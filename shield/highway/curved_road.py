@@ -16,6 +16,7 @@ lanes, whose curvature is constant).
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import gymnasium as gym
@@ -121,6 +122,27 @@ def curvature_profile(chain: list[tuple[tuple, Any, float]]) -> np.ndarray:
     return profile
 
 
+def lane_cracks(env: gym.Env) -> np.ndarray:
+    """``(C, 2)``: the bands of ``d`` (m, the ego's lane's coordinates at the ego) between
+    neighbouring lanes of the ego's road that neither covers."""
+    ego = env.unwrapped.vehicle
+    network = env.unwrapped.road.network
+    own = network.get_lane(ego.lane_index)
+    bands = []
+    for lane in network.graph[ego.lane_index[0]][ego.lane_index[1]]:
+        s = lane.local_coordinates(ego.position)[0]
+        centre = float(own.local_coordinates(lane.position(s, 0.0))[1])
+        half = 0.5 * float(lane.width_at(s))
+        bands.append((centre - half, centre + half))
+    bands.sort()
+    cracks = [
+        (high, next_low)
+        for (_, high), (next_low, _) in itertools.pairwise(bands)
+        if next_low > high + 1e-6
+    ]
+    return np.array(cracks, dtype=float).reshape(-1, 2)
+
+
 def cruise_speed(env: gym.Env) -> float:
     """m/s, what the shield's cruise control holds for the ego: its lane's speed limit, or its
     speed where the lane has none."""
@@ -131,10 +153,11 @@ def cruise_speed(env: gym.Env) -> float:
 
 def curved_road_state(env: gym.Env) -> np.ndarray:
     """The road state (:mod:`controllers.highway.road_ahead`) of the env's ego: its scene in the
-    route frame, its cruise speed and the curvature ahead."""
+    route frame, its cruise speed, the curvature ahead and the cracks between its road's
+    lanes."""
     chain = route_chain(env)
     scene = read_scene(env, frame=route_frame(chain))
-    road = RoadAhead(cruise_speed(env), CURVE_STEP, curvature_profile(chain))
+    road = RoadAhead(cruise_speed(env), CURVE_STEP, curvature_profile(chain), lane_cracks(env))
     return road_state(scene, road)
 
 
