@@ -14,6 +14,13 @@ least 0.5 m.
 (intersection-v0, roundabout-v0: crossing or merging lanes), and is chosen for them: the same
 shield with the conflict-zone yield rule beside RSS (:mod:`~shield.highway.junction`).
 
+``highway-continuous`` fits highway-env's ContinuousAction with steering (with or without the
+pedal; straight and curved roads, racetrack-v0 among them): the CBF-QP over
+:class:`~shield.highway.continuous.HighwayContinuousMonitor` on the road state of
+:mod:`~shield.highway.curved_road`, the NMPC safety controller; where the policy only steers,
+the monitor's cruise control drives the pedal and the SC the steering and the pedal
+(:class:`~controllers.highway.steering_only.SteeringOnly`).
+
 ``highway-learned`` (DiscreteMetaAction; with several controlled vehicles each AV has its own,
 on its own scene, as under ``highway-discrete``) adds the certified pair barrier
 (:class:`~shield.highway.pair_barrier.HighwayPairBarrierMonitor`) beside the RSS monitor: a

@@ -6,7 +6,8 @@ A preset builds, for an environment instance, the shield and the state adapter t
 ``highway-learned``, ``highway-learned-scene``, ``highway-learned-instead`` and
 ``highway-continuous`` (:mod:`shield.highway.presets`: highway-env with DiscreteMetaAction, the
 same with the certified pair barrier, the same with the validated scene barrier as well, the
-certified pair barrier in place of RSS's rule for the vehicles ahead, or ContinuousAction), and
+certified pair barrier in place of RSS's rule for the vehicles ahead, or ContinuousAction with
+steering, on straight or curved roads), ``highway-junction`` (intersections and roundabouts), and
 ``highway-learned-mc`` (``highway-learned`` switched by the shipped learned meta-controller,
 :mod:`shield.highway.meta_controller`).
 """
