@@ -28,6 +28,7 @@ from shield.highway.curved_road import (
     curvature_profile,
     curved_road_state,
     lane_cracks,
+    off_road,
     route_chain,
     route_frame,
 )
@@ -208,10 +209,10 @@ def test_the_cracks_between_lanes_are_read_where_lanes_are_further_apart_than_wi
     lane = env.unwrapped.road.network.get_lane(("f", "g", 0))
     vehicle.position, vehicle.heading = lane.position(10.0, 0.0), lane.heading_at(10.0)
     vehicle.lane_index, vehicle.lane = ("f", "g", 0), lane
-    np.testing.assert_allclose(lane_cracks(env), [[2.5, 2.587]], atol=1e-3)
+    np.testing.assert_allclose(lane_cracks(env, route_chain(env)), [[2.5, 2.587]], atol=1e-3)
     vehicle.lane_index = ("a", "b", 0)
     vehicle.lane = env.unwrapped.road.network.get_lane(vehicle.lane_index)
-    assert lane_cracks(env).shape == (0, 2)  # the first straight's lanes touch
+    assert lane_cracks(env, route_chain(env)).shape == (0, 2)  # the straight's lanes touch
 
 
 @given(st.floats(0.5, 2.4), st.floats(-0.05, 0.2), st.floats(5.0, 15.0))
@@ -243,3 +244,26 @@ def vehicle_path_straight(d: float, heading: float, v: float, steer: float) -> l
         vehicle.step(SIM_DT)
         path.append(float(vehicle.position[1]))
     return path
+
+
+@given(st.integers(0, 10_000), st.floats(-8.0, 8.0), st.floats(-0.6, 0.6))
+def test_the_off_road_rule_is_highway_envs_own(seed, lateral, turn):
+    """Points around racetrack-v0's lanes, at segment joins and inside segments: the vectorised
+    rule gives highway-env's closest-lane verdict at every one."""
+    env = racetrack()
+    env.reset(seed=0)
+    network = env.unwrapped.road.network
+    rng = np.random.default_rng(seed)
+    lanes = [lane for ends in network.graph.values() for ls in ends.values() for lane in ls]
+    points, headings = [], []
+    for lane in (lanes[i] for i in rng.integers(len(lanes), size=8)):
+        s = float(rng.choice([0.0, lane.length, rng.uniform(0, lane.length)]))
+        s += float(rng.uniform(-1.5, 1.5))
+        points.append(lane.position(s, lateral + float(rng.uniform(-0.1, 0.1))))
+        headings.append(lane.heading_at(s) + turn)
+    expected = [
+        not network.get_lane(network.get_closest_lane_index(p, h)).on_lane(p)
+        for p, h in zip(points, headings, strict=True)
+    ]
+    got = off_road(network, np.array(points), np.array(headings))
+    assert got.tolist() == expected

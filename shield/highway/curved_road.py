@@ -30,6 +30,10 @@ from .scene_reader import Frame, read_scene
 
 CURVE_STEP = 1.0  # m between curvature samples
 CURVE_SAMPLES = 120  # samples ahead of the ego: 119 m of road
+CRACK_SAMPLE = 0.05  # m across the road between the samples of highway-env's off-road rule
+CRACK_REACH = 0.6  # m either side of a boundary between lanes that the samples cover
+CRACK_HEADING = 0.4  # rad either side of the ego's relative heading that the samples cover
+_VEHICLE_LENGTH = 5.0  # m, highway-env's lanes count a centre this far past their ends as on
 _CHAIN_LIMIT = 40  # segments walked either way at most (a loop is cut where it repeats)
 
 
@@ -122,9 +126,9 @@ def curvature_profile(chain: list[tuple[tuple, Any, float]]) -> np.ndarray:
     return profile
 
 
-def lane_cracks(env: gym.Env) -> np.ndarray:
-    """``(C, 2)``: the bands of ``d`` (m, the ego's lane's coordinates at the ego) between
-    neighbouring lanes of the ego's road that neither covers."""
+def _lane_bands(env: gym.Env) -> list[tuple[float, float]]:
+    """The ``(low, high)`` bands of ``d`` (m, the ego's lane's coordinates at the ego) that the
+    lanes of the ego's road cover there, from the left."""
     ego = env.unwrapped.vehicle
     network = env.unwrapped.road.network
     own = network.get_lane(ego.lane_index)
@@ -134,13 +138,108 @@ def lane_cracks(env: gym.Env) -> np.ndarray:
         centre = float(own.local_coordinates(lane.position(s, 0.0))[1])
         half = 0.5 * float(lane.width_at(s))
         bands.append((centre - half, centre + half))
-    bands.sort()
+    return sorted(bands)
+
+
+def _lane_geometry(lane: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s, d, lane heading)`` of world ``points`` ``(N, 2)`` in ``lane``'s coordinates, as
+    highway-env computes them (vectorised for straight and circular lanes)."""
+    from highway_env.road.lane import CircularLane, StraightLane
+
+    if type(lane) is StraightLane:
+        delta = points - lane.start
+        heading = np.full(len(points), lane.heading)
+        return delta @ lane.direction, delta @ lane.direction_lateral, heading
+    if type(lane) is CircularLane:
+        delta = points - lane.center
+        phi = np.arctan2(delta[:, 1], delta[:, 0])
+        phi = lane.start_phase + (phi - lane.start_phase + np.pi) % (2 * np.pi) - np.pi
+        s = lane.direction * (phi - lane.start_phase) * lane.radius
+        d = lane.direction * (lane.radius - np.hypot(delta[:, 0], delta[:, 1]))
+        return s, d, phi + np.pi / 2 * lane.direction
+    coordinates = np.array([lane.local_coordinates(p) for p in points]).reshape(-1, 2)
+    headings = np.array([lane.heading_at(s) for s in coordinates[:, 0]])
+    return coordinates[:, 0], coordinates[:, 1], headings
+
+
+def off_road(network: Any, points: np.ndarray, headings: np.ndarray) -> np.ndarray:
+    """``(N,)``: whether highway-env counts a vehicle centred at each of ``points`` (world m)
+    heading ``headings`` (rad) as off the road: off the lane closest to it by highway-env's
+    distance (``|d|``, the distance past the lane's ends and the heading difference)."""
+    best = np.full(len(points), np.inf)
+    on = np.zeros(len(points), dtype=bool)
+    for ends in network.graph.values():
+        for lanes in ends.values():
+            for lane in lanes:
+                s, d, lane_heading = _lane_geometry(lane, points)
+                angle = np.abs((headings - lane_heading + np.pi) % (2 * np.pi) - np.pi)
+                distance = np.abs(d) + np.maximum(s - lane.length, 0) + np.maximum(-s, 0) + angle
+                width = np.array([lane.width_at(x) for x in s]) if type(lane).__name__ not in (
+                    "StraightLane", "CircularLane") else lane.width  # fmt: skip
+                inside = (np.abs(d) <= width / 2) & (s >= -_VEHICLE_LENGTH) & (
+                    s < lane.length + _VEHICLE_LENGTH)  # fmt: skip
+                closer = distance < best
+                best = np.where(closer, distance, best)
+                on = np.where(closer, inside, on)
+    return ~on
+
+
+def _sampled_cracks(
+    env: gym.Env, chain: list[tuple[tuple, Any, float]], boundaries: list[float], reach: float
+) -> list[tuple[float, float]]:
+    """Where segments meet within ``reach`` m of the ego (their lanes' ends and headings need
+    not line up), the bands of ``d`` near each boundary between lanes where highway-env's rule
+    (:func:`off_road`) puts a centre off the road, sampled every :data:`CRACK_SAMPLE` m across,
+    every metre along and at relative headings within :data:`CRACK_HEADING` rad of the ego's;
+    each band widened by one sample either side."""
+    ahead = sorted((offset, lane) for _, lane, offset in chain)
+    ends = [offset + lane.length for offset, lane in ahead]
+    if not boundaries or not any(
+        -_VEHICLE_LENGTH <= end <= reach + _VEHICLE_LENGTH for end in ends
+    ):
+        return []
+    ego = env.unwrapped.vehicle
+    own = env.unwrapped.road.network.get_lane(ego.lane_index)
+    relative = ego.heading - own.heading_at(own.local_coordinates(ego.position)[0])
+    across = np.concatenate([b + np.arange(-CRACK_REACH, CRACK_REACH + 1e-9, CRACK_SAMPLE)
+                             for b in boundaries])  # fmt: skip
+    turns = relative + np.linspace(-CRACK_HEADING, CRACK_HEADING, 5)
+    points, headings, laterals = [], [], []
+    for distance in np.arange(0.0, reach + 1e-9, 1.0):
+        offset, lane = next(((o, lane) for o, lane in reversed(ahead) if o <= distance), ahead[0])
+        s = distance - offset
+        for d in across:
+            for turn in turns:
+                points.append(lane.position(s, d))
+                headings.append(lane.heading_at(s) + turn)
+                laterals.append(d)
+    off = off_road(env.unwrapped.road.network, np.array(points), np.array(headings))
+    bands: list[tuple[float, float]] = []
+    for d in sorted(set(np.round(np.array(laterals)[off], 6).tolist())):
+        low, high = d - CRACK_SAMPLE, d + CRACK_SAMPLE
+        if bands and low <= bands[-1][1] + 1e-9:
+            bands[-1] = (bands[-1][0], high)
+        else:
+            bands.append((low, high))
+    return bands
+
+
+def lane_cracks(env: gym.Env, chain: list[tuple[tuple, Any, float]]) -> np.ndarray:
+    """``(C, 2)``: the bands of ``d`` (m, the ego's lane's coordinates at the ego) off every
+    lane: between neighbouring lanes of the ego's road that neither covers, and, where
+    segments meet within the ego's reach over one policy period, where highway-env's
+    closest-lane rule puts the ego's centre off the road (:func:`_sampled_cracks`)."""
+    bands = _lane_bands(env)
     cracks = [
         (high, next_low)
         for (_, high), (next_low, _) in itertools.pairwise(bands)
         if next_low > high + 1e-6
     ]
-    return np.array(cracks, dtype=float).reshape(-1, 2)
+    base = env.unwrapped
+    reach = float(base.vehicle.speed) / base.config["policy_frequency"] + 1.0
+    boundaries = [0.5 * (high + next_low) for (_, high), (next_low, _) in itertools.pairwise(bands)]
+    cracks += _sampled_cracks(env, chain, boundaries, reach)
+    return np.array(sorted(cracks), dtype=float).reshape(-1, 2)
 
 
 def cruise_speed(env: gym.Env) -> float:
@@ -157,7 +256,9 @@ def curved_road_state(env: gym.Env) -> np.ndarray:
     lanes."""
     chain = route_chain(env)
     scene = read_scene(env, frame=route_frame(chain))
-    road = RoadAhead(cruise_speed(env), CURVE_STEP, curvature_profile(chain), lane_cracks(env))
+    road = RoadAhead(
+        cruise_speed(env), CURVE_STEP, curvature_profile(chain), lane_cracks(env, chain)
+    )
     return road_state(scene, road)
 
 
