@@ -245,13 +245,15 @@ static void lateral_bounds(const double *o, int far, double beyond, double t, do
 /* Whether a row comes the other way (within the crossing angle of the opposite heading: two-way
  * roads), and whether it crosses the ego's lane (further off it than the crossing angle, and not
  * oncoming, as controllers.highway.geometry's oncoming and crossing; oncoming too where crossing
- * traffic is left to conflict zones, P_CROSSING_MARGIN > 0). */
+ * traffic is left to conflict zones, P_CROSSING_MARGIN > 0); a crashed row (o[7], a wreck) is
+ * neither, but an obstacle wherever it points. */
 static int oncoming(const double *p, const double *o) {
-    return fabs(o[4]) > M_PI - p[P_CROSSING_HEADING];
+    return o[7] < 0.5 && fabs(o[4]) > M_PI - p[P_CROSSING_HEADING];
 }
 
 static int crossing(const double *p, const double *o) {
-    return fabs(o[4]) > p[P_CROSSING_HEADING] && (!oncoming(p, o) || p[P_CROSSING_MARGIN] > 0.0);
+    return o[7] < 0.5 && fabs(o[4]) > p[P_CROSSING_HEADING] &&
+           (!oncoming(p, o) || p[P_CROSSING_MARGIN] > 0.0);
 }
 
 /* RSS's lateral situation margin (m, >= 0 laterally safe) between the ego at its path's end and

@@ -32,7 +32,9 @@ vehicle within 30 degrees of the opposite heading is oncoming traffic (two-way r
 its lateral margin, comes on over the period speeding up at ``others.accel_max`` while ahead,
 and at the period's end needs RSS's opposite-direction distance (the ego braking at its
 ``brake_min``, the other, in its correct lane, at ``others.brake_min_correct``); once behind it
-draws away and needs none.
+draws away and needs none. A crashed vehicle (a wreck, which highway-env brings to a stop) is
+neither crossing nor oncoming, whatever way it points: it is an obstacle, judged by its box and
+RSS's distance to a vehicle ahead.
 """
 
 from __future__ import annotations
@@ -401,7 +403,7 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         # the others' worst case over the period, (K+1, M): those ahead brake, those behind speed up
         # (oncoming vehicles ahead come on, speeding up; o_speed is then their closing speed)
         b, a = others_p.brake_max, others_p.accel_max
-        coming = oncoming(others[:, 4])
+        coming = oncoming(others[:, 4]) & (others[:, 7] < 0.5)  # wrecks come on at no one
         stop = o_vs / b
         braking = o_s + np.where(t < stop, o_vs * t - 0.5 * b * t**2, 0.5 * o_vs * stop)
         braking = np.where(coming, o_s + o_vs * t - 0.5 * a * t**2, braking)
@@ -522,5 +524,6 @@ class HighwayRSSMonitor(CompiledCandidateMonitor):
         # traffic (within the crossing angle of the opposite heading) keeps its lane's margin;
         # with crossing_by_zones both are the conflict zones' to judge
         heading = others[:, 4]
+        traffic = others[:, 7] < 0.5  # a wreck is an obstacle wherever it points, not traffic
         by_zones = crossing(heading) | (oncoming(heading) & (self.crossing_margin > 0))
-        return np.where(by_zones, self.crossing_margin, lat)
+        return np.where(by_zones & traffic, self.crossing_margin, lat)

@@ -41,6 +41,41 @@ def _vehicle_row(frame: Frame, vehicle: Any) -> list[float]:
     ]  # fmt: skip
 
 
+def _lane_change_room(network: Any, ego: Any, lanes: int) -> tuple[int, int, int]:
+    """``(target lane offset, lanes left, lanes right)`` for the scene's header.
+
+    The target lane is counted from the ego's lane on its road, or on the next road where that
+    has as many lanes (the ids run on), else taken as the ego's own. A side counts its lanes
+    only while highway-env would accept a lane change there: ``LANE_LEFT``/``LANE_RIGHT`` move
+    the target to the neighbouring lane of the target's road only if that lane is reachable
+    from the ego's position (not forbidden, within two lane widths, its start passed); where
+    it is not (a road's end, a roundabout's entry), the side counts only up to the current
+    target, so that the monitors predict the refused change as keeping the target."""
+    index = tuple(ego.lane_index)
+    lane_id = int(index[2])
+    left, right = lane_id, lanes - 1 - lane_id
+    target = tuple(getattr(ego, "target_lane_index", index))
+    if target[:2] == index[:2] or (
+        target[0] == index[1] and len(network.graph[target[0]][target[1]]) == lanes
+    ):
+        offset = int(target[2]) - lane_id
+    else:
+        offset = 0
+    if not hasattr(ego, "target_lane_index"):
+        return offset, left, right
+    count = len(network.graph[target[0]][target[1]])
+    for step in (-1, 1):
+        changed = int(np.clip(int(target[2]) + step, 0, count - 1))
+        accepted = changed != int(target[2]) and network.get_lane(
+            (target[0], target[1], changed)
+        ).is_reachable_from(ego.position)
+        if not accepted and step < 0:
+            left = min(left, max(0, -offset))
+        elif not accepted:
+            right = min(right, max(0, offset))
+    return offset, left, right
+
+
 def read_scene(
     env: gym.Env, vehicle: Any = None, first: Sequence[Any] = (), frame: Frame | None = None
 ) -> np.ndarray:
@@ -57,19 +92,17 @@ def read_scene(
     ego_s = float(lane.local_coordinates(ego.position)[0])
     frame = frame or lane_frame(lane, ego_s)
     side = road.network.all_side_lanes(ego.lane_index)
-    lane_id = int(ego.lane_index[2])
-    target = getattr(ego, "target_lane_index", ego.lane_index)
-    same_road = target[:2] == ego.lane_index[:2]
+    offset, left, right = _lane_change_room(road.network, ego, len(side))
     grid = np.asarray(getattr(ego, "target_speeds", [ego.speed]), dtype=float)
     config = base.config
     header = [
         1.0 / config["simulation_frequency"],
         1.0 / config["policy_frequency"],
         float(lane.width_at(ego_s)),
-        lane_id,
-        len(side) - 1 - lane_id,
+        left,
+        right,
         float(getattr(ego, "target_speed", ego.speed)),
-        (int(target[2]) - lane_id) if same_road else 0,
+        offset,
         float(grid[0]),
         float(grid[-1]),
         len(grid),

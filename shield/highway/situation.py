@@ -41,7 +41,7 @@ def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np
     at 4 m/s^2 after 0.5 s, behind the ego, which may brake at 8 m/s^2). Lateral: the gap minus
     RSS's lateral safe distance (both vehicles moving towards each other for their response
     times, plus the fluctuation margin); ``-RANGE`` for crossing traffic
-    (:func:`~controllers.highway.geometry.crossing`). Oncoming traffic
+    (:func:`~controllers.highway.geometry.crossing`, wrecks aside). Oncoming traffic
     (:func:`~controllers.highway.geometry.oncoming`) ahead needs RSS's opposite-direction
     distance (the ego braking at ``safety_brake``, the other in its correct lane at its
     ``brake_min_correct``), none once behind."""
@@ -59,7 +59,8 @@ def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np
         safe_distance_same_direction(ego_speed, speeds, ego_as_front, others_p),
     )
     # oncoming traffic: RSS's opposite-direction distance while it is ahead, none once behind
-    coming = oncoming(others[:, 4])
+    traffic = others[:, 7] < 0.5  # a wreck is an obstacle, neither oncoming nor crossing
+    coming = oncoming(others[:, 4]) & traffic
     closing = np.maximum(-others[:, 2], 0.0)
     opposite = safe_distance_opposite_direction(closing, ego_speed, others_p, ego_p)
     lon_safe = np.where(coming, np.where(ahead, opposite, 0.0), lon_safe)
@@ -68,7 +69,9 @@ def situation_margins(scene: Scene, safety_brake: float) -> tuple[np.ndarray, np
         safe_lateral_distance(others[:, 3], ego[3], others_p, ego_p),
         safe_lateral_distance(ego[3], others[:, 3], ego_p, others_p),
     )
-    return lon_gap - lon_safe, np.where(crossing(others[:, 4]), -RANGE, lat_gap - lat_safe)
+    return lon_gap - lon_safe, np.where(
+        crossing(others[:, 4]) & traffic, -RANGE, lat_gap - lat_safe
+    )
 
 
 def rss_danger(scene: Scene, safety_brake: float) -> tuple[bool, float]:
