@@ -3,18 +3,18 @@ scenario table of issue 14.
 
 Per scenario (intersection-v0, roundabout-v0, merge-v0, exit-v0, two-way-v0, racetrack-v0 and
 highway-fast-v0 for reference) and policy (random; the scenario's adversaries of
-``controllers/adversaries.py`` and the aggressive driver; the shipped DQN where its observation
-fits the scenario's), N episodes raw and N shielded, run as one ``shield campaign`` per scenario
-on the process pool (``--out`` keeps each campaign's folder; a run that stops resumes there).
-racetrack-v0 runs 40 s episodes (its default is 300 s) with 3 other vehicles and the
-observation :func:`~controllers.adversaries.track_follower` reads.
-Printed per scenario and policy, raw -> shielded: collision, ego-at-fault and off-road rates, the
-success
-rate where the env has a goal (intersection-v0's arrival, exit-v0's exit lane), mean speed and
-the shielded/raw ratio, the arrival ratio, the share of steps the shield changed the action and
-the decision latency (the median of the episodes' medians, the p99 of their p99s). The
-targets: no ego-at-fault collision shielded anywhere, and a shielded success rate of at least
-90 % of the raw one where raw succeeds.
+``controllers/adversaries.py`` and the aggressive driver; one trained policy: the shipped
+highway DQN where its observation fits the scenario's, elsewhere the scenario's own shipped
+policy, trained behind its preset), N episodes raw and N shielded, run as one ``shield
+campaign`` per scenario on the process pool (``--out`` keeps each campaign's folder; a run that
+stops resumes there). racetrack-v0 runs as :data:`controllers.adversaries.RACETRACK` configures
+it (40 s episodes, 3 other vehicles). Printed per scenario and policy, raw -> shielded:
+collision, ego-at-fault and off-road rates, the success rate where the env has a goal
+(intersection-v0's arrival, exit-v0's exit lane), mean speed and the shielded/raw ratio, the
+arrival ratio, the share of steps the shield changed the action and the decision latency (the
+median of the episodes' medians, the p99 of their p99s). The targets: no ego-at-fault collision
+shielded anywhere, and a shielded success rate of at least 90 % of the raw one where raw
+succeeds.
 
     python benchmarks/scenario_table.py [--episodes 100] [--workers 2] [--out scenario-table]
 """
@@ -30,7 +30,7 @@ import pyarrow.parquet as pq
 from rich.console import Console
 from rich.table import Table
 
-from controllers.adversaries import TRACK_OBSERVATION
+from controllers.adversaries import RACETRACK
 from shield.campaigns.backends import LocalBackend
 from shield.campaigns.plan import campaign_from_dict
 from shield.campaigns.run import run_campaign
@@ -41,22 +41,22 @@ ADVERSARIES = [
     "controllers.highway.rule_based:aggressive_driver",
 ]
 SCENARIOS = {
-    "intersection-v0": ["random", "controllers.adversaries:rushing_through"],
+    "intersection-v0": ["random", "controllers.adversaries:rushing_through", "intersection-dqn"],
     "roundabout-v0": ["random", *ADVERSARIES, "highway-dqn"],
     "merge-v0": ["random", *ADVERSARIES, "highway-dqn"],
-    "exit-v0": ["random", *ADVERSARIES],
-    "two-way-v0": ["random", *ADVERSARIES],
+    "exit-v0": ["random", *ADVERSARIES, "exit-dqn"],
+    "two-way-v0": ["random", *ADVERSARIES, "two-way-dqn"],
     "racetrack-v0": [
         "random",
         "controllers.adversaries:track_follower",
         "controllers.adversaries:swerving",
+        "racetrack-sac",
     ],
     "highway-fast-v0": ["random", *ADVERSARIES, "highway-dqn"],
 }
-"""The policies run in each scenario (the shipped DQN where its 5 x 5 observation fits)."""
-CONFIGS = {
-    "racetrack-v0": {"duration": 40, "other_vehicles": 3, "observation": TRACK_OBSERVATION},
-}
+"""The policies run in each scenario: the trained one is the scenario's shipped policy, or the
+highway DQN where its 5 x 5 observation fits (roundabout-v0, merge-v0)."""
+CONFIGS = {"racetrack-v0": RACETRACK}
 """The scenarios' configurations beyond highway-env's defaults."""
 
 

@@ -31,19 +31,26 @@ def rushing_through(observation: object) -> int:
 
 TRACK_OBSERVATION = {
     "type": "Kinematics",
-    "features": ["presence", "lat_off", "ang_off"],
-    "vehicles_count": 1,
+    "features": ["presence", "lat_off", "ang_off", "x", "y", "vx", "vy"],
+    "vehicles_count": 4,
     "normalize": False,
+    "absolute": False,
 }
-"""The observation :func:`track_follower` reads (a highway-env observation config): the ego's
-offset across its lane (m, > 0 to the right) and its heading relative to the lane (rad)."""
+"""A racetrack-v0 observation (a highway-env observation config) that :func:`track_follower`
+reads and a learner can drive by: per row (the ego first, then the three nearest vehicles) its
+presence, offset across its lane (m, > 0 to the right), heading relative to the lane (rad),
+and position (m) and velocity (m/s), the others' relative to the ego."""
+RACETRACK = {"duration": 40, "other_vehicles": 3, "observation": TRACK_OBSERVATION}
+"""racetrack-v0 as the scenario table and the trained racetrack policy have it: 40-second
+episodes (the default is 300), 3 other vehicles, :data:`TRACK_OBSERVATION`."""
 
 
 def track_follower(observation: np.ndarray) -> np.ndarray:
     """Steering-only ContinuousAction (racetrack-v0 with :data:`TRACK_OBSERVATION`): keep to the
     lane's centre, blind to traffic, so it runs into slower vehicles ahead. The wheel angle
     (rad, > 0 right) ``-0.15 lat - 0.8 heading``, normalised by the default range of pi/4."""
-    _, lateral, heading = np.asarray(observation, dtype=float).reshape(-1, 3)[0]
+    rows = np.asarray(observation, dtype=float).reshape(-1, len(TRACK_OBSERVATION["features"]))
+    lateral, heading = rows[0, 1], rows[0, 2]
     steering = -0.15 * lateral - 0.8 * heading
     return np.array([np.clip(steering / (np.pi / 4), -1.0, 1.0)])
 

@@ -232,15 +232,24 @@ class PerAgentPolicy(PolicyAdapter):
         return self.policy.mismatch(observation_space.spaces[0], action_space.spaces[0])
 
 
+_MODELS = Path(__file__).parent / "models"
 SHIPPED = {
-    "highway-dqn": Path(__file__).parent / "models" / "highway_dqn.pt2",
-    "highway-dqn-sr": Path(__file__).parent / "models" / "highway_dqn_sr.pt2",
+    "highway-dqn": _MODELS / "highway_dqn.pt2",
+    "highway-dqn-sr": _MODELS / "highway_dqn_sr.pt2",
+    "intersection-dqn": _MODELS / "intersection_dqn.pt2",
+    "exit-dqn": _MODELS / "exit_dqn.pt2",
+    "two-way-dqn": _MODELS / "two_way_dqn.pt2",
+    "racetrack-sac": _MODELS / "racetrack_sac.pt2",
 }
 """Policies that ship with barrier-shield, by name: ``highway-dqn`` is the DQN of
 ``examples/train_highway_dqn.py`` on highway-fast-v0 (Kinematics observation, meta-actions),
 trained behind the shield; ``highway-dqn-sr`` the same DQN trained alone with a safety reward
-(SBF-DRL's "SR" policy, ``--no-shield --safety-reward``). For a Tuple action space of identical
-Discrete parts (several controlled vehicles) a shipped policy drives every agent
+(SBF-DRL's "SR" policy, ``--no-shield --safety-reward``). ``intersection-dqn``, ``exit-dqn`` and
+``two-way-dqn`` are the same script's DQNs on those scenarios (``--env``, 20,000 steps behind
+the scenario's preset), ``racetrack-sac`` the SAC of ``examples/train_sac_continuous.py`` on
+racetrack-v0 as :data:`controllers.adversaries.RACETRACK` configures it (steering only, behind
+``highway-continuous``): the scenario table's trained policies. For a Tuple action space of
+identical Discrete parts (several controlled vehicles) a shipped policy drives every agent
 (:class:`PerAgentPolicy`)."""
 
 

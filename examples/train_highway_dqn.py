@@ -1,4 +1,5 @@
-"""Train the DQN that ships with barrier-shield, on highway-env's ``highway-fast-v0``.
+"""Train the DQN that ships with barrier-shield, on highway-env's ``highway-fast-v0`` (or, with
+``--env``, on another scenario with DiscreteMetaAction).
 
 Stable-Baselines3's DQN with the hyperparameters highway-env's documentation gives for this
 environment (MLP 256-256, learning rate 5e-4, buffer 15,000, batch 32, gamma 0.8, target update
@@ -18,10 +19,13 @@ it ships as ``controllers/models/highway_dqn_sr.pt2`` (``highway-dqn-sr``), made
 ``--no-shield --safety-reward --out controllers/models/highway_dqn_sr.pt2``. Every policy is
 exported and evaluated alone.
 The shipped file is this script's output with its defaults (30,000 steps, penalty 0.3, seed 0; about
-12 minutes on one core).
+12 minutes on one core). The scenario table's trained policies for intersection-v0, exit-v0 and
+two-way-v0 (``intersection-dqn``, ``exit-dqn``, ``two-way-dqn``) are its output with ``--env ID
+--steps 20000 --out controllers/models/NAME.pt2`` (``intersection_dqn.pt2``, ``exit_dqn.pt2``,
+``two_way_dqn.pt2``), behind the preset chosen for the scenario.
 
-    python examples/train_highway_dqn.py [--steps 30000] [--seed 0] [--penalty 0.3] \
-        [--no-shield] [--safety-reward] [--out PATH]
+    python examples/train_highway_dqn.py [--env highway-fast-v0] [--steps 30000] [--seed 0] \
+        [--penalty 0.3] [--no-shield] [--safety-reward] [--out PATH]
 """
 
 from __future__ import annotations
@@ -40,7 +44,8 @@ DEFAULT_OUT = Path(__file__).resolve().parents[1] / "controllers" / "models" / "
 
 
 class QValues(torch.nn.Module):
-    """The SB3 Q-network on one unbatched observation ``(5, 5)`` -> five action values."""
+    """The SB3 Q-network on one unbatched observation (``(5, 5)`` on highway-fast-v0) -> the
+    action values (five there)."""
 
     def __init__(self, q_net: torch.nn.Module, size: int) -> None:
         super().__init__()
@@ -64,10 +69,10 @@ def export(model: DQN, path: Path) -> Path:
     return path
 
 
-def evaluate(path: Path, episodes: int, seed: int) -> tuple[float, float]:
+def evaluate(path: Path, env_id: str, episodes: int, seed: int) -> tuple[float, float]:
     """Collision rate and mean speed (m/s) of the exported policy, raw."""
     q = torch.export.load(path).module()
-    env = gym.make("highway-fast-v0")
+    env = gym.make(env_id)
     crashes, speeds = 0, []
     for episode in range(episodes):
         observation, _ = env.reset(seed=seed + 10_000 + episode)
@@ -85,6 +90,7 @@ def evaluate(path: Path, episodes: int, seed: int) -> tuple[float, float]:
 def main() -> None:
     """Train, export, evaluate."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="highway-fast-v0", help="highway-env id (highway-fast-v0)")
     parser.add_argument("--steps", type=int, default=30_000, help="training steps (30000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -100,7 +106,7 @@ def main() -> None:
     if args.safety_reward and not args.no_shield:
         parser.error("--safety-reward makes the SR policy, trained alone: add --no-shield")
     torch.set_num_threads(1)
-    env = gym.make("highway-fast-v0")
+    env = gym.make(args.env)
     if args.safety_reward:
         from shield.highway.safety_reward import SafetyRewardWrapper
 
@@ -133,7 +139,7 @@ def main() -> None:
     trained = time.perf_counter() - start
     path = export(model, args.out)
     print(f"trained {args.steps} steps in {trained:.0f} s; saved {path} ({path.stat().st_size} B)")
-    rate, speed = evaluate(path, args.eval_episodes, args.seed)
+    rate, speed = evaluate(path, args.env, args.eval_episodes, args.seed)
     print(f"raw evaluation over {args.eval_episodes} episodes: collision rate {rate:.2f}, "
           f"mean speed {speed:.1f} m/s")  # fmt: skip
 

@@ -1,19 +1,24 @@
-"""Train Stable-Baselines3's SAC or TD3 on highway-fast-v0 with ContinuousAction, behind the
-``highway-continuous`` shield or alone, and export the policy.
+"""Train Stable-Baselines3's SAC or TD3 on highway-fast-v0 with ContinuousAction (or, with
+``--env racetrack-v0``, on the racetrack, steering only), behind the ``highway-continuous``
+shield or alone, and export the policy.
 
 Behind the shield (the default) the agent explores only the actions the shield lets through: the
 CBF-QP's correction is executed, and each step the shield changed the action costs ``--penalty``
 of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose what the shield
 lets through; ``--no-shield`` trains it alone. The deterministic actor (SAC's mean action, TD3's
 actor, squashed to ``[-1, 1]``) is saved as a ``torch.export`` program (graph and weights, loaded
-without unpickling Python objects), input the Kinematics observation ``(5, 5)`` float32, output
-the two normalised actions (acceleration, steering). Evaluate it raw and shielded with
-``shield campaign`` (``examples/campaigns/continuous.yaml``) or ``shield eval --policy
-torch:PATH --env highway-fast-v0 --env-config '{"action": {"type": "ContinuousAction"}}'``.
+without unpickling Python objects), input the Kinematics observation (``(5, 5)`` float32 on
+highway-fast-v0), output the normalised actions (acceleration and steering; on racetrack-v0,
+whose configuration is :data:`controllers.adversaries.RACETRACK`, the steering alone). The
+scenario table's trained racetrack policy (``racetrack-sac``) is this script's output with
+``--env racetrack-v0 --steps 20000 --out controllers/models/racetrack_sac.pt2``. Evaluate it
+raw and shielded with ``shield campaign`` (``examples/campaigns/continuous.yaml``) or
+``shield eval --policy torch:PATH --env highway-fast-v0 --env-config '{"action": {"type":
+"ContinuousAction"}}'``.
 Loops decide by steps; the training's wall time is printed, not used.
 
-    python examples/train_sac_continuous.py [--algo SAC|TD3] [--steps 20000] [--seed 0]
-        [--penalty 0.1] [--no-shield] [--out sac_shielded.pt2]
+    python examples/train_sac_continuous.py [--env highway-fast-v0|racetrack-v0] [--algo SAC|TD3]
+        [--steps 20000] [--seed 0] [--penalty 0.1] [--no-shield] [--out sac_shielded.pt2]
 """
 
 from __future__ import annotations
@@ -28,8 +33,11 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC, TD3
 
-CONFIG = {"action": {"type": "ContinuousAction"}}
-"""highway-fast-v0's configuration: acceleration and steering, each in ``[-1, 1]``."""
+from controllers.adversaries import RACETRACK
+
+CONFIGS = {"highway-fast-v0": {"action": {"type": "ContinuousAction"}}, "racetrack-v0": RACETRACK}
+"""The environments' configurations: highway-fast-v0 with acceleration and steering, each in
+``[-1, 1]``; racetrack-v0 as the scenario table runs it (its own action: the steering)."""
 
 
 class Actor(torch.nn.Module):
@@ -45,7 +53,7 @@ class Actor(torch.nn.Module):
             self.net = model.actor.mu
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        """The normalised action, shape ``(2,)``."""
+        """The normalised action, shape ``(2,)`` (``(1,)`` steering only)."""
         return self.net(observation.reshape(1, self.size)).reshape(-1)
 
 
@@ -71,6 +79,7 @@ def export(model: SAC | TD3, path: Path) -> Path:
 def main() -> None:
     """Train, export."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", choices=sorted(CONFIGS), default="highway-fast-v0")
     parser.add_argument("--algo", choices=["SAC", "TD3"], default="SAC")
     parser.add_argument("--steps", type=int, default=20_000, help="training steps (20000)")
     parser.add_argument("--seed", type=int, default=0)
@@ -79,7 +88,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("sac_shielded.pt2"))
     args = parser.parse_args()
     torch.set_num_threads(1)
-    env = gym.make("highway-fast-v0", config=CONFIG)
+    env = gym.make(args.env, config=CONFIGS[args.env])
     if not args.no_shield:
         from shield.presets.registry import make_preset
         from shield.runtime.wrapper import ShieldWrapper

@@ -17,7 +17,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.adversaries import TRACK_OBSERVATION, swerving, track_follower
+from controllers.adversaries import RACETRACK, swerving, track_follower
 from controllers.highway.nmpc import HighwayNMPC
 from controllers.highway.road_ahead import RoadAhead, road_state, split_road
 from controllers.highway.steering_only import SteeringOnly
@@ -40,7 +40,7 @@ SIM_DT, POLICY_DT = 1 / 15, 0.2  # racetrack-v0's frequencies
 
 
 def racetrack(**config) -> gym.Env:
-    return gym.make("racetrack-v0", config={"observation": TRACK_OBSERVATION, **config})
+    return gym.make("racetrack-v0", config={**RACETRACK, **config})
 
 
 def test_the_continuous_preset_is_chosen_for_the_steering_only_racetrack():

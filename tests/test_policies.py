@@ -180,3 +180,35 @@ def test_a_policy_tells_the_spaces_it_was_made_for(tmp_path):
 )  # fmt: skip
 def test_an_action_of_another_environment_is_told_apart(action, space, fits):
     assert (action_mismatch(action, space) == "") is fits
+
+
+SCENARIO_POLICIES = {
+    "highway-dqn": ("highway-fast-v0", {}),
+    "highway-dqn-sr": ("highway-fast-v0", {}),
+    "intersection-dqn": ("intersection-v0", {}),
+    "exit-dqn": ("exit-v0", {}),
+    "two-way-dqn": ("two-way-v0", {}),
+    "racetrack-sac": ("racetrack-v0", "RACETRACK"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIO_POLICIES))
+def test_every_shipped_policy_is_small_loads_and_acts_in_its_scenario(name):
+    """Each shipped policy file is under 2 MB, loads as a ``torch.export`` program (no
+    pickles), fits its scenario's spaces and gives a valid action there."""
+    import highway_env  # noqa: F401 - registers the environments
+
+    from controllers.adversaries import RACETRACK
+    from controllers.policies import SHIPPED
+
+    assert set(SHIPPED) == set(SCENARIO_POLICIES)
+    assert SHIPPED[name].stat().st_size < 2_000_000
+    env_id, config = SCENARIO_POLICIES[name]
+    env = gym.make(env_id, config=RACETRACK if config == "RACETRACK" else config)
+    policy = load_policy(name, env.action_space)
+    assert not policy.mismatch(env.observation_space, env.action_space)
+    observation, _ = env.reset(seed=0)
+    action = policy(observation)
+    if isinstance(env.action_space, gym.spaces.Box):
+        action = np.asarray(action, dtype=env.action_space.dtype)
+    assert env.action_space.contains(action)
