@@ -14,7 +14,9 @@ Layout (:class:`Scene` reads it back): a header of :data:`HEADER` values, then o
             known_intents
     row:    s, d, v_s, v_d, heading, length, width, crashed
 
-``lanes_left``/``lanes_right`` count the lanes beside the ego's on its road; the speed grid is
+``lanes_left``/``lanes_right`` count the lanes beside the ego's on its road, on a side only up to
+its current target lane where highway-env would refuse a lane change there (the lane it would
+target not reachable yet: :func:`shield.highway.scene_reader.read_scene`); the speed grid is
 the ego's DiscreteMetaAction target speeds (uniform, as highway-env assumes).
 ``known_intents`` counts the first other rows whose motion over the step is known, not guessed
 (other AVs already decided this step, :mod:`shield.highway.multi_agent`): 0 when read.
