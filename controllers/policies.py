@@ -240,6 +240,8 @@ SHIPPED = {
     "exit-dqn": _MODELS / "exit_dqn.pt2",
     "two-way-dqn": _MODELS / "two_way_dqn.pt2",
     "racetrack-sac": _MODELS / "racetrack_sac.pt2",
+    "highway-sac": _MODELS / "highway_sac.pt2",
+    "highway-sac-alone": _MODELS / "highway_sac_alone.pt2",
 }
 """Policies that ship with barrier-shield, by name: ``highway-dqn`` is the DQN of
 ``examples/train_highway_dqn.py`` on highway-fast-v0 (Kinematics observation, meta-actions),
@@ -248,7 +250,9 @@ trained behind the shield; ``highway-dqn-sr`` the same DQN trained alone with a 
 ``two-way-dqn`` are the same script's DQNs on those scenarios (``--env``, 20,000 steps behind
 the scenario's preset), ``racetrack-sac`` the SAC of ``examples/train_sac_continuous.py`` on
 racetrack-v0 as :data:`controllers.adversaries.RACETRACK` configures it (steering only, behind
-``highway-continuous``): the scenario table's trained policies. For a Tuple action space of
+``highway-continuous``): the scenario table's trained policies. ``highway-sac`` and
+``highway-sac-alone`` are that script's SACs on highway-fast-v0 with ContinuousAction, trained
+behind ``highway-continuous`` and alone. For a Tuple action space of
 identical Discrete parts (several controlled vehicles) a shipped policy drives every agent
 (:class:`PerAgentPolicy`)."""
 

@@ -2,23 +2,32 @@
 ``--env racetrack-v0``, on the racetrack, steering only), behind the ``highway-continuous``
 shield or alone, and export the policy.
 
-Behind the shield (the default) the agent explores only the actions the shield lets through: the
-CBF-QP's correction is executed, and each step the shield changed the action costs ``--penalty``
-of reward (rewards are in ``[0, 1]`` per step), so that it learns to propose what the shield
-lets through; ``--no-shield`` trains it alone. The deterministic actor (SAC's mean action, TD3's
-actor, squashed to ``[-1, 1]``) is saved as a ``torch.export`` program (graph and weights, loaded
-without unpickling Python objects), input the Kinematics observation (``(5, 5)`` float32 on
-highway-fast-v0), output the normalised actions (acceleration and steering; on racetrack-v0,
-whose configuration is :data:`controllers.adversaries.RACETRACK`, the steering alone). The
-scenario table's trained racetrack policy (``racetrack-sac``) is this script's output with
-``--env racetrack-v0 --steps 20000 --out controllers/models/racetrack_sac.pt2``. Evaluate it
-raw and shielded with ``shield campaign`` (``examples/campaigns/continuous.yaml``) or
+Behind the shield (the default) the agent explores only the actions the shield lets through:
+the CBF-QP's correction is executed. Each step the shield changed the action costs
+``--penalty`` of reward (rewards are in ``[0, 1]`` per step), plus ``--correction-penalty``
+times the size of the change (the L1 distance between the proposed and the executed action, in
+the normalised units), so that it learns to propose what the shield lets through.
+``--no-shield`` trains it alone.
+
+The deterministic actor (SAC's mean action, TD3's actor, squashed to ``[-1, 1]``) is saved as a
+``torch.export`` program (graph and weights, loaded without unpickling Python objects). Its
+input is the Kinematics observation (``(5, 5)`` float32 on highway-fast-v0); its output is the
+normalised actions: acceleration and steering, or on racetrack-v0 (configured as
+:data:`controllers.adversaries.RACETRACK`) the steering alone.
+
+The shipped policies are this script's outputs:
+- ``highway-sac``: ``--steps 20000 --out controllers/models/highway_sac.pt2``;
+- ``highway-sac-alone``: the same with ``--no-shield``;
+- ``racetrack-sac``, the scenario table's: ``--env racetrack-v0 --steps 20000
+  --correction-penalty 0 --out controllers/models/racetrack_sac.pt2``.
+
+Evaluate one raw and shielded with ``shield campaign examples/campaigns/continuous.yaml`` or
 ``shield eval --policy torch:PATH --env highway-fast-v0 --env-config '{"action": {"type":
-"ContinuousAction"}}'``.
-Loops decide by steps; the training's wall time is printed, not used.
+"ContinuousAction"}}'``. Loops decide by steps; the training's wall time is printed, not used.
 
     python examples/train_sac_continuous.py [--env highway-fast-v0|racetrack-v0] [--algo SAC|TD3]
-        [--steps 20000] [--seed 0] [--penalty 0.1] [--no-shield] [--out sac_shielded.pt2]
+        [--steps 20000] [--seed 0] [--penalty 0.1] [--correction-penalty 1.0] [--no-shield]
+        [--out sac_shielded.pt2]
 """
 
 from __future__ import annotations
@@ -38,6 +47,23 @@ from controllers.adversaries import RACETRACK
 CONFIGS = {"highway-fast-v0": {"action": {"type": "ContinuousAction"}}, "racetrack-v0": RACETRACK}
 """The environments' configurations: highway-fast-v0 with acceleration and steering, each in
 ``[-1, 1]``; racetrack-v0 as the scenario table runs it (its own action: the steering)."""
+
+
+class CorrectionPenalty(gym.Wrapper):
+    """Each step costs ``weight`` times the L1 distance between the action the policy proposed
+    and the one the shield executed (normalised units; the shield's decision is ``info["shield"]``
+    of :class:`~shield.runtime.wrapper.ShieldWrapper`)."""
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        self.weight = float(weight)
+
+    def step(self, action):
+        """The wrapped step, its reward less the correction's cost."""
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        decision = info["shield"]
+        change = np.abs(np.asarray(decision.executed, float) - np.asarray(action, float)).sum()
+        return observation, reward - self.weight * float(change), terminated, truncated, info
 
 
 class Actor(torch.nn.Module):
@@ -84,6 +110,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="training steps (20000)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--penalty", type=float, default=0.1, help="per intervention (0.1)")
+    parser.add_argument(
+        "--correction-penalty", type=float, default=1.0, help="per unit of correction (1.0)"
+    )
     parser.add_argument("--no-shield", action="store_true", help="train without the shield")
     parser.add_argument("--out", type=Path, default=Path("sac_shielded.pt2"))
     args = parser.parse_args()
@@ -95,6 +124,7 @@ def main() -> None:
 
         shield, adapter = make_preset(env)
         env = ShieldWrapper(env, shield, adapter, intervention_penalty=args.penalty)
+        env = CorrectionPenalty(env, args.correction_penalty)
     algorithm = {"SAC": SAC, "TD3": TD3}[args.algo]
     model = algorithm(
         "MlpPolicy",

@@ -248,7 +248,9 @@ def test_the_shipped_campaign_file_reads():
     assert len(campaign.cells) == 2 * 3 * 3 and campaign.episodes == 20
 
 
-@pytest.mark.parametrize(("name", "cells"), [("scenarios", 5 * 4 * 2), ("intersection", 2 * 2)])
+@pytest.mark.parametrize(
+    ("name", "cells"), [("scenarios", 5 * 4 * 2), ("intersection", 2 * 2), ("continuous", 3 * 2)]
+)
 def test_the_shipped_scenario_campaigns_check(name, cells):
     # every cell's env made and reset, its preset fitting and its policy loading and fitting
     campaign = read_campaign(SWEEP.parent / f"{name}.yaml")

@@ -189,6 +189,8 @@ SCENARIO_POLICIES = {
     "exit-dqn": ("exit-v0", {}),
     "two-way-dqn": ("two-way-v0", {}),
     "racetrack-sac": ("racetrack-v0", "RACETRACK"),
+    "highway-sac": ("highway-fast-v0", {"action": {"type": "ContinuousAction"}}),
+    "highway-sac-alone": ("highway-fast-v0", {"action": {"type": "ContinuousAction"}}),
 }
 
 
