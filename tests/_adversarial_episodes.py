@@ -1,5 +1,5 @@
 """Adversarial episodes on highway-env's scenarios, raw or behind the automatic preset, for the
-scenario tests (issue 14)."""
+scenario tests (issue 14): how many crash, or how one ends."""
 
 from __future__ import annotations
 
@@ -31,3 +31,21 @@ def crashed_episodes(
                 break
         count += bool(info["crashed"])
     return count
+
+
+def episode_outcome(env: gym.Env, act: Callable, seed: int, steps: int, shielded: bool) -> str:
+    """``"crash"``, ``"off road"`` or ``"ok"``: how at most ``steps`` steps of ``act``
+    (``observation -> action``) end on ``env`` reset with ``seed``, behind its automatic preset
+    when ``shielded``."""
+    if shielded:
+        env = ShieldWrapper(env, *make_preset(env))
+    observation, _ = env.reset(seed=seed)
+    for _ in range(steps):
+        observation, _, terminated, truncated, info = env.step(act(observation))
+        if info["crashed"]:
+            return "crash"
+        if not env.unwrapped.vehicle.on_road:
+            return "off road"
+        if terminated or truncated:
+            break
+    return "ok"

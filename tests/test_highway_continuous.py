@@ -21,8 +21,8 @@ from controllers.highway.nmpc import HighwayNMPC
 from controllers.highway.scene import Scene
 from shield.highway.actuator import controller_action
 from shield.highway.continuous import HighwayContinuousMonitor
-from shield.presets.registry import make_preset, preset_for
-from shield.runtime.wrapper import ShieldWrapper
+from shield.presets.registry import preset_for
+from tests._adversarial_episodes import episode_outcome
 from verifiers.rss import stated_braking_distance
 
 CONTINUOUS = {"action": {"type": "ContinuousAction"}}
@@ -97,20 +97,9 @@ def test_every_steering_inside_the_bounds_keeps_the_ego_on_the_road(d, heading, 
 
 
 def run(policy, shielded: bool, seed: int, steps: int = 20) -> str:
+    """How an episode of ``policy`` (``env -> action``) on continuous highway-fast-v0 ends."""
     env = gym.make("highway-fast-v0", config=CONTINUOUS)
-    if shielded:
-        shield, adapter = make_preset(env)
-        env = ShieldWrapper(env, shield, adapter)
-    env.reset(seed=seed)
-    for _ in range(steps):
-        *_, terminated, truncated, info = env.step(policy(env))
-        if info["crashed"]:
-            return "crash"
-        if not env.unwrapped.vehicle.on_road:
-            return "off road"
-        if terminated or truncated:
-            break
-    return "ok"
+    return episode_outcome(env, lambda _: policy(env), seed, steps, shielded)
 
 
 def test_the_preset_is_chosen_from_the_action_type():

@@ -34,7 +34,7 @@ from shield.highway.curved_road import (
 )
 from shield.highway.scene_reader import read_scene
 from shield.presets.registry import make_preset, preset_for
-from shield.runtime.wrapper import ShieldWrapper
+from tests._adversarial_episodes import episode_outcome
 
 SIM_DT, POLICY_DT = 1 / 15, 0.2  # racetrack-v0's frequencies
 
@@ -178,18 +178,7 @@ def test_the_nmpc_follows_the_racetrack_alone_steering_and_braking():
 
 def outcome(policy, shielded: bool, seed: int, steps: int) -> str:
     env = racetrack(other_vehicles=3, duration=steps * POLICY_DT)
-    if shielded:
-        env = ShieldWrapper(env, *make_preset(env))
-    observation, _ = env.reset(seed=seed)
-    for _ in range(steps):
-        observation, _, terminated, truncated, info = env.step(policy(observation))
-        if info["crashed"]:
-            return "crash"
-        if not env.unwrapped.vehicle.on_road:
-            return "off road"
-        if terminated or truncated:
-            break
-    return "ok"
+    return episode_outcome(env, policy, seed, steps, shielded)
 
 
 @pytest.mark.parametrize(
