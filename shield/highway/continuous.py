@@ -130,6 +130,7 @@ class HighwayContinuousMonitor:
         self.acceleration_range, self.steering_range = (a_low, a_high), (s_low, s_high)
         self.safety_brake = float(safety_brake)
         self.longitudinal = bool(longitudinal)
+        self._last_plan: tuple[bytes, tuple] | None = None
         self._accel_map = affine_map(a_low, a_high)
         self._steer_map = affine_map(s_low, s_high)
         cubic = np.linspace(-1.0, 1.0, GRID) ** 3
@@ -152,7 +153,15 @@ class HighwayContinuousMonitor:
 
     def _plan(self, state: np.ndarray) -> tuple[float, float, float, float, float]:
         """The bounds of :meth:`bounds` and the cruise pedal (NaN with a pedal of the
-        policy's)."""
+        policy's), kept for the last state (the shield's rows and the adapter's pedal read the
+        same state each step)."""
+        key = np.asarray(state, dtype=float).tobytes()
+        if self._last_plan is None or self._last_plan[0] != key:
+            self._last_plan = (key, self._plan_for(state))
+        return self._last_plan[1]
+
+    def _plan_for(self, state: np.ndarray) -> tuple[float, float, float, float, float]:
+        """:meth:`_plan`, computed."""
         scene_state, road = split_road(state)
         scene = Scene.from_state(scene_state)
         ego_p, _, others_p = self._rss(scene.sim_dt)
