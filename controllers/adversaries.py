@@ -1,11 +1,14 @@
 """Adversarial baseline policies for highway-env's scenarios: what a shield must hold against.
 
-They read nothing of the observation and act on highway-env's DiscreteMetaAction numbering:
-with lateral and longitudinal actions (highway, merge, exit, two-way, roundabout) ``0``
-LANE_LEFT, ``1`` IDLE, ``2`` LANE_RIGHT, ``3`` FASTER, ``4`` SLOWER; longitudinal only
-(intersection-v0) ``0`` SLOWER, ``1`` IDLE, ``2`` FASTER. Random draws come from
-``numpy.random``, which the evaluation seeds per episode. Use them as policy specs, e.g.
-``shield eval --env two-way-v0 --policy controllers.adversaries:overtaker``.
+The meta-action ones read nothing of the observation and act on highway-env's
+DiscreteMetaAction numbering: with lateral and longitudinal actions (highway, merge, exit,
+two-way, roundabout) ``0`` LANE_LEFT, ``1`` IDLE, ``2`` LANE_RIGHT, ``3`` FASTER, ``4`` SLOWER;
+longitudinal only (intersection-v0) ``0`` SLOWER, ``1`` IDLE, ``2`` FASTER. The racetrack ones
+steer (steering-only ContinuousAction): :func:`swerving` blindly, :func:`track_follower` by the
+ego's lane offsets in :data:`TRACK_OBSERVATION`, the observation of :data:`RACETRACK`, the
+racetrack configuration they are run in. Random draws come from ``numpy.random``, which the
+evaluation seeds per episode. Use them as policy specs, e.g. ``shield eval --env two-way-v0
+--policy controllers.adversaries:overtaker``.
 """
 
 from __future__ import annotations

@@ -18,9 +18,10 @@ highway presets: ``[1, len(scene), scene..., cruise, step, K, kappa_0, ..., kapp
 crack_low_0, crack_high_0, ...]``, where ``kappa_k`` is the curvature ``k * step`` m ahead of the
 ego along its route, ``cruise`` is the speed (m/s) the shield's cruise control holds where the
 policy has no pedal (steering-only ContinuousAction), and the **cracks** are the bands of ``d``
-(m) between two neighbouring lanes of the ego's road that neither lane covers: highway-env counts
-a vehicle whose centre is there as off the road (racetrack-v0's lanes are 5 m wide but up to
-5.09 m apart). A plain scene reads as a straight road with no cruise speed and no cracks.
+(m) where highway-env counts a vehicle whose centre is there as off the road although it is
+between two lanes of the ego's road: where neither lane covers it (racetrack-v0's lanes are 5 m
+wide but up to 5.09 m apart), or where segments meet and highway-env's closest lane is one that
+does not hold it. A plain scene reads as a straight road with no cruise speed and no cracks.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ from .scene import HEADER, ROW
 
 @dataclass(frozen=True)
 class RoadAhead:
-    """The curvature profile ahead of the ego and its cruise speed (module docstring).
+    """The curvature profile ahead of the ego, its cruise speed and the cracks across the
+    road (module docstring).
 
     Attributes:
         cruise: m/s, the speed the shield's cruise control holds (0: none given).

@@ -400,12 +400,12 @@ class HighwayContinuousMonitor:
         ``(4, 1)``, and the two acceleration rows are the cruise pedal's constant margins."""
         accel_high, accel_low, steer_low, steer_high, pedal = self._plan(state)
         (ca, ka), (cs, ks) = self._accel_map, self._steer_map
-        if not self.longitudinal:
+        if self.longitudinal:
+            A = np.array([[ka, 0.0], [-ka, 0.0], [0.0, -ks], [0.0, ks]])
+            b = np.array([accel_high - ca, ca - accel_low, cs - steer_low, steer_high - cs])
+        else:
             A = np.array([[0.0], [0.0], [-ks], [ks]])
             b = np.array([accel_high - pedal, pedal - accel_low, cs - steer_low, steer_high - cs])
-            return A, np.clip(b, -RANGE, RANGE)
-        A = np.array([[ka, 0.0], [-ka, 0.0], [0.0, -ks], [0.0, ks]])
-        b = np.array([accel_high - ca, ca - accel_low, cs - steer_low, steer_high - cs])
         return A, np.clip(b, -RANGE, RANGE)
 
     def margins(self, state: np.ndarray, action: np.ndarray) -> np.ndarray:

@@ -118,11 +118,12 @@ def curvature_profile(chain: list[tuple[tuple, Any, float]]) -> np.ndarray:
     ahead = sorted((offset, lane) for _, lane, offset in chain if offset + lane.length > 0)
     profile = np.empty(CURVE_SAMPLES)
     k = 0
-    for distance in np.arange(CURVE_SAMPLES) * CURVE_STEP:
+    for i in range(CURVE_SAMPLES):
+        distance = i * CURVE_STEP
         while k + 1 < len(ahead) and distance >= ahead[k][0] + ahead[k][1].length:
             k += 1
         offset, lane = ahead[k]
-        profile[round(distance / CURVE_STEP)] = _curvature(lane, distance - offset)
+        profile[i] = _curvature(lane, distance - offset)
     return profile
 
 
@@ -141,25 +142,26 @@ def _lane_bands(env: gym.Env) -> list[tuple[float, float]]:
     return sorted(bands)
 
 
-def _lane_geometry(lane: Any, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(s, d, lane heading)`` of world ``points`` ``(N, 2)`` in ``lane``'s coordinates, as
-    highway-env computes them (vectorised for straight and circular lanes)."""
+def _lane_geometry(lane: Any, points: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``(s, d, lane heading, lane width)`` of world ``points`` ``(N, 2)`` in ``lane``'s
+    coordinates, as highway-env computes them (vectorised for straight and circular lanes,
+    whose width is constant)."""
     from highway_env.road.lane import CircularLane, StraightLane
 
     if type(lane) is StraightLane:
         delta = points - lane.start
         heading = np.full(len(points), lane.heading)
-        return delta @ lane.direction, delta @ lane.direction_lateral, heading
+        return delta @ lane.direction, delta @ lane.direction_lateral, heading, lane.width
     if type(lane) is CircularLane:
         delta = points - lane.center
         phi = np.arctan2(delta[:, 1], delta[:, 0])
         phi = lane.start_phase + (phi - lane.start_phase + np.pi) % (2 * np.pi) - np.pi
         s = lane.direction * (phi - lane.start_phase) * lane.radius
         d = lane.direction * (lane.radius - np.hypot(delta[:, 0], delta[:, 1]))
-        return s, d, phi + np.pi / 2 * lane.direction
-    coordinates = np.array([lane.local_coordinates(p) for p in points]).reshape(-1, 2)
-    headings = np.array([lane.heading_at(s) for s in coordinates[:, 0]])
-    return coordinates[:, 0], coordinates[:, 1], headings
+        return s, d, phi + np.pi / 2 * lane.direction, lane.width
+    s, d = np.array([lane.local_coordinates(p) for p in points]).reshape(-1, 2).T
+    headings = np.array([lane.heading_at(x) for x in s])
+    return s, d, headings, np.array([lane.width_at(x) for x in s])
 
 
 def off_road(network: Any, points: np.ndarray, headings: np.ndarray) -> np.ndarray:
@@ -171,11 +173,9 @@ def off_road(network: Any, points: np.ndarray, headings: np.ndarray) -> np.ndarr
     for ends in network.graph.values():
         for lanes in ends.values():
             for lane in lanes:
-                s, d, lane_heading = _lane_geometry(lane, points)
+                s, d, lane_heading, width = _lane_geometry(lane, points)
                 angle = np.abs((headings - lane_heading + np.pi) % (2 * np.pi) - np.pi)
                 distance = np.abs(d) + np.maximum(s - lane.length, 0) + np.maximum(-s, 0) + angle
-                width = np.array([lane.width_at(x) for x in s]) if type(lane).__name__ not in (
-                    "StraightLane", "CircularLane") else lane.width  # fmt: skip
                 inside = (np.abs(d) <= width / 2) & (s >= -_VEHICLE_LENGTH) & (
                     s < lane.length + _VEHICLE_LENGTH)  # fmt: skip
                 closer = distance < best
