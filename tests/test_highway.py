@@ -215,6 +215,8 @@ def crash_scene(ego_lateral_speed: float, other: list[float]) -> Scene:
         (-1.5, [0.5, -2.5, 25.0, 0.0], True, "ego: unsafe cut-in"),  # the ego moved into it
         (0.0, [-4.9, 0.0, 30.0, 0.0], True, "other"),  # it rear-ended the ego
         (-2.0, [4.5, -1.5, 20.0, -0.5], True, "ego: rear-end"),  # the ego overtook into it
+        # it moved into the ego, which was moving back to its lane's centre, away from it
+        (-1.5, [-4.2, 2.5, 14.3, -1.2], True, "other: cut-in"),
         (0.0, [30.0, 0.0, 20.0, 0.0], False, "ego: left the road"),
     ],
 )

@@ -4,9 +4,9 @@ RSS danger), and who is at fault when the ego collides.
 
 Attribution (from the scene right after the collision, in the ego lane's frame), as RSS assigns
 responsibility: a vehicle that moved across lanes into the other, faster than the other moved
-laterally, cut in and is at fault; otherwise the ego is at fault when it left the road, when it
+towards it, cut in and is at fault; otherwise the ego is at fault when it left the road, when it
 ran into a vehicle ahead of it in its lane (rear-ending), or when it was moving across lanes
-and hit a vehicle beside or behind it (an unsafe cut-in); else the other vehicle is (it
+towards a vehicle beside or behind it and hit it (an unsafe cut-in); else the other vehicle is (it
 rear-ended the ego).
 """
 
@@ -89,10 +89,11 @@ def collision_fault(
     scene: Scene, on_road: bool = True, lateral: tuple[float, float] | None = None
 ) -> str:
     """``ego: left the road``, ``ego: rear-end``, ``ego: unsafe cut-in``, ``other: cut-in``
-    (the other vehicle moved across lanes into the ego, faster than the ego moved) or
-    ``other`` (it ran into the ego). ``lateral``: the ego's and the other's lateral speeds (m/s)
-    over the step that ended in the collision, when known (a lane change may be over by the
-    time the boxes touch); else the scene's."""
+    (the other vehicle moved across lanes into the ego, faster than the ego moved towards it) or
+    ``other`` (it ran into the ego). Lateral motion counts only towards the other vehicle.
+    ``lateral``: the ego's and the other's lateral speeds (m/s, > 0 to the right of the ego's
+    lane) over the step that ended in the collision, when known (a lane change may be over by
+    the time the boxes touch); else the scene's."""
     if not on_road:
         return "ego: left the road"
     others = scene.others
@@ -100,8 +101,14 @@ def collision_fault(
     if not len(crashed):
         return "other"
     nearest = crashed[np.argmin(np.hypot(crashed[:, 0], crashed[:, 1] - scene.ego[1]))]
+    ego_lateral, other_lateral = (scene.ego[3], nearest[3]) if lateral is None else lateral
+    # each one's lateral speed towards the other (moving away from it is no cut-in); both
+    # magnitudes when they are level across the lane
+    side = float(np.sign(nearest[1] - scene.ego[1]))
     ego_lateral, other_lateral = (
-        (abs(scene.ego[3]), abs(nearest[3])) if lateral is None else map(abs, lateral)
+        (max(side * ego_lateral, 0.0), max(-side * other_lateral, 0.0))
+        if side
+        else (abs(ego_lateral), abs(other_lateral))
     )
     if other_lateral > LATERAL_MOTION and other_lateral > ego_lateral:
         return "other: cut-in"
