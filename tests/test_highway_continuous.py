@@ -174,3 +174,25 @@ def test_no_action_inside_the_bounds_runs_into_a_vehicle_beside(
         e_along, e_across = half_extents(5.0, 2.0, psi)
         if abs(s_other + v_other * t - s) < e_along + o_along:
             assert (d_other + v_lateral * t) - d >= e_across + o_across - 1e-6
+
+
+def test_a_new_episode_forgets_the_nmpcs_warm_start():
+    """The NMPC starts each solve from its last solution; ``Shield.reset`` (a new episode) makes
+    it forget that, so the safety controller's action at a state does not depend on the
+    episodes a worker ran before (a campaign and ``shield eval`` disagreed on 3 of 100
+    episodes of ``highway-sac-alone`` before: their workers had run different episodes)."""
+    from shield.presets.registry import make_preset
+
+    env = gym.make("highway-fast-v0", config=CONTINUOUS)
+    shield, adapter = make_preset(env)
+    states = []
+    for seed in (30, 0, 1, 2):
+        observation, _ = env.reset(seed=seed)
+        states.append(adapter.state(env, observation, {}))
+    controller = shield.safety_controller
+    shield.reset()
+    first = controller(states[0])
+    for state in states[1:]:  # solves that leave a warm start behind
+        controller(state)
+    shield.reset()
+    assert np.array_equal(controller(states[0]), first)

@@ -34,6 +34,14 @@ class SteeringOnly:
         self.brake = float(brake)
         self._last: tuple[bytes, np.ndarray] | None = None
 
+    def reset(self) -> None:
+        """A new episode: forget the last state's actions, and reset ``controller`` where it
+        keeps a state of its own (the NMPC's warm start)."""
+        self._last = None
+        reset = getattr(self.controller, "reset", None)
+        if callable(reset):
+            reset()
+
     def _both(self, state: np.ndarray) -> np.ndarray:
         """The controller's ``(u_a, u_s)`` at ``state``, computed once per state."""
         key = np.asarray(state, dtype=float).tobytes()

@@ -193,9 +193,14 @@ class ShieldBase:
 
     # The step.
     def reset(self) -> None:
-        """Start an episode: the AC drives (and no SC action is held)."""
+        """Start an episode: the AC drives (and no SC action is held), and a safety controller
+        that keeps a state between steps (one with a ``reset()``, as the NMPC's warm start)
+        forgets it, so that an episode's decisions never depend on the episodes before it."""
         self.switching.reset()
         self._held = None
+        reset = getattr(self.safety_controller, "reset", None)
+        if callable(reset):
+            reset()
 
     def _check_emergency_action(self) -> None:
         """Validate the emergency action once, at construction (misuse is a ``ValueError``)."""
