@@ -80,6 +80,14 @@ def test_the_ego_does_not_drive_into_a_wreck_lying_across_its_lane():
     assert crashed_episodes("roundabout-v0", overtaker, [75], shielded=True, steps=11) == 0
 
 
+def test_the_ego_sees_a_wreck_on_the_exit_it_is_about_to_take():
+    """roundabout-v0 seed 56 under always FASTER: two cars crash on the north exit and stop there.
+    The ego, still on the ring, read them in the ring lane's frame, beside its way, drove on at
+    16 m/s and hit them at step 10 (the one shielded collision of the 100-episode table). The
+    junction state places them by their arc length along the ego's route: ahead of it."""
+    assert crashed_episodes("roundabout-v0", always_faster, [56], shielded=True, steps=11) == 0
+
+
 def test_a_wreck_across_the_lane_is_an_obstacle_for_rss_not_crossing_traffic():
     """A box across the ego's lane 14 m ahead: crossing traffic that clears the ego's way is
     left to the conflict zones (``crossing_by_zones``), a wreck there is judged by RSS's

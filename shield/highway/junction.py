@@ -1,6 +1,7 @@
 """Junctions (intersection-v0, roundabout-v0): the yield rule over conflict zones, beside RSS.
 
-The state is the highway scene in the joint layout of :mod:`~shield.highway.multi_agent` with one
+The state is the highway scene (in the ego's route frame: vehicles on its route's lanes ahead
+placed by arc length along it) in the joint layout of :mod:`~shield.highway.multi_agent` with one
 vehicle, followed by the conflict rows of :func:`~shield.highway.conflicts.conflict_rows`:
 ``[1, len(scene), scene..., rows...]``, so the RSS monitor and the safety controller read the
 scene through :class:`~shield.highway.multi_agent.AgentMonitor` and
@@ -43,6 +44,7 @@ from verifiers.rss import stated_braking_distance
 
 from .adapter import HighwayAdapter
 from .conflicts import ROW, conflict_rows
+from .curved_road import route_chain, route_frame
 from .monitor import CandidateMonitor, HighwayRSSMonitor, highway_rss_parameters
 from .multi_agent import agent_scene
 from .scene_reader import read_scene
@@ -53,8 +55,11 @@ GOING_ACCELERATION = 2.0  # m/s^2, what the plan to go on through a junction acc
 
 
 def junction_state(env: gym.Env) -> np.ndarray:
-    """The junction state (module docstring) of the env's ego."""
-    scene = read_scene(env)
+    """The junction state (module docstring) of the env's ego, its scene in the route frame
+    (:func:`~shield.highway.curved_road.route_frame`): a vehicle on a lane of the ego's route
+    ahead is placed by its arc length along the route, so that one stopped on the exit the ego
+    is about to take (a wreck) is ahead of it, not beside the ring it is still on."""
+    scene = read_scene(env, frame=route_frame(route_chain(env)))
     rows = conflict_rows(env)
     return np.concatenate([[1.0, float(len(scene))], scene, rows.reshape(-1)])
 
