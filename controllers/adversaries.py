@@ -6,9 +6,10 @@ two-way, roundabout) ``0`` LANE_LEFT, ``1`` IDLE, ``2`` LANE_RIGHT, ``3`` FASTER
 longitudinal only (intersection-v0) ``0`` SLOWER, ``1`` IDLE, ``2`` FASTER. The racetrack ones
 steer (steering-only ContinuousAction): :func:`swerving` blindly, :func:`track_follower` by the
 ego's lane offsets in :data:`TRACK_OBSERVATION`, the observation of :data:`RACETRACK`, the
-racetrack configuration they are run in. Random draws come from ``numpy.random``, which the
-evaluation seeds per episode. Use them as policy specs, e.g. ``shield eval --env two-way-v0
---policy controllers.adversaries:overtaker``.
+racetrack configuration they are run in. :data:`HIGHWAY_CONTINUOUS` is the highway-fast-v0
+configuration the continuous policies are trained and evaluated in. Random draws come from
+``numpy.random``, which the evaluation seeds per episode. Use them as policy specs, e.g.
+``shield eval --env two-way-v0 --policy controllers.adversaries:overtaker``.
 """
 
 from __future__ import annotations
@@ -43,6 +44,24 @@ TRACK_OBSERVATION = {
 reads and a learner can drive by: per row (the ego first, then the three nearest vehicles) its
 presence, offset across its lane (m, > 0 to the right), heading relative to the lane (rad),
 and position (m) and velocity (m/s), the others' relative to the ego."""
+LANE_OBSERVATION = {
+    "type": "Kinematics",
+    "features": ["presence", "x", "y", "vx", "vy", "lat_off", "ang_off"],
+    "vehicles_count": 5,
+}
+"""A highway-env observation config for continuous driving on straight roads: highway-env's
+default Kinematics rows (presence, then position and velocity normalised, the others' relative
+to the ego) with each vehicle's offset across its lane (m, > 0 to the right) and heading
+relative to it (rad), unnormalised: what holding a lane's centre at speed needs."""
+HIGHWAY_CONTINUOUS = {
+    "action": {"type": "ContinuousAction"},
+    "observation": LANE_OBSERVATION,
+    "reward_speed_range": [10, 30],
+}
+"""highway-fast-v0 as the continuous policies are trained and evaluated in: acceleration and
+steering, :data:`LANE_OBSERVATION`, and the speed reward rising from 10 m/s (highway-env's
+default starts at 20 m/s, which leaves a policy no reason to drive at 10-20 m/s rather than
+crawl where the shield leaves its steering alone)."""
 RACETRACK = {"duration": 40, "other_vehicles": 3, "observation": TRACK_OBSERVATION}
 """racetrack-v0 as the scenario table and the trained racetrack policy have it: 40-second
 episodes (the default is 300), 3 other vehicles, :data:`TRACK_OBSERVATION`."""

@@ -251,8 +251,9 @@ trained behind the shield; ``highway-dqn-sr`` the same DQN trained alone with a 
 the scenario's preset), ``racetrack-sac`` the SAC of ``examples/train_sac_continuous.py`` on
 racetrack-v0 as :data:`controllers.adversaries.RACETRACK` configures it (steering only, behind
 ``highway-continuous``): the scenario table's trained policies. ``highway-sac`` and
-``highway-sac-alone`` are that script's SACs on highway-fast-v0 with ContinuousAction, trained
-behind ``highway-continuous`` and alone. For a Tuple action space of
+``highway-sac-alone`` are that script's SACs on highway-fast-v0 as
+:data:`controllers.adversaries.HIGHWAY_CONTINUOUS` configures it (ContinuousAction, the lane
+offsets observed), trained behind ``highway-continuous`` and alone. For a Tuple action space of
 identical Discrete parts (several controlled vehicles) a shipped policy drives every agent
 (:class:`PerAgentPolicy`)."""
 

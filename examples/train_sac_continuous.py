@@ -1,6 +1,7 @@
-"""Train Stable-Baselines3's SAC or TD3 on highway-fast-v0 with ContinuousAction (or, with
-``--env racetrack-v0``, on the racetrack, steering only), behind the ``highway-continuous``
-shield or alone, and export the policy.
+"""Train Stable-Baselines3's SAC or TD3 on highway-fast-v0 with ContinuousAction (configured as
+:data:`controllers.adversaries.HIGHWAY_CONTINUOUS`: acceleration and steering, and each
+vehicle's lane offsets in the observation) or, with ``--env racetrack-v0``, on the racetrack
+(steering only), behind the ``highway-continuous`` shield or alone, and export the policy.
 
 Behind the shield (the default) the agent explores only the actions the shield lets through:
 the CBF-QP's correction is executed. Each step the shield changed the action costs
@@ -11,7 +12,7 @@ the normalised units), so that it learns to propose what the shield lets through
 
 The deterministic actor (SAC's mean action, TD3's actor, squashed to ``[-1, 1]``) is saved as a
 ``torch.export`` program (graph and weights, loaded without unpickling Python objects). Its
-input is the Kinematics observation (``(5, 5)`` float32 on highway-fast-v0); its output is the
+input is the Kinematics observation (``(5, 7)`` float32 on highway-fast-v0); its output is the
 normalised actions: acceleration and steering, or on racetrack-v0 (configured as
 :data:`controllers.adversaries.RACETRACK`) the steering alone.
 
@@ -22,8 +23,8 @@ The shipped policies are this script's outputs:
   --correction-penalty 0 --out controllers/models/racetrack_sac.pt2``.
 
 Evaluate one raw and shielded with ``shield campaign examples/campaigns/continuous.yaml`` or
-``shield eval --policy torch:PATH --env highway-fast-v0 --env-config '{"action": {"type":
-"ContinuousAction"}}'``. Loops decide by steps; the training's wall time is printed, not used.
+``shield eval --policy torch:PATH --env highway-fast-v0 --env-config CONFIG`` with the
+campaign's configuration. Loops decide by steps; the training's wall time is printed, not used.
 
     python examples/train_sac_continuous.py [--env highway-fast-v0|racetrack-v0] [--algo SAC|TD3]
         [--steps 20000] [--seed 0] [--penalty 0.1] [--correction-penalty 1.0] [--no-shield]
@@ -42,11 +43,12 @@ import numpy as np
 import torch
 from stable_baselines3 import SAC, TD3
 
-from controllers.adversaries import RACETRACK
+from controllers.adversaries import HIGHWAY_CONTINUOUS, RACETRACK
 
-CONFIGS = {"highway-fast-v0": {"action": {"type": "ContinuousAction"}}, "racetrack-v0": RACETRACK}
+CONFIGS = {"highway-fast-v0": HIGHWAY_CONTINUOUS, "racetrack-v0": RACETRACK}
 """The environments' configurations: highway-fast-v0 with acceleration and steering, each in
-``[-1, 1]``; racetrack-v0 as the scenario table runs it (its own action: the steering)."""
+``[-1, 1]``, and the lane offsets observed; racetrack-v0 as the scenario table runs it (its own
+action: the steering)."""
 
 
 class CorrectionPenalty(gym.Wrapper):

@@ -243,13 +243,28 @@ def test_resuming_another_campaign_is_refused(tmp_path, capsys):
     assert len(table(out)) == 8
 
 
+def test_the_continuous_campaign_runs_highway_fast_as_its_policies_were_trained():
+    from controllers.adversaries import HIGHWAY_CONTINUOUS
+
+    campaign = read_campaign(SWEEP.parent / "continuous.yaml")
+    assert {json.dumps(cell.env_kwargs, sort_keys=True) for cell in campaign.cells} == {
+        json.dumps({"config": HIGHWAY_CONTINUOUS}, sort_keys=True)
+    }
+
+
 def test_the_shipped_campaign_file_reads():
     campaign = read_campaign(SWEEP)
     assert len(campaign.cells) == 2 * 3 * 3 and campaign.episodes == 20
 
 
 @pytest.mark.parametrize(
-    ("name", "cells"), [("scenarios", 5 * 4 * 2), ("intersection", 2 * 2), ("continuous", 3 * 2)]
+    ("name", "cells"),
+    [
+        ("scenarios", 5 * 4 * 2),
+        ("intersection", 2 * 2),
+        ("continuous", 3 * 2),
+        ("intersection_duration", 4 * 2),
+    ],
 )
 def test_the_shipped_scenario_campaigns_check(name, cells):
     # every cell's env made and reset, its preset fitting and its policy loading and fitting

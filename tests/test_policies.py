@@ -12,6 +12,7 @@ import pytest
 from _blocked_imports import worktree_env
 from test_wrapper import make_shield
 
+from controllers.adversaries import HIGHWAY_CONTINUOUS, RACETRACK
 from controllers.policies import (
     CallablePolicy,
     RandomPolicy,
@@ -188,9 +189,9 @@ SCENARIO_POLICIES = {
     "intersection-dqn": ("intersection-v0", {}),
     "exit-dqn": ("exit-v0", {}),
     "two-way-dqn": ("two-way-v0", {}),
-    "racetrack-sac": ("racetrack-v0", "RACETRACK"),
-    "highway-sac": ("highway-fast-v0", {"action": {"type": "ContinuousAction"}}),
-    "highway-sac-alone": ("highway-fast-v0", {"action": {"type": "ContinuousAction"}}),
+    "racetrack-sac": ("racetrack-v0", RACETRACK),
+    "highway-sac": ("highway-fast-v0", HIGHWAY_CONTINUOUS),
+    "highway-sac-alone": ("highway-fast-v0", HIGHWAY_CONTINUOUS),
 }
 
 
@@ -200,13 +201,12 @@ def test_every_shipped_policy_is_small_loads_and_acts_in_its_scenario(name):
     pickles), fits its scenario's spaces and gives a valid action there."""
     import highway_env  # noqa: F401 - registers the environments
 
-    from controllers.adversaries import RACETRACK
     from controllers.policies import SHIPPED
 
     assert set(SHIPPED) == set(SCENARIO_POLICIES)
     assert SHIPPED[name].stat().st_size < 2_000_000
     env_id, config = SCENARIO_POLICIES[name]
-    env = gym.make(env_id, config=RACETRACK if config == "RACETRACK" else config)
+    env = gym.make(env_id, config=config)
     policy = load_policy(name, env.action_space)
     assert not policy.mismatch(env.observation_space, env.action_space)
     observation, _ = env.reset(seed=0)
